@@ -1,0 +1,1 @@
+//! ca-depth (work in progress).

@@ -1,0 +1,1 @@
+//! ca-kin (work in progress).

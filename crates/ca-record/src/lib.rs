@@ -1,0 +1,1 @@
+//! ca-record (work in progress).

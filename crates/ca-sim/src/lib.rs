@@ -1,0 +1,1 @@
+//! ca-sim (work in progress).

@@ -1,0 +1,1 @@
+//! ca-traj (work in progress).
