@@ -1,0 +1,295 @@
+//! Collision primitives (spheres and capsules) shared with `ca-kin` and `ca-sim`.
+//!
+//! All quantities are `f64` metres in whatever frame the caller keeps the primitive in; the
+//! ray and window queries assume that frame is the camera optical frame (SPEC §2: +x right,
+//! +y down, +z forward).
+
+// `!(x > y)` is deliberate throughout: it is also true for NaN, which must be rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use nalgebra::{Isometry3, Point3, Vector3};
+
+use crate::camera::{Camera, PixelWindow};
+
+/// A solid sphere.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sphere {
+    /// Centre, metres, in the primitive's frame.
+    pub center: Point3<f64>,
+    /// Radius, metres.
+    pub radius_m: f64,
+}
+
+/// A capsule: all points within `radius_m` of the segment `a`–`b`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Capsule {
+    /// First end of the axis segment, metres.
+    pub a: Point3<f64>,
+    /// Second end of the axis segment, metres.
+    pub b: Point3<f64>,
+    /// Radius, metres.
+    pub radius_m: f64,
+}
+
+/// A collision primitive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Primitive {
+    /// A sphere.
+    Sphere(Sphere),
+    /// A capsule.
+    Capsule(Capsule),
+}
+
+impl Primitive {
+    /// The primitive expressed in frame B, given the pose `b_from_a` of its current frame A.
+    pub fn transformed(&self, b_from_a: &Isometry3<f64>) -> Primitive {
+        match self {
+            Primitive::Sphere(s) => Primitive::Sphere(Sphere {
+                center: b_from_a * s.center,
+                radius_m: s.radius_m,
+            }),
+            Primitive::Capsule(c) => Primitive::Capsule(Capsule {
+                a: b_from_a * c.a,
+                b: b_from_a * c.b,
+                radius_m: c.radius_m,
+            }),
+        }
+    }
+
+    /// The primitive with its radius grown by `margin_m` metres (negative shrinks, floored at 0).
+    pub fn inflated(&self, margin_m: f64) -> Primitive {
+        match *self {
+            Primitive::Sphere(s) => Primitive::Sphere(Sphere {
+                radius_m: (s.radius_m + margin_m).max(0.0),
+                ..s
+            }),
+            Primitive::Capsule(c) => Primitive::Capsule(Capsule {
+                radius_m: (c.radius_m + margin_m).max(0.0),
+                ..c
+            }),
+        }
+    }
+
+    /// Signed distance, metres, from `p` to the primitive's surface (negative inside).
+    pub fn distance_to_point(&self, p: &Point3<f64>) -> f64 {
+        match self {
+            Primitive::Sphere(s) => (p - s.center).norm() - s.radius_m,
+            Primitive::Capsule(c) => {
+                let ab = c.b - c.a;
+                let len2 = ab.norm_squared();
+                let t = if len2 > 0.0 {
+                    ((p - c.a).dot(&ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - (c.a + ab * t)).norm() - c.radius_m
+            }
+        }
+    }
+
+    /// Planar depth z, metres (camera frame), of the first hit with t > 0 of the ray
+    /// t·(xf, yf, 1), where (xf, yf) are a pixel's ray factors ((u − cx)/fx, (v − cy)/fy).
+    /// `None` if the ray misses or the primitive lies behind the camera. If the camera is
+    /// inside the primitive, the exit point is returned.
+    pub fn ray_hit_depth(&self, xf: f64, yf: f64) -> Option<f64> {
+        let d = Vector3::new(xf, yf, 1.0);
+        match self {
+            Primitive::Sphere(s) => ray_sphere(&d, &s.center.coords, s.radius_m),
+            Primitive::Capsule(c) => {
+                let mut best = f64::INFINITY;
+                for hit in [
+                    ray_sphere(&d, &c.a.coords, c.radius_m),
+                    ray_sphere(&d, &c.b.coords, c.radius_m),
+                    ray_cylinder_body(&d, c),
+                ]
+                .into_iter()
+                .flatten()
+                {
+                    best = best.min(hit);
+                }
+                best.is_finite().then_some(best)
+            }
+        }
+    }
+
+    /// Exact image-plane bounding box of the primitive (camera frame), clipped to the image.
+    ///
+    /// The whole image if the primitive reaches the plane z = `near_m`; `None` if it lies
+    /// entirely behind the camera (z ≤ 0 everywhere) or projects entirely outside the image.
+    /// A capsule is the convex hull of its end spheres, and a perspective projection of
+    /// points in front of the camera maps convex hulls to convex hulls, so its box is the
+    /// union of the end spheres' boxes.
+    pub fn image_window(&self, camera: &Camera, near_m: f64) -> Option<PixelWindow> {
+        match self {
+            Primitive::Sphere(s) => sphere_window(camera, &s.center, s.radius_m, near_m),
+            Primitive::Capsule(c) => {
+                let wa = sphere_window(camera, &c.a, c.radius_m, near_m);
+                let wb = sphere_window(camera, &c.b, c.radius_m, near_m);
+                match (wa, wb) {
+                    (Some(a), Some(b)) => Some(a.union(&b)),
+                    (Some(a), None) => Some(a),
+                    (None, Some(b)) => Some(b),
+                    (None, None) => {
+                        // Both ends project outside the image, but the segment between them
+                        // may cross it; use the unclipped extremes.
+                        let ea = sphere_extent(camera, &c.a, c.radius_m, near_m)?;
+                        let eb = sphere_extent(camera, &c.b, c.radius_m, near_m)?;
+                        clip_extent(camera, ea.union(&eb))
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Smallest positive root t of |t·d − c|² = r², i.e. the planar depth of the first hit.
+fn ray_sphere(d: &Vector3<f64>, c: &Vector3<f64>, r: f64) -> Option<f64> {
+    let a = d.norm_squared();
+    let b = d.dot(c);
+    let cc = c.norm_squared() - r * r;
+    let disc = b * b - a * cc;
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let sq = disc.sqrt();
+    let t0 = (b - sq) / a;
+    let t1 = (b + sq) / a;
+    if t0 > 0.0 {
+        Some(t0)
+    } else if t1 > 0.0 {
+        Some(t1)
+    } else {
+        None
+    }
+}
+
+/// First positive hit of the ray with the capsule's cylindrical side (axial parameter in
+/// [0, L]); the caps are covered by the end spheres.
+fn ray_cylinder_body(d: &Vector3<f64>, c: &Capsule) -> Option<f64> {
+    let axis = c.b - c.a;
+    let len = axis.norm();
+    if !(len > 1e-12) {
+        return None;
+    }
+    let w = axis / len;
+    let m = -c.a.coords; // ray origin (camera centre) minus a
+    let d_perp = d - w * d.dot(&w);
+    let m_perp = m - w * m.dot(&w);
+    let qa = d_perp.norm_squared();
+    if !(qa > 1e-18) {
+        return None; // ray parallel to the axis: only the caps can be hit
+    }
+    let qb = m_perp.dot(&d_perp);
+    let qc = m_perp.norm_squared() - c.radius_m * c.radius_m;
+    let disc = qb * qb - qa * qc;
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let sq = disc.sqrt();
+    for t in [(-qb - sq) / qa, (-qb + sq) / qa] {
+        if t > 0.0 {
+            let s = (m + d * t).dot(&w);
+            if (0.0..=len).contains(&s) {
+                return Some(t);
+            }
+        }
+    }
+    None
+}
+
+/// Unclipped pixel-coordinate extent (u_lo, u_hi, v_lo, v_hi) of a projected sphere.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Extent {
+    pub(crate) u_lo: f64,
+    pub(crate) u_hi: f64,
+    pub(crate) v_lo: f64,
+    pub(crate) v_hi: f64,
+}
+
+impl Extent {
+    fn union(&self, o: &Extent) -> Extent {
+        Extent {
+            u_lo: self.u_lo.min(o.u_lo),
+            u_hi: self.u_hi.max(o.u_hi),
+            v_lo: self.v_lo.min(o.v_lo),
+            v_hi: self.v_hi.max(o.v_hi),
+        }
+    }
+}
+
+/// Range of the slope k = x/z over a sphere (centre (c_x, c_z), radius r, c_z > r) in the
+/// x–z plane: the planes x = k·z tangent to the sphere satisfy
+/// (c_x − k·c_z)² = r²·(1 + k²).
+fn slope_range(c_x: f64, c_z: f64, r: f64) -> (f64, f64) {
+    let a = c_z * c_z - r * r;
+    let root = (c_x * c_x + c_z * c_z - r * r).max(0.0).sqrt();
+    let k0 = (c_x * c_z - r * root) / a;
+    let k1 = (c_x * c_z + r * root) / a;
+    (k0.min(k1), k0.max(k1))
+}
+
+/// Sub-pixel extent of a sphere's projection, or the whole image (as an infinite extent) if
+/// it reaches the near plane; `None` if it is entirely behind the camera or not finite.
+pub(crate) fn sphere_extent(
+    camera: &Camera,
+    center: &Point3<f64>,
+    r: f64,
+    near_m: f64,
+) -> Option<Extent> {
+    if !(center.coords.iter().all(|x| x.is_finite()) && r.is_finite()) {
+        return None;
+    }
+    if center.z + r <= 0.0 {
+        return None;
+    }
+    if center.z - r <= near_m.max(0.0) {
+        return Some(Extent {
+            u_lo: f64::NEG_INFINITY,
+            u_hi: f64::INFINITY,
+            v_lo: f64::NEG_INFINITY,
+            v_hi: f64::INFINITY,
+        });
+    }
+    let k = camera.intrinsics();
+    let (x0, x1) = slope_range(center.x, center.z, r);
+    let (y0, y1) = slope_range(center.y, center.z, r);
+    Some(Extent {
+        u_lo: k.fx * x0 + k.cx,
+        u_hi: k.fx * x1 + k.cx,
+        v_lo: k.fy * y0 + k.cy,
+        v_hi: k.fy * y1 + k.cy,
+    })
+}
+
+/// Integer pixel window of an extent; pixel centres are at integer coordinates. A small
+/// tolerance widens the box so rounding never drops a pixel on its edge.
+pub(crate) fn clip_extent(camera: &Camera, e: Extent) -> Option<PixelWindow> {
+    const TOL_PX: f64 = 1e-6;
+    let k = camera.intrinsics();
+    let w = f64::from(k.width) - 1.0;
+    let h = f64::from(k.height) - 1.0;
+    let u0 = (e.u_lo - TOL_PX).ceil().max(0.0);
+    let u1 = (e.u_hi + TOL_PX).floor().min(w);
+    let v0 = (e.v_lo - TOL_PX).ceil().max(0.0);
+    let v1 = (e.v_hi + TOL_PX).floor().min(h);
+    if !(u0 <= u1 && v0 <= v1) {
+        return None;
+    }
+    // The four values are integral and within [0, width-1] / [0, height-1] here.
+    Some(PixelWindow {
+        u_min: u0 as u32,
+        u_max: u1 as u32,
+        v_min: v0 as u32,
+        v_max: v1 as u32,
+    })
+}
+
+/// Exact window of the sphere (centre, radius r), clipped; see [`Primitive::image_window`].
+pub(crate) fn sphere_window(
+    camera: &Camera,
+    center: &Point3<f64>,
+    r: f64,
+    near_m: f64,
+) -> Option<PixelWindow> {
+    clip_extent(camera, sphere_extent(camera, center, r, near_m)?)
+}
