@@ -1,8 +1,5 @@
 //! Pinhole camera model with precomputed per-pixel ray factors (SPEC §3).
 
-// `!(x > y)` is deliberate throughout: it is also true for NaN, which must be rejected.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
-
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 

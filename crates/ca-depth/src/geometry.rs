@@ -4,9 +4,6 @@
 //! ray and window queries assume that frame is the camera optical frame (SPEC §2: +x right,
 //! +y down, +z forward).
 
-// `!(x > y)` is deliberate throughout: it is also true for NaN, which must be rejected.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
-
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::camera::{Camera, PixelWindow};

@@ -4,24 +4,46 @@
 //! the repulsive direction, and the robot self-filter.
 //!
 //! ```
-//! use ca_depth::{Camera, CameraIntrinsics, Primitive, Sphere};
-//! use nalgebra::Point3;
+//! use ca_depth::{Camera, CameraIntrinsics, ControlSphere, DepthFrame, DistanceKernel,
+//!                PointDistance, RepulsionParams};
 //!
 //! let camera = Camera::new(CameraIntrinsics::kinect_vga())?;
-//! let ball = Primitive::Sphere(Sphere { center: Point3::new(0.0, 0.0, 2.0), radius_m: 0.1 });
-//! let window = ball.image_window(&camera, 0.05).unwrap();
-//! assert!(window.contains(314, 235));
-//! assert!((ball.ray_hit_depth(0.0, 0.0).unwrap() - 1.9).abs() < 1e-12);
+//! // A wall 2 m in front of the camera, as it would come from a 16-bit PNG in millimetres.
+//! let frame = DepthFrame::from_mm_u16(640, 480, &vec![2000; 640 * 480])?;
+//! let params = RepulsionParams { rho_m: 0.4, alpha: 6.0, v_max_m_s: 0.5 };
+//! let mut kernel = DistanceKernel::new(&camera, params, 8)?;
+//! // A control sphere of radius 0.1 m whose centre is 0.3 m in front of the wall.
+//! let spheres = [ControlSphere { center_in_camera_m: [0.0, 0.0, 1.7], radius_m: 0.1 }];
+//! let mut out = [PointDistance::default()];
+//! kernel.compute(&frame, &spheres, &mut out)?;
+//! let d = out[0].min_distance_m.unwrap();
+//! assert!((d - 0.2).abs() < 1e-4);
+//! // The repulsion pushes the point away from the wall, towards the camera (−z), with the
+//! // magnitude of the closest pixel: v(0.2 m) = v_max / 2 for ρ = 0.4 m.
+//! let rep = out[0].repulsive_in_camera_m_s;
+//! assert!(rep[2] < 0.0 && (rep[2] + 0.25).abs() < 1e-3);
 //! # Ok::<(), ca_depth::DepthError>(())
 //! ```
 #![warn(missing_docs)]
+// `!(x > y)` is deliberate throughout the crate: unlike `x <= y` it is also true for NaN,
+// which must be rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod camera;
 mod error;
 mod frame;
 mod geometry;
+mod kernel;
+mod moving;
+mod self_filter;
 
 pub use camera::{Camera, CameraIntrinsics, PixelWindow};
 pub use error::DepthError;
 pub use frame::DepthFrame;
 pub use geometry::{Capsule, Primitive, Sphere};
+pub use kernel::{
+    repulsive_magnitude, ControlSphere, DistanceKernel, PointDistance, RepulsionParams,
+    NEAR_LIMIT_M,
+};
+pub use moving::{rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams};
+pub use self_filter::SelfFilter;

@@ -1,0 +1,466 @@
+//! The depth-space distance kernel and repulsive vectors (SPEC §3, paper §III).
+//!
+//! For a control sphere (centre P, radius r) and an obstacle pixel O = (u, v, d_O):
+//! d_eff = max(d_O, d_P); O′ = back-project(u, v, d_eff); D = O′ − P; dist = ‖D‖ − r.
+//! Only pixels with dist < ρ count. The kernel scans, row by row, the exact span of pixels
+//! whose viewing ray meets the ball of radius r + ρ around P (see [`row_span`]); a pixel
+//! outside it has every point of its ray farther than r + ρ from P, so it cannot be in
+//! range whatever its depth.
+//!
+//! Inner loop: contiguous `f32` rows processed in lanes of [`LANES`] pixels with selects
+//! instead of branches, so the compiler emits SIMD code; a lane block whose pixels are all
+//! out of range skips the weight computation (one well-predicted branch per block).
+
+use rayon::prelude::*;
+
+use crate::camera::Camera;
+use crate::error::DepthError;
+use crate::geometry::sphere_extent;
+
+/// Pixels processed together in the inner loop (one or two SIMD registers).
+const LANES: usize = 8;
+
+/// When the ball of radius r + ρ reaches this depth (metres, camera frame) the whole image
+/// is scanned.
+pub const NEAR_LIMIT_M: f64 = 0.05;
+
+/// Safety pad, metres, added to r + ρ when computing the scanned spans, so `f32`/`f64`
+/// rounding can never drop a pixel on the border.
+const SPAN_PAD_M: f64 = 1e-4;
+
+/// Repulsion parameters (SPEC §3, paper Fig. 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RepulsionParams {
+    /// Surveillance distance ρ from the sphere surface, metres.
+    pub rho_m: f32,
+    /// Steepness α of the magnitude function (dimensionless).
+    pub alpha: f32,
+    /// Maximum repulsive speed, m/s.
+    pub v_max_m_s: f32,
+}
+
+impl Default for RepulsionParams {
+    /// ρ = 0.4 m, α = 6, v_max = 0.5 m/s.
+    fn default() -> Self {
+        RepulsionParams {
+            rho_m: 0.4,
+            alpha: 6.0,
+            v_max_m_s: 0.5,
+        }
+    }
+}
+
+impl RepulsionParams {
+    fn validate(&self) -> Result<(), DepthError> {
+        let bad = |name: &'static str, value: f32| DepthError::InvalidParameter {
+            name,
+            value: f64::from(value),
+        };
+        if !(self.rho_m.is_finite() && self.rho_m > 0.0) {
+            return Err(bad("rho_m", self.rho_m));
+        }
+        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
+            return Err(bad("alpha", self.alpha));
+        }
+        if !(self.v_max_m_s.is_finite() && self.v_max_m_s >= 0.0) {
+            return Err(bad("v_max_m_s", self.v_max_m_s));
+        }
+        Ok(())
+    }
+}
+
+/// A control sphere in the camera optical frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlSphere {
+    /// Centre P, metres, camera optical frame.
+    pub center_in_camera_m: [f32; 3],
+    /// Radius r, metres.
+    pub radius_m: f32,
+}
+
+/// Result for one control sphere.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PointDistance {
+    /// Minimum surface distance ‖D‖ − r over the in-range pixels, metres (negative =
+    /// penetration); `None` when no valid pixel is within ρ.
+    pub min_distance_m: Option<f32>,
+    /// The closest obstacle point O′ (after the occlusion rule, i.e. at depth
+    /// max(d_O, d_P)), metres, camera frame; zero when `min_distance_m` is `None`.
+    pub closest_point_in_camera_m: [f32; 3],
+    /// Repulsive velocity, m/s, camera frame: direction from the weighted sum of the
+    /// in-range pixels, magnitude v(dist_min); zero when `min_distance_m` is `None`.
+    pub repulsive_in_camera_m_s: [f32; 3],
+    /// Number of valid pixels with dist < ρ.
+    pub pixels_in_range: u32,
+}
+
+/// Magnitude function of the paper (Fig. 1), m/s:
+/// v(d) = v_max / (1 + exp((d·2/ρ − 1)·α)), with d (metres) clamped at 0 (NaN counts as 0).
+pub fn repulsive_magnitude(distance_m: f32, params: &RepulsionParams) -> f32 {
+    let d = if distance_m > 0.0 { distance_m } else { 0.0 };
+    params.v_max_m_s / (1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp())
+}
+
+/// The distance kernel: validated camera and parameters; every call to
+/// [`DistanceKernel::compute`] is allocation-free.
+#[derive(Debug, Clone)]
+pub struct DistanceKernel {
+    camera: Camera,
+    params: RepulsionParams,
+    max_points: usize,
+}
+
+impl DistanceKernel {
+    /// Builds a kernel for `camera` and up to `max_points` control spheres per call.
+    pub fn new(
+        camera: &Camera,
+        params: RepulsionParams,
+        max_points: usize,
+    ) -> Result<DistanceKernel, DepthError> {
+        params.validate()?;
+        Ok(DistanceKernel {
+            camera: camera.clone(),
+            params,
+            max_points,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &RepulsionParams {
+        &self.params
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Computes `out[i]` for every `spheres[i]` (parallel over spheres with rayon).
+    ///
+    /// Errors (nothing is written): the frame size differs from the camera's, more spheres
+    /// than `max_points` or than `out` holds, a sphere with a non-finite centre or a negative
+    /// radius, or a centre at or behind the camera plane (z ≤ 0). No allocation.
+    pub fn compute(
+        &mut self,
+        frame: &DepthFrame,
+        spheres: &[ControlSphere],
+        out: &mut [PointDistance],
+    ) -> Result<(), DepthError> {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        if frame.width() != w || frame.height() != h {
+            return Err(DepthError::FrameSize {
+                frame_width: frame.width(),
+                frame_height: frame.height(),
+                camera_width: w,
+                camera_height: h,
+            });
+        }
+        if spheres.len() > self.max_points || spheres.len() > out.len() {
+            return Err(DepthError::PointCount {
+                count: spheres.len(),
+                max: self.max_points,
+                out_len: out.len(),
+            });
+        }
+        for (index, s) in spheres.iter().enumerate() {
+            let c = s.center_in_camera_m;
+            if !(c.iter().all(|x| x.is_finite()) && s.radius_m.is_finite() && s.radius_m >= 0.0) {
+                return Err(DepthError::InvalidPoint {
+                    index,
+                    radius_m: s.radius_m,
+                });
+            }
+            if c[2] <= 0.0 {
+                return Err(DepthError::PointBehindCamera { index, z_m: c[2] });
+            }
+        }
+        let this = &*self;
+        let depth = frame.depth_m();
+        out[..spheres.len()]
+            .par_iter_mut()
+            .zip(spheres.par_iter())
+            .for_each(|(o, s)| *o = this.distance_sphere_frame(depth, s));
+        Ok(())
+    }
+
+    /// The kernel for one sphere (validated) on a frame of the camera's size.
+    fn distance_sphere_frame(&self, depth: &[f32], s: &ControlSphere) -> PointDistance {
+        let (ray_x, ray_y) = self.camera.ray_factors();
+        let width = self.camera.width() as usize;
+        let p = s.center_in_camera_m;
+        let reach = f64::from(s.radius_m) + f64::from(self.params.rho_m);
+        let consts = Consts::new(p, s.radius_m, self.params.rho_m, self.params.alpha);
+        let mut acc = LaneAcc::new();
+        let p64 = [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
+        let Some((v0, v1)) = row_range(&self.camera, p64, reach + SPAN_PAD_M) else {
+            return PointDistance::default();
+        };
+        for (v, &yf) in ray_y.iter().enumerate().take(v1 + 1).skip(v0) {
+            let Some((u0, u1)) = row_span(&self.camera, p64, reach + SPAN_PAD_M, v) else {
+                continue;
+            };
+            let base = v * width;
+            let row = &depth[base + u0..=base + u1];
+            let xs = &ray_x[u0..=u1];
+            scan_row(&mut acc, row, xs, yf, (base + u0) as u32, &consts);
+        }
+        self.finish(depth, s, &acc)
+    }
+
+    /// Reduces the lane accumulators to the result.
+    fn finish(&self, depth: &[f32], s: &ControlSphere, acc: &LaneAcc) -> PointDistance {
+        let (ray_x, ray_y) = self.camera.ray_factors();
+        let width = self.camera.width() as usize;
+        let mut best = (f32::INFINITY, u32::MAX);
+        let mut count = 0u32;
+        let mut sum = [0.0f32; 3];
+        for l in 0..LANES {
+            let cand = (acc.min_d2[l], acc.min_idx[l]);
+            if cand.0 < best.0 || (cand.0 == best.0 && cand.1 < best.1) {
+                best = cand;
+            }
+            count += acc.count[l];
+            sum[0] += acc.sx[l];
+            sum[1] += acc.sy[l];
+            sum[2] += acc.sz[l];
+        }
+        if !(best.0 < f32::INFINITY) {
+            return PointDistance::default();
+        }
+        let idx = best.1 as usize;
+        let (u, v) = (idx % width, idx / width);
+        let p = s.center_in_camera_m;
+        let de = fmax(depth[idx], p[2]);
+        let o = [ray_x[u] * de, ray_y[v] * de, de];
+        let d = [o[0] - p[0], o[1] - p[1], o[2] - p[2]];
+        let norm_d = norm3(d);
+        let dist = norm_d - s.radius_m;
+        let norm_sum = norm3(sum);
+        let dir = if norm_sum > 1e-6 {
+            scale3(sum, 1.0 / norm_sum)
+        } else if norm_d > 0.0 {
+            scale3(d, -1.0 / norm_d)
+        } else {
+            // The obstacle point is the sphere centre itself: push towards the camera.
+            let np = norm3(p);
+            scale3(p, -1.0 / np)
+        };
+        let mag = repulsive_magnitude(dist, &self.params);
+        PointDistance {
+            min_distance_m: Some(dist),
+            closest_point_in_camera_m: o,
+            repulsive_in_camera_m_s: scale3(dir, mag),
+            pixels_in_range: count,
+        }
+    }
+}
+
+use crate::frame::DepthFrame;
+
+fn norm3(a: [f32; 3]) -> f32 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+fn scale3(a: [f32; 3], k: f32) -> [f32; 3] {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+
+/// max without NaN handling (compiles to one SIMD instruction).
+#[inline(always)]
+fn fmax(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// Rows (inclusive) whose rays can meet the ball of radius `reach` around `p` (camera frame,
+/// metres): the exact projected extent, or every row if the ball reaches the near limit.
+pub(crate) fn row_range(camera: &Camera, p: [f64; 3], reach: f64) -> Option<(usize, usize)> {
+    let center = nalgebra::Point3::new(p[0], p[1], p[2]);
+    let e = sphere_extent(camera, &center, reach, NEAR_LIMIT_M)?;
+    let h = f64::from(camera.height()) - 1.0;
+    let v0 = e.v_lo.ceil().max(0.0);
+    let v1 = e.v_hi.floor().min(h);
+    (v0 <= v1).then_some((v0 as usize, v1 as usize))
+}
+
+/// Columns (inclusive) of row `v` whose rays meet the ball of radius `reach` around `p`.
+///
+/// For the ray direction d = (x, y_v, 1) (y_v = (v − cy)/fy), the line distance from P is
+/// at most R iff (‖P‖² − R²)(x² + y_v² + 1) − (P·d)² ≤ 0, a quadratic a·x² + 2b·x + c ≤ 0
+/// with a = P_y² + P_z² − R² > 0 while the ball is in front of the near limit (then only
+/// the forward half of the line can meet it). Whole rows when the ball reaches the near limit.
+pub(crate) fn row_span(
+    camera: &Camera,
+    p: [f64; 3],
+    reach: f64,
+    v: usize,
+) -> Option<(usize, usize)> {
+    let k = camera.intrinsics();
+    let w_max = f64::from(k.width) - 1.0;
+    if p[2] - reach <= NEAR_LIMIT_M {
+        return Some((0, k.width as usize - 1));
+    }
+    let y = (v as f64 - k.cy) / k.fy;
+    let r2 = reach * reach;
+    let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+    let kk = p[1] * y + p[2];
+    let a = p[1] * p[1] + p[2] * p[2] - r2;
+    let b = -p[0] * kk;
+    let c = (p2 - r2) * (y * y + 1.0) - kk * kk;
+    let disc = b * b - a * c;
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let sq = disc.sqrt();
+    let x_lo = (-b - sq) / a;
+    let x_hi = (-b + sq) / a;
+    // Half a pixel of slack on each side against rounding; extra pixels are harmless.
+    let u0 = (k.fx * x_lo + k.cx - 0.5).ceil().max(0.0);
+    let u1 = (k.fx * x_hi + k.cx + 0.5).floor().min(w_max);
+    (u0 <= u1).then_some((u0 as usize, u1 as usize))
+}
+
+/// Per-sphere constants of the inner loop.
+#[derive(Debug, Clone, Copy)]
+struct Consts {
+    px: f32,
+    py: f32,
+    pz: f32,
+    r: f32,
+    reach2: f32,
+    /// e = dist·e_slope + e_offset is the exponent (2·dist/ρ − 1)·α, pre-multiplied by log2 e.
+    e_slope: f32,
+    e_offset: f32,
+}
+
+impl Consts {
+    fn new(p: [f32; 3], r: f32, rho: f32, alpha: f32) -> Consts {
+        let reach = r + rho;
+        Consts {
+            px: p[0],
+            py: p[1],
+            pz: p[2],
+            r,
+            reach2: reach * reach,
+            e_slope: 2.0 * alpha / rho * std::f32::consts::LOG2_E,
+            e_offset: -alpha * std::f32::consts::LOG2_E,
+        }
+    }
+}
+
+/// Per-lane running state; reduced once per sphere.
+#[derive(Debug, Clone, Copy)]
+struct LaneAcc {
+    min_d2: [f32; LANES],
+    min_idx: [u32; LANES],
+    sx: [f32; LANES],
+    sy: [f32; LANES],
+    sz: [f32; LANES],
+    count: [u32; LANES],
+}
+
+impl LaneAcc {
+    fn new() -> LaneAcc {
+        LaneAcc {
+            min_d2: [f32::INFINITY; LANES],
+            min_idx: [u32::MAX; LANES],
+            sx: [0.0; LANES],
+            sy: [0.0; LANES],
+            sz: [0.0; LANES],
+            count: [0; LANES],
+        }
+    }
+}
+
+/// 2^t for t in [−126, 126] (clamped), relative error < 2e-7; branch-free and vectorisable.
+#[inline(always)]
+fn exp2_approx(t: f32) -> f32 {
+    let t = fmax(-126.0, if t < 126.0 { t } else { 126.0 });
+    // (t + 126.5) > 0, so the truncating cast is floor: n = round(t).
+    let n = (t + 126.5) as i32 - 126;
+    let f = (t - n as f32) * std::f32::consts::LN_2; // |f| ≤ ln2/2
+    let p = 1.0
+        + f * (1.0
+            + f * (0.5
+                + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f * (1.0 / 720.0))))));
+    p * f32::from_bits(((n + 127) as u32) << 23)
+}
+
+/// Scans one row span: `row` and `xs` are the depths and x ray factors of consecutive
+/// pixels, the first at linear index `first_idx`; `yf` is the row's y ray factor.
+#[inline(always)]
+fn scan_row(acc: &mut LaneAcc, row: &[f32], xs: &[f32], yf: f32, first_idx: u32, k: &Consts) {
+    let mut idx = first_idx;
+    let mut rows = row.chunks_exact(LANES);
+    let mut xcs = xs.chunks_exact(LANES);
+    for (dch, xch) in (&mut rows).zip(&mut xcs) {
+        scan_block(acc, dch, xch, yf, idx, k);
+        idx += LANES as u32;
+    }
+    let (dr, xr) = (rows.remainder(), xcs.remainder());
+    if !dr.is_empty() {
+        let mut dpad = [0.0f32; LANES];
+        let mut xpad = [0.0f32; LANES];
+        dpad[..dr.len()].copy_from_slice(dr);
+        xpad[..xr.len()].copy_from_slice(xr);
+        // Padding pixels have depth 0 (invalid) and are never counted.
+        scan_block(acc, &dpad, &xpad, yf, idx, k);
+    }
+}
+
+/// One block of `LANES` pixels (slices of exactly that length).
+#[inline(always)]
+fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k: &Consts) {
+    let mut dx = [0.0f32; LANES];
+    let mut dy = [0.0f32; LANES];
+    let mut dz = [0.0f32; LANES];
+    let mut d2m = [f32::INFINITY; LANES];
+    let mut block_min = f32::INFINITY;
+    for l in 0..LANES {
+        let d = dch[l];
+        // False for NaN, ±inf, 0 and negative depths.
+        let valid = d > 0.0 && d < f32::INFINITY;
+        let d = if valid { d } else { 0.0 };
+        let de = fmax(d, k.pz); // the occlusion rule
+        dx[l] = xch[l] * de - k.px;
+        dy[l] = yf * de - k.py;
+        dz[l] = de - k.pz;
+        let d2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
+        d2m[l] = if valid & (d2 < k.reach2) {
+            d2
+        } else {
+            f32::INFINITY
+        };
+        block_min = if d2m[l] < block_min {
+            d2m[l]
+        } else {
+            block_min
+        };
+    }
+    if !(block_min < f32::INFINITY) {
+        return;
+    }
+    for l in 0..LANES {
+        let inr = d2m[l] < f32::INFINITY;
+        let d2 = if inr { d2m[l] } else { 1.0 };
+        let n = d2.sqrt();
+        let dist = fmax(n - k.r, 0.0);
+        let w = 1.0 / (1.0 + exp2_approx(dist * k.e_slope + k.e_offset));
+        // Unit direction −D/‖D‖ weighted by v(dist)/v_max; zero if D = 0 or out of range.
+        let wn = if inr & (n > 0.0) { w / n } else { 0.0 };
+        acc.sx[l] -= wn * dx[l];
+        acc.sy[l] -= wn * dy[l];
+        acc.sz[l] -= wn * dz[l];
+        acc.count[l] += u32::from(inr);
+        let better = d2m[l] < acc.min_d2[l];
+        acc.min_d2[l] = if better { d2m[l] } else { acc.min_d2[l] };
+        acc.min_idx[l] = if better {
+            idx + l as u32
+        } else {
+            acc.min_idx[l]
+        };
+    }
+}

@@ -1,0 +1,180 @@
+//! Moving obstacles (SPEC §3, paper §IV): the obstacle-velocity estimate and the rotation of
+//! the repulsive direction. World frame, `f64`.
+
+use nalgebra::{Point3, Vector3};
+
+/// Parameters of [`ObstacleVelocityEstimator`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleVelocityParams {
+    /// Time constant τ of the first-order low-pass on the finite-difference velocity,
+    /// seconds (0 = no filtering).
+    pub filter_time_constant_s: f64,
+    /// A closest point that moves farther than this between two frames (metres) is taken to
+    /// be a different obstacle: the estimate restarts.
+    pub jump_gate_m: f64,
+    /// A gap between frames longer than this (nanoseconds) restarts the estimate.
+    pub max_gap_ns: u64,
+}
+
+impl Default for ObstacleVelocityParams {
+    /// τ = 0.1 s, gate 0.15 m, gap 0.1 s (three Kinect frames at 30 Hz).
+    fn default() -> Self {
+        ObstacleVelocityParams {
+            filter_time_constant_s: 0.1,
+            jump_gate_m: 0.15,
+            max_gap_ns: 100_000_000,
+        }
+    }
+}
+
+/// Velocity of the closest obstacle point of one control point, from the time variation of
+/// that point across frames: finite difference, then a first-order low-pass with gain
+/// β = Δt/(τ + Δt). Allocation-free.
+#[derive(Debug, Clone)]
+pub struct ObstacleVelocityEstimator {
+    params: ObstacleVelocityParams,
+    last: Option<(u64, Point3<f64>)>,
+    velocity: Option<Vector3<f64>>,
+}
+
+impl ObstacleVelocityEstimator {
+    /// A fresh estimator (no estimate until two consistent samples arrived).
+    pub fn new(params: ObstacleVelocityParams) -> ObstacleVelocityEstimator {
+        ObstacleVelocityEstimator {
+            params,
+            last: None,
+            velocity: None,
+        }
+    }
+
+    /// Forgets all history.
+    pub fn reset(&mut self) {
+        self.last = None;
+        self.velocity = None;
+    }
+
+    /// The current estimate, m/s, world frame.
+    pub fn velocity(&self) -> Option<Vector3<f64>> {
+        self.velocity
+    }
+
+    /// Feeds the closest obstacle point (metres, world frame) of the frame captured at
+    /// `stamp_ns` and returns the velocity estimate, m/s, world frame.
+    ///
+    /// `None` (and a restart) when there is no closest point, the point is not finite, the
+    /// gap since the last frame exceeds `max_gap_ns`, or the point jumped farther than
+    /// `jump_gate_m`; `None` also on the first sample after a restart. A stamp that does not
+    /// advance is ignored (the previous estimate is returned).
+    pub fn update(
+        &mut self,
+        stamp_ns: u64,
+        closest_point_in_world: Option<&Point3<f64>>,
+    ) -> Option<Vector3<f64>> {
+        let Some(p) = closest_point_in_world.filter(|p| p.coords.iter().all(|x| x.is_finite()))
+        else {
+            self.reset();
+            return None;
+        };
+        let Some((t_last, p_last)) = self.last else {
+            self.last = Some((stamp_ns, *p));
+            return None;
+        };
+        if stamp_ns <= t_last {
+            return self.velocity;
+        }
+        let gap_ns = stamp_ns - t_last;
+        if gap_ns > self.params.max_gap_ns || (p - p_last).norm() > self.params.jump_gate_m {
+            self.reset();
+            self.last = Some((stamp_ns, *p));
+            return None;
+        }
+        let dt_s = gap_ns as f64 * 1e-9;
+        let raw = (p - p_last) / dt_s;
+        let tau = self.params.filter_time_constant_s.max(0.0);
+        let beta = dt_s / (tau + dt_s);
+        let v = match self.velocity {
+            Some(v) => v + (raw - v) * beta,
+            None => raw,
+        };
+        self.last = Some((stamp_ns, *p));
+        self.velocity = Some(v);
+        self.velocity
+    }
+}
+
+/// Rotates the repulsive vector away from an approaching obstacle (paper §IV).
+///
+/// With r̂ = repulsive/‖repulsive‖ and ô = v_O/‖v_O‖: if the obstacle approaches (ô·r̂ > 0),
+/// r̂ is turned in the plane of r̂ and ô towards n̂ = normalise(r̂ − (r̂·ô)ô) by the fraction
+/// s = min(‖v_O‖ / robot_max_speed_m_s, 1) of the angle between r̂ and n̂; at s = 1 the
+/// result is orthogonal to v_O. Head-on (r̂ ∥ ô), n̂ is, in order of preference: the part
+/// of `robot_point_velocity` orthogonal to ô, world up (+z) made orthogonal to ô, world +x
+/// or +y made orthogonal to ô. The magnitude is unchanged. A receding or zero or
+/// non-finite obstacle velocity, or a zero repulsive vector, returns `repulsive` unchanged.
+/// Units: repulsive and robot velocities m/s, world frame; obstacle velocity m/s, world.
+pub fn rotate_repulsive(
+    repulsive: &Vector3<f64>,
+    obstacle_velocity: &Vector3<f64>,
+    robot_max_speed_m_s: f64,
+    robot_point_velocity: &Vector3<f64>,
+) -> Vector3<f64> {
+    let mag = repulsive.norm();
+    let speed_o = obstacle_velocity.norm();
+    if !(mag > 0.0 && mag.is_finite() && speed_o > 0.0 && speed_o.is_finite()) {
+        return *repulsive;
+    }
+    let r_hat = repulsive / mag;
+    let o_hat = obstacle_velocity / speed_o;
+    let c = r_hat.dot(&o_hat);
+    if c <= 0.0 {
+        return *repulsive;
+    }
+    let n_raw = r_hat - o_hat * c;
+    let n_len = n_raw.norm();
+    const HEAD_ON_TOL: f64 = 1e-9;
+    let n_hat = if n_len > HEAD_ON_TOL {
+        n_raw / n_len
+    } else {
+        head_on_normal(&o_hat, robot_point_velocity)
+    };
+    // r̂ = sin θ·ô + cos θ·n̂ with θ the angle from n̂ to r̂; the rotated direction keeps
+    // the angle (1 − s)·θ from n̂.
+    let theta = c.atan2(n_len.min(1.0));
+    let s = if robot_max_speed_m_s > 0.0 {
+        (speed_o / robot_max_speed_m_s).min(1.0)
+    } else {
+        1.0
+    };
+    if s >= 1.0 {
+        return n_hat * mag;
+    }
+    let phi = (1.0 - s) * theta;
+    (n_hat * phi.cos() + o_hat * phi.sin()) * mag
+}
+
+/// A unit vector orthogonal to `o_hat`, chosen deterministically (see [`rotate_repulsive`]).
+fn head_on_normal(o_hat: &Vector3<f64>, robot_point_velocity: &Vector3<f64>) -> Vector3<f64> {
+    let candidates = [
+        *robot_point_velocity,
+        Vector3::z(),
+        Vector3::x(),
+        Vector3::y(),
+    ];
+    for cand in candidates {
+        if !cand.iter().all(|x| x.is_finite()) {
+            continue;
+        }
+        let perp = cand - o_hat * cand.dot(o_hat);
+        let len = perp.norm();
+        // Accept only a well-conditioned component (≥ 10 % of a unit vector for the fixed
+        // axes; any non-negligible part of the robot's own velocity).
+        if len > 1e-6 && len >= 0.1 * cand.norm().min(1.0) {
+            let n = perp / len;
+            // Re-orthogonalise once for exactness.
+            let n = n - o_hat * n.dot(o_hat);
+            return n / n.norm();
+        }
+    }
+    // Unreachable for a unit o_hat (x, y and z cannot all be near-parallel to it).
+    Vector3::x()
+}
