@@ -1,1 +1,120 @@
-//! ca-record (work in progress).
+//! Session recording and replay input for `ca`: MCAP files with the ROS 2 profile (SPEC §8).
+//!
+//! # Files
+//! Profile `ros2`; every schema is `ros2msg` text with its dependencies (each after 80 `=`
+//! and `MSG: pkg/Type`); every message is `cdr` (little-endian, 4-byte encapsulation header,
+//! values aligned to their size from after the header); every channel carries rosbag2's
+//! `offered_qos_profiles` metadata. Chunks are zstd-compressed on the writer thread and
+//! closed at [`RecorderConfig::chunk_size_bytes`] or every
+//! [`RecorderConfig::chunk_interval_ns`] of log time, so a killed process leaves a readable
+//! prefix. Log time = publish time = the record's `stamp_ns` (injected clock), and nothing
+//! in the file comes from the wall clock: the same records give the same bytes.
+//!
+//! | topic | type | record |
+//! |---|---|---|
+//! | `/camera/depth/image_raw` | `sensor_msgs/msg/Image` `16UC1` mm | [`Record::DepthImage`] |
+//! | `/camera/depth/camera_info` | `sensor_msgs/msg/CameraInfo` | [`Record::CameraInfo`] |
+//! | `/joint_states` | `sensor_msgs/msg/JointState` (measured) | [`Record::JointState`] |
+//! | `/ca/joint_command` | `sensor_msgs/msg/JointState` (command) | [`Record::JointState`] |
+//! | `/tf`, `/tf_static` | `tf2_msgs/msg/TFMessage` | [`Record::Tf`] |
+//! | `/ca/markers` | `visualization_msgs/msg/MarkerArray` | [`Record::Markers`] |
+//! | `/ca/distances` | `ca_msgs/msg/ControlPointDistances` | [`Record::Distances`] |
+//! | `/sim/ground_truth` | `ca_msgs/msg/GroundTruth` | [`Record::GroundTruth`] |
+//! | `/ca/faults` | `ca_msgs/msg/Fault` | [`Record::Fault`] |
+//! | `/ca/self_filter/mask` | `sensor_msgs/msg/Image` `mono8`, 255 = robot | [`Record::Mask`] |
+//!
+//! Our custom messages (the schema text in the file is the definition):
+//! ```text
+//! # ca_msgs/msg/ControlPointDistances
+//! std_msgs/Header header                 # stamp = depth frame capture time, frame_id = world
+//! ca_msgs/ControlPointDistance[] points
+//! # ca_msgs/ControlPointDistance (world = robot base frame, metres)
+//! string name
+//! float64 min_distance_m                 # NaN when no obstacle pixel within rho
+//! geometry_msgs/Point closest_point_in_world          # m
+//! geometry_msgs/Vector3 repulsive_in_world            # m/s
+//! geometry_msgs/Vector3 obstacle_velocity_in_world    # m/s, zero when unknown
+//! uint32 pixels_in_range
+//! # ca_msgs/msg/GroundTruth (m; negative = penetration; NaN = obstacle absent)
+//! std_msgs/Header header
+//! float64 human_m
+//! float64 ball_m
+//! float64 table_m
+//! float64 floor_m
+//! bool collision
+//! # ca_msgs/msg/Fault
+//! std_msgs/Header header
+//! string kind
+//! string message
+//! bool active
+//! ```
+//!
+//! # Writing
+//! [`Recorder::start`] creates the file and spawns the thread `ca-recorder`; producers hold
+//! a [`RecordSender`] whose [`RecordSender::try_send`] never blocks: when the bounded queue
+//! is full the record is dropped and counted ([`Recorder::dropped`]). Joint states are
+//! `Copy` arrays (`[f64; 7]`), names are fixed in the config, so the 1 kHz loop sends
+//! without allocating; images and distances carry a `Vec` per frame.
+//!
+//! # Reading
+//! [`SessionReader`] delivers depth (as `f32` metres), camera info, joint states and
+//! distances in log-time order from our files or any ROS 2 MCAP bag. Errors: an empty
+//! file, a non-MCAP file, a missing named topic → `Err` from `open`; a truncated or
+//! corrupt file → the readable prefix, then one [`RecordError::Corrupt`] naming the file
+//! and the byte offset; a message that does not decode → one `Err` item, reading goes on.
+//! Nothing panics on file data.
+//!
+//! ```
+//! use ca_record::{
+//!     CameraInfoRecord, DepthImageRecord, InputMessage, Record, Recorder, RecorderConfig,
+//!     SessionReader, TopicSelection,
+//! };
+//! # fn main() -> Result<(), ca_record::RecordError> {
+//! let dir = tempfile::tempdir().map_err(|e| ca_record::RecordError::Io { path: "tmp".into(), source: e })?;
+//! let path = dir.path().join("session.mcap");
+//! let recorder = Recorder::start(RecorderConfig::new(&path))?;
+//! let tx = recorder.sender();
+//! tx.try_send(Record::CameraInfo(CameraInfoRecord {
+//!     stamp_ns: 0, width: 2, height: 1, fx: 575.8, fy: 575.8, cx: 0.5, cy: 0.0,
+//! }));
+//! tx.try_send(Record::DepthImage(DepthImageRecord {
+//!     stamp_ns: 33_000_000, width: 2, height: 1, mm: vec![1500, 0],
+//! }));
+//! let stats = recorder.finish()?;
+//! assert_eq!((stats.messages_written, stats.dropped), (2, 0));
+//!
+//! let mut depth = Vec::new();
+//! for message in SessionReader::open(&path, &TopicSelection::default())? {
+//!     if let InputMessage::Depth(frame) = message? {
+//!         depth = frame.depth_m;
+//!     }
+//! }
+//! assert_eq!(depth, vec![1500.0 * 1e-3, 0.0]); // f32 metres, 0 = invalid
+//! # Ok(())
+//! # }
+//! ```
+#![warn(missing_docs)]
+
+mod cdr;
+mod decode;
+mod error;
+mod msgs;
+mod reader;
+mod schema;
+mod writer;
+
+pub use decode::{
+    CameraInfoInput, DepthEncoding, DepthInput, DistancesInput, InputMessage, JointStateInput,
+};
+pub use error::RecordError;
+pub use msgs::{
+    CameraInfoRecord, ControlPointDistance, DepthImageRecord, DistancesRecord, FaultRecord,
+    GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord, MarkersRecord,
+    MaskRecord, Record, TfRecord, TransformRecord,
+};
+pub use reader::{ResolvedTopics, SessionReader, TopicSelection};
+pub use schema::{
+    TOPIC_CAMERA_INFO, TOPIC_DEPTH, TOPIC_DISTANCES, TOPIC_FAULTS, TOPIC_GROUND_TRUTH,
+    TOPIC_JOINT_COMMAND, TOPIC_JOINT_STATES, TOPIC_MARKERS, TOPIC_MASK, TOPIC_TF, TOPIC_TF_STATIC,
+};
+pub use writer::{RecordSender, RecordStats, Recorder, RecorderConfig, SendStatus};

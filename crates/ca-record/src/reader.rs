@@ -1,0 +1,457 @@
+//! Reading sessions (ours or any ROS 2 MCAP bag) in log-time order.
+//!
+//! Two passes over the file, both streaming (memory ∝ one chunk, not the file): the first
+//! reads channels and the log time of every selected message, resolves topics by type and
+//! computes the log-time order; the second decodes and delivers messages in that order,
+//! holding back only those that arrive ahead of their turn (a few, for our files).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+use mcap::sans_io::{LinearReaderOptions, MessageReadEvent, MessageReader};
+use mcap::{McapError, Message};
+
+use crate::decode::{self, DecodeFault, InputMessage};
+use crate::error::RecordError;
+use crate::msgs::JointTopic;
+use crate::schema::{self, normalise_type};
+
+/// Which topics to read. `None` = find by type (see [`SessionReader::open`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TopicSelection {
+    /// `sensor_msgs/msg/Image` depth topic (16UC1/mono16 mm or 32FC1 m).
+    pub depth: Option<String>,
+    /// `sensor_msgs/msg/CameraInfo` topic.
+    pub camera_info: Option<String>,
+    /// Measured `sensor_msgs/msg/JointState` topic.
+    pub joint_states: Option<String>,
+    /// Commanded `sensor_msgs/msg/JointState` topic (default: `/ca/joint_command` if present).
+    pub joint_command: Option<String>,
+    /// `ca_msgs/msg/ControlPointDistances` topic.
+    pub distances: Option<String>,
+}
+
+/// The topics actually read (after resolution by type); `None` = not in the file.
+pub type ResolvedTopics = TopicSelection;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Depth,
+    CameraInfo,
+    Joint(JointTopic),
+    Distances,
+}
+
+#[derive(Debug)]
+struct ChannelInfo {
+    topic: String,
+    type_name: String,
+    first_image_encoding: Option<String>,
+}
+
+/// A byte source feeding mcap's sans-io reader, counting the bytes consumed.
+struct Feed {
+    file: File,
+    reader: MessageReader,
+    consumed: u64,
+}
+
+const RECORD_LIMIT_BYTES: usize = 1 << 30;
+
+impl Feed {
+    fn open(path: &Path) -> Result<Feed, RecordError> {
+        let io_err = |source| RecordError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut file = File::open(path).map_err(io_err)?;
+        let mut magic = [0u8; 8];
+        let mut n = 0;
+        while n < magic.len() {
+            match file.read(&mut magic[n..]).map_err(io_err)? {
+                0 => break,
+                k => n += k,
+            }
+        }
+        if n == 0 {
+            return Err(RecordError::Empty {
+                path: path.to_path_buf(),
+            });
+        }
+        if magic[..n] != mcap::MAGIC[..n.min(8)] || n < 8 {
+            return Err(RecordError::NotMcap {
+                path: path.to_path_buf(),
+            });
+        }
+        // Start over so the data-section CRC covers the magic too.
+        file.seek(SeekFrom::Start(0)).map_err(io_err)?;
+        let options = LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true)
+            .with_record_length_limit(RECORD_LIMIT_BYTES);
+        Ok(Feed {
+            file,
+            reader: MessageReader::new_with_options(options),
+            consumed: 0,
+        })
+    }
+
+    /// The next message, an error, or `None` at a clean end.
+    fn next(&mut self) -> Option<Result<Message<'static>, McapError>> {
+        loop {
+            match self.reader.next_event()? {
+                Ok(MessageReadEvent::ReadRequest(need)) => {
+                    let buf = self.reader.insert(need);
+                    let n = loop {
+                        match self.file.read(buf) {
+                            Ok(n) => break n,
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                            Err(e) => return Some(Err(e.into())),
+                        }
+                    };
+                    self.consumed += n as u64;
+                    self.reader.notify_read(n);
+                }
+                Ok(MessageReadEvent::Message(m)) => return Some(Ok(m)),
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+}
+
+/// Iterates depth frames, camera info, joint states and distances in log-time order
+/// (ties in file order). See the crate docs for the error policy.
+pub struct SessionReader {
+    path: PathBuf,
+    feed: Feed,
+    roles: BTreeMap<u16, Role>,
+    topics: ResolvedTopics,
+    /// Rank (position in log-time order) of the k-th selected message in file order.
+    ranks: Vec<u32>,
+    seen: usize,
+    next_rank: u32,
+    pending: BTreeMap<u32, Result<InputMessage, RecordError>>,
+    tail_error: Option<RecordError>,
+    done: bool,
+}
+
+impl std::fmt::Debug for SessionReader {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SessionReader")
+            .field("path", &self.path)
+            .field("topics", &self.topics)
+            .field("messages", &self.ranks.len())
+            .finish()
+    }
+}
+
+impl SessionReader {
+    /// Opens `path` (an `.mcap` file, or a rosbag2 directory holding one). Topics not given
+    /// in `selection` are found by type: depth = the first `sensor_msgs/msg/Image` channel
+    /// whose first message is 16UC1/mono16/32FC1 (a topic containing `depth` preferred, our
+    /// mask topic excluded); camera info = a `CameraInfo` channel next to the depth topic,
+    /// else the first; joint states = `/joint_states` or the first other `JointState`
+    /// channel; joint command = `/ca/joint_command`; distances = the first
+    /// `ca_msgs/msg/ControlPointDistances` channel.
+    ///
+    /// Errors: empty file, not MCAP, a named topic missing or of the wrong type, or a
+    /// corrupt file with nothing readable. A file corrupt after some messages opens; the
+    /// iterator delivers the readable prefix and then one [`RecordError::Corrupt`].
+    pub fn open(path: &Path, selection: &TopicSelection) -> Result<SessionReader, RecordError> {
+        let path = resolve_bag_path(path)?;
+        let (channels, messages, scan_error) = scan(&path)?;
+        let (roles, topics) = resolve(&path, &channels, selection)?;
+        let selected: Vec<u64> = messages
+            .iter()
+            .filter(|(c, _)| roles.contains_key(c))
+            .map(|&(_, t)| t)
+            .collect();
+        let tail_error = scan_error.map(|(offset, source)| RecordError::Corrupt {
+            path: path.clone(),
+            offset,
+            messages_before: selected.len() as u64,
+            source,
+        });
+        if selected.is_empty() {
+            if let Some(e) = tail_error {
+                return Err(e);
+            }
+        }
+        let mut order: Vec<usize> = (0..selected.len()).collect();
+        order.sort_by_key(|&i| selected[i]); // stable: ties keep file order
+        let mut ranks = vec![0u32; selected.len()];
+        for (rank, &i) in order.iter().enumerate() {
+            ranks[i] = rank as u32;
+        }
+        let feed = Feed::open(&path)?;
+        Ok(SessionReader {
+            path,
+            feed,
+            roles,
+            topics,
+            ranks,
+            seen: 0,
+            next_rank: 0,
+            pending: BTreeMap::new(),
+            tail_error,
+            done: false,
+        })
+    }
+
+    /// The topics being read.
+    pub fn topics(&self) -> &ResolvedTopics {
+        &self.topics
+    }
+
+    /// The file being read.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Number of selected messages that will be delivered (before any corruption).
+    pub fn message_count(&self) -> usize {
+        self.ranks.len()
+    }
+
+    fn decode(&self, role: Role, m: &Message<'_>) -> Result<InputMessage, RecordError> {
+        let t = m.log_time;
+        let result = match role {
+            Role::Depth => decode::depth(&m.data, t).map(InputMessage::Depth),
+            Role::CameraInfo => decode::camera_info(&m.data, t)
+                .map(InputMessage::CameraInfo)
+                .map_err(DecodeFault::Cdr),
+            Role::Joint(j) => decode::joint_state(&m.data, t, j)
+                .map(InputMessage::JointState)
+                .map_err(DecodeFault::Cdr),
+            Role::Distances => decode::distances(&m.data, t)
+                .map(InputMessage::Distances)
+                .map_err(DecodeFault::Cdr),
+        };
+        result.map_err(|fault| match fault {
+            DecodeFault::Cdr(f) => RecordError::Decode {
+                path: self.path.clone(),
+                topic: m.channel.topic.clone(),
+                log_time_ns: t,
+                offset: f.offset,
+                what: f.what,
+            },
+            DecodeFault::Encoding(encoding) => RecordError::UnsupportedEncoding {
+                path: self.path.clone(),
+                topic: m.channel.topic.clone(),
+                encoding,
+            },
+        })
+    }
+}
+
+impl Iterator for SessionReader {
+    type Item = Result<InputMessage, RecordError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(item) = self.pending.remove(&self.next_rank) {
+                self.next_rank += 1;
+                return Some(item);
+            }
+            if self.done || self.seen >= self.ranks.len() {
+                self.done = true;
+                // Everything before the corruption was delivered; report it once.
+                return self.tail_error.take().map(Err);
+            }
+            match self.feed.next() {
+                Some(Ok(m)) => {
+                    let Some(&role) = self.roles.get(&m.channel.id) else {
+                        continue;
+                    };
+                    let rank = self.ranks[self.seen];
+                    self.seen += 1;
+                    let item = self.decode(role, &m);
+                    self.pending.insert(rank, item);
+                }
+                // The first pass saw the same bytes; a change means the file changed under us.
+                Some(Err(source)) => {
+                    self.done = true;
+                    self.pending.clear();
+                    return Some(Err(RecordError::Corrupt {
+                        path: self.path.clone(),
+                        offset: self.feed.consumed,
+                        messages_before: u64::from(self.next_rank),
+                        source,
+                    }));
+                }
+                None => {
+                    self.done = true;
+                    self.pending.clear();
+                    return self.tail_error.take().map(Err);
+                }
+            }
+        }
+    }
+}
+
+/// A rosbag2 directory → the single `.mcap` inside (first in name order).
+fn resolve_bag_path(path: &Path) -> Result<PathBuf, RecordError> {
+    if !path.is_dir() {
+        return Ok(path.to_path_buf());
+    }
+    let io_err = |source| RecordError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+        .map_err(io_err)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    files.sort();
+    files.into_iter().next().ok_or_else(|| RecordError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::NotFound, "no .mcap file in directory"),
+    })
+}
+
+type Scan = (
+    BTreeMap<u16, ChannelInfo>,
+    Vec<(u16, u64)>,
+    Option<(u64, McapError)>,
+);
+
+/// Pass 1: channels, (channel, log time) of messages of interesting types, first error.
+fn scan(path: &Path) -> Result<Scan, RecordError> {
+    let mut feed = Feed::open(path)?;
+    let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
+    let mut messages = Vec::new();
+    let interesting = [
+        schema::IMAGE,
+        schema::CAMERA_INFO,
+        schema::JOINT_STATE,
+        schema::DISTANCES,
+    ];
+    while let Some(next) = feed.next() {
+        let m = match next {
+            Ok(m) => m,
+            Err(e) => return Ok((channels, messages, Some((feed.consumed, e)))),
+        };
+        let id = m.channel.id;
+        let info = channels.entry(id).or_insert_with(|| ChannelInfo {
+            topic: m.channel.topic.clone(),
+            type_name: m
+                .channel
+                .schema
+                .as_ref()
+                .map(|s| normalise_type(&s.name))
+                .unwrap_or_default(),
+            first_image_encoding: None,
+        });
+        if !interesting.contains(&info.type_name.as_str()) || m.channel.message_encoding != "cdr" {
+            continue;
+        }
+        if info.type_name == schema::IMAGE && info.first_image_encoding.is_none() {
+            info.first_image_encoding = decode::image_encoding(&m.data);
+        }
+        messages.push((id, m.log_time));
+    }
+    Ok((channels, messages, None))
+}
+
+fn resolve(
+    path: &Path,
+    channels: &BTreeMap<u16, ChannelInfo>,
+    sel: &TopicSelection,
+) -> Result<(BTreeMap<u16, Role>, ResolvedTopics), RecordError> {
+    let of_type = |t: &'static str| channels.iter().filter(move |(_, c)| c.type_name == t);
+    let named = |topic: &Option<String>, t: &'static str| -> Result<Option<u16>, RecordError> {
+        let Some(topic) = topic else { return Ok(None) };
+        of_type(t)
+            .find(|(_, c)| &c.topic == topic)
+            .map(|(&id, _)| Some(id))
+            .ok_or_else(|| RecordError::MissingTopic {
+                path: path.to_path_buf(),
+                topic: topic.clone(),
+                expected_type: t,
+            })
+    };
+    let depth = match named(&sel.depth, schema::IMAGE)? {
+        Some(id) => Some(id),
+        None => {
+            let candidates: Vec<(&u16, &ChannelInfo)> = of_type(schema::IMAGE)
+                .filter(|(_, c)| c.topic != schema::TOPIC_MASK)
+                .filter(|(_, c)| {
+                    c.first_image_encoding
+                        .as_deref()
+                        .and_then(decode::DepthEncoding::from_ros)
+                        .is_some()
+                })
+                .collect();
+            candidates
+                .iter()
+                .find(|(_, c)| c.topic.contains("depth"))
+                .or(candidates.first())
+                .map(|(&id, _)| id)
+        }
+    };
+    let depth_ns = depth
+        .and_then(|id| channels.get(&id))
+        .map(|c| parent(&c.topic).to_string());
+    let camera_info = match named(&sel.camera_info, schema::CAMERA_INFO)? {
+        Some(id) => Some(id),
+        None => {
+            let all: Vec<_> = of_type(schema::CAMERA_INFO).collect();
+            all.iter()
+                .find(|(_, c)| Some(parent(&c.topic)) == depth_ns.as_deref())
+                .or(all.iter().find(|(_, c)| c.topic.contains("depth")))
+                .or(all.first())
+                .map(|(&id, _)| id)
+        }
+    };
+    let command = match named(&sel.joint_command, schema::JOINT_STATE)? {
+        Some(id) => Some(id),
+        None => of_type(schema::JOINT_STATE)
+            .find(|(_, c)| c.topic == schema::TOPIC_JOINT_COMMAND)
+            .map(|(&id, _)| id),
+    };
+    let measured = match named(&sel.joint_states, schema::JOINT_STATE)? {
+        Some(id) => Some(id),
+        None => {
+            let all: Vec<_> = of_type(schema::JOINT_STATE)
+                .filter(|(&id, _)| Some(id) != command)
+                .collect();
+            all.iter()
+                .find(|(_, c)| c.topic == schema::TOPIC_JOINT_STATES)
+                .or(all.first())
+                .map(|(&id, _)| id)
+        }
+    };
+    let distances = match named(&sel.distances, schema::DISTANCES)? {
+        Some(id) => Some(id),
+        None => of_type(schema::DISTANCES).next().map(|(&id, _)| id),
+    };
+    let mut roles = BTreeMap::new();
+    let topic = |id: Option<u16>| id.and_then(|id| channels.get(&id)).map(|c| c.topic.clone());
+    for (id, role) in [
+        (depth, Role::Depth),
+        (camera_info, Role::CameraInfo),
+        (measured, Role::Joint(JointTopic::Measured)),
+        (command, Role::Joint(JointTopic::Command)),
+        (distances, Role::Distances),
+    ] {
+        if let Some(id) = id {
+            roles.insert(id, role);
+        }
+    }
+    let topics = TopicSelection {
+        depth: topic(depth),
+        camera_info: topic(camera_info),
+        joint_states: topic(measured),
+        joint_command: topic(command),
+        distances: topic(distances),
+    };
+    Ok((roles, topics))
+}
+
+fn parent(topic: &str) -> &str {
+    topic.rsplit_once('/').map_or("", |(p, _)| p)
+}

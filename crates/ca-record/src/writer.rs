@@ -1,0 +1,343 @@
+//! The recorder: a named writer thread behind a bounded crossbeam channel.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use crossbeam_channel::{Receiver, Sender, TrySendError};
+use mcap::records::MessageHeader;
+
+use crate::error::RecordError;
+use crate::msgs::{encode, JointTopic, Names, Record};
+use crate::schema::{self, definition, qos_yaml};
+
+/// Recorder settings. [`RecorderConfig::new`] gives the defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecorderConfig {
+    /// Output file (created or truncated).
+    pub path: PathBuf,
+    /// Records the queue holds before producers start dropping (default 4096).
+    pub queue_capacity: usize,
+    /// Uncompressed chunk size that closes a chunk, bytes (default 4 MiB).
+    pub chunk_size_bytes: u64,
+    /// Log-time span that also closes a chunk, ns (default 1 s): a killed process loses at
+    /// most this much (or one chunk size) of data.
+    pub chunk_interval_ns: u64,
+    /// zstd level; `0` writes uncompressed chunks (default 1: fast, ~3× on depth).
+    pub compression_level: u32,
+    /// Frame id of the world (robot base) frame (default `world`).
+    pub world_frame: String,
+    /// Frame id of depth images, mask and camera info (default `camera_depth_optical_frame`).
+    pub camera_frame: String,
+    /// Joint names for both joint-state topics (default `lwr_joint_1` … `lwr_joint_7`).
+    pub joint_names: [String; 7],
+    /// Names of the control points, index = position in [`crate::DistancesRecord::points`].
+    pub control_point_names: Vec<String>,
+}
+
+impl RecorderConfig {
+    /// Defaults for a recording at `path`.
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        Self {
+            path: path.into(),
+            queue_capacity: 4096,
+            chunk_size_bytes: 4 << 20,
+            chunk_interval_ns: 1_000_000_000,
+            compression_level: 1,
+            world_frame: "world".into(),
+            camera_frame: "camera_depth_optical_frame".into(),
+            joint_names: std::array::from_fn(|i| format!("lwr_joint_{}", i + 1)),
+            control_point_names: Vec::new(),
+        }
+    }
+}
+
+/// What a recording wrote, returned by [`Recorder::finish`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RecordStats {
+    /// Messages written to the file.
+    pub messages_written: u64,
+    /// Records dropped because the queue was full or the recorder had stopped.
+    pub dropped: u64,
+    /// File size, bytes.
+    pub file_bytes: u64,
+}
+
+/// Result of [`RecordSender::try_send`]; a drop is already counted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SendStatus {
+    /// The record is queued for writing.
+    Queued,
+    /// The queue was full (or the recorder has finished); the record was dropped and counted.
+    Dropped,
+}
+
+enum Envelope {
+    Record(Record),
+    Finish,
+}
+
+/// A cheap, cloneable handle for producers. `try_send` never blocks and never allocates.
+#[derive(Clone)]
+pub struct RecordSender {
+    tx: Sender<Envelope>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl std::fmt::Debug for RecordSender {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordSender")
+            .field("queued", &self.tx.len())
+            .finish()
+    }
+}
+
+impl RecordSender {
+    /// Queues `record`, or drops and counts it when the queue is full. Never blocks.
+    pub fn try_send(&self, record: Record) -> SendStatus {
+        match self.tx.try_send(Envelope::Record(record)) {
+            Ok(()) => SendStatus::Queued,
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                SendStatus::Dropped
+            }
+        }
+    }
+
+    /// Records dropped so far by all senders of this recorder.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// Owns the writer thread. Finish it with [`Recorder::finish`]; dropping it also finishes
+/// the file (errors are then logged with `tracing`).
+pub struct Recorder {
+    sender: RecordSender,
+    handle: Option<JoinHandle<Result<RecordStats, RecordError>>>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("dropped", &self.dropped())
+            .finish()
+    }
+}
+
+/// Channel slots, in the fixed order they are registered (deterministic channel ids).
+const CHANNELS: [(&str, &str, bool); 11] = [
+    (schema::TOPIC_DEPTH, schema::IMAGE, false),
+    (schema::TOPIC_CAMERA_INFO, schema::CAMERA_INFO, false),
+    (schema::TOPIC_JOINT_STATES, schema::JOINT_STATE, false),
+    (schema::TOPIC_JOINT_COMMAND, schema::JOINT_STATE, false),
+    (schema::TOPIC_TF, schema::TF_MESSAGE, false),
+    (schema::TOPIC_TF_STATIC, schema::TF_MESSAGE, true),
+    (schema::TOPIC_MARKERS, schema::MARKER_ARRAY, false),
+    (schema::TOPIC_DISTANCES, schema::DISTANCES, false),
+    (schema::TOPIC_GROUND_TRUTH, schema::GROUND_TRUTH, false),
+    (schema::TOPIC_FAULTS, schema::FAULT, false),
+    (schema::TOPIC_MASK, schema::IMAGE, false),
+];
+
+fn slot(record: &Record) -> usize {
+    match record {
+        Record::DepthImage(_) => 0,
+        Record::CameraInfo(_) => 1,
+        Record::JointState(j) if j.topic == JointTopic::Measured => 2,
+        Record::JointState(_) => 3,
+        Record::Tf(t) if !t.is_static => 4,
+        Record::Tf(_) => 5,
+        Record::Markers(_) => 6,
+        Record::Distances(_) => 7,
+        Record::GroundTruth(_) => 8,
+        Record::Fault(_) => 9,
+        Record::Mask(_) => 10,
+    }
+}
+
+type McapWriter = mcap::Writer<BufWriter<File>>;
+
+impl Recorder {
+    /// Creates the file, writes the header, schemas and channels, and spawns the writer
+    /// thread `ca-recorder`.
+    pub fn start(config: RecorderConfig) -> Result<Recorder, RecordError> {
+        if config.queue_capacity == 0 || config.chunk_size_bytes == 0 {
+            return Err(RecordError::Config {
+                reason: "queue_capacity and chunk_size_bytes must be > 0".into(),
+            });
+        }
+        let io_err = |source| RecordError::Io {
+            path: config.path.clone(),
+            source,
+        };
+        let file = File::create(&config.path).map_err(io_err)?;
+        let write_err = |source| RecordError::Write {
+            path: config.path.clone(),
+            source,
+        };
+        let compression = (config.compression_level > 0).then_some(mcap::Compression::Zstd);
+        let mut mcap = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("ca-record ", env!("CARGO_PKG_VERSION")))
+            .compression(compression)
+            .compression_level(config.compression_level)
+            // Compress on the writer thread itself, never on producers, no worker pool.
+            .compression_threads(0)
+            .chunk_size(Some(config.chunk_size_bytes))
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(write_err)?;
+        let channel_ids = register_channels(&mut mcap).map_err(write_err)?;
+        let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let thread_dropped = Arc::clone(&dropped);
+        let handle = std::thread::Builder::new()
+            .name("ca-recorder".into())
+            .spawn(move || writer_loop(mcap, channel_ids, &config, &rx, &thread_dropped))
+            .map_err(|e| RecordError::Thread {
+                reason: e.to_string(),
+            })?;
+        Ok(Recorder {
+            sender: RecordSender { tx, dropped },
+            handle: Some(handle),
+        })
+    }
+
+    /// A sender for a producer thread.
+    pub fn sender(&self) -> RecordSender {
+        self.sender.clone()
+    }
+
+    /// Records dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.sender.dropped()
+    }
+
+    /// Writes everything queued before this call, closes the file and joins the thread.
+    /// Records sent after this call are dropped and counted.
+    pub fn finish(mut self) -> Result<RecordStats, RecordError> {
+        self.shutdown()
+    }
+
+    fn shutdown(&mut self) -> Result<RecordStats, RecordError> {
+        let Some(handle) = self.handle.take() else {
+            return Ok(RecordStats::default());
+        };
+        // Blocking send: the writer drains the queue, so this returns once there is room.
+        // If the thread is gone the join below reports why.
+        let _ = self.sender.tx.send(Envelope::Finish);
+        let mut stats = handle.join().map_err(|_| RecordError::Thread {
+            reason: "writer thread panicked".into(),
+        })??;
+        stats.dropped = self.dropped();
+        Ok(stats)
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        if self.handle.is_some() {
+            if let Err(e) = self.shutdown() {
+                tracing::error!("recording not finished cleanly: {e}");
+            }
+        }
+    }
+}
+
+fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mcap::McapError> {
+    let mut schema_ids: BTreeMap<&str, u16> = BTreeMap::new();
+    let mut ids = [0u16; CHANNELS.len()];
+    for (id, (topic, type_name, transient_local)) in ids.iter_mut().zip(CHANNELS) {
+        let schema_id = match schema_ids.get(type_name) {
+            Some(&s) => s,
+            None => {
+                let text = definition(type_name).unwrap_or_default();
+                let s = mcap.add_schema(type_name, "ros2msg", text.as_bytes())?;
+                schema_ids.insert(type_name, s);
+                s
+            }
+        };
+        let metadata = BTreeMap::from([(
+            "offered_qos_profiles".to_string(),
+            qos_yaml(transient_local),
+        )]);
+        *id = mcap.add_channel(schema_id, topic, "cdr", &metadata)?;
+    }
+    Ok(ids)
+}
+
+fn writer_loop(
+    mut mcap: McapWriter,
+    channel_ids: [u16; CHANNELS.len()],
+    config: &RecorderConfig,
+    rx: &Receiver<Envelope>,
+    dropped: &AtomicU64,
+) -> Result<RecordStats, RecordError> {
+    let names = Names {
+        world_frame: &config.world_frame,
+        camera_frame: &config.camera_frame,
+        joint_names: &config.joint_names,
+        control_point_names: &config.control_point_names,
+    };
+    let write_err = |source| RecordError::Write {
+        path: config.path.clone(),
+        source,
+    };
+    let mut buf = Vec::with_capacity(1 << 20);
+    let mut sequences = [0u32; CHANNELS.len()];
+    let mut chunk_start_ns: Option<u64> = None;
+    let mut written = 0u64;
+    let mut failure: Option<RecordError> = None;
+    while let Ok(Envelope::Record(record)) = rx.recv() {
+        if failure.is_some() {
+            dropped.fetch_add(1, Ordering::Relaxed);
+            continue;
+        }
+        let slot = slot(&record);
+        let stamp = record.stamp_ns();
+        encode(&record, &names, &mut buf);
+        drop(record);
+        sequences[slot] = sequences[slot].wrapping_add(1);
+        let header = MessageHeader {
+            channel_id: channel_ids[slot],
+            sequence: sequences[slot],
+            log_time: stamp,
+            publish_time: stamp,
+        };
+        let mut result = mcap.write_to_known_channel(&header, &buf);
+        let start = *chunk_start_ns.get_or_insert(stamp);
+        if result.is_ok() && stamp.saturating_sub(start) >= config.chunk_interval_ns {
+            result = mcap.flush();
+            chunk_start_ns = None;
+        }
+        match result {
+            Ok(()) => written += 1,
+            Err(e) => {
+                dropped.fetch_add(1, Ordering::Relaxed);
+                failure = Some(write_err(e));
+            }
+        }
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    mcap.finish().map_err(write_err)?;
+    mcap.into_inner()
+        .flush()
+        .map_err(|source| RecordError::Io {
+            path: config.path.clone(),
+            source,
+        })?;
+    let file_bytes = std::fs::metadata(&config.path)
+        .map(|m| m.len())
+        .unwrap_or(0);
+    Ok(RecordStats {
+        messages_written: written,
+        dropped: 0,
+        file_bytes,
+    })
+}
