@@ -1,6 +1,6 @@
 """Shared helpers for the ca-record interop scripts (imported, not run)."""
 import json
-import math
+import struct
 import sys
 
 
@@ -19,6 +19,11 @@ def require_packages():
         sys.exit(2)
 
 
+def exact(value):
+    """A float as "b:<16 hex digits of its IEEE-754 bits>": exact through JSON."""
+    return "b:%016x" % struct.unpack("<Q", struct.pack("<d", float(value)))[0]
+
+
 def plain(value):
     """Decoded ROS message (mcap_ros2 or rosbags) -> JSON-safe plain data."""
     import numpy as np
@@ -30,8 +35,7 @@ def plain(value):
     if isinstance(value, (list, tuple)):
         return [plain(v) for v in value]
     if isinstance(value, (np.floating, float)):
-        f = float(value)
-        return "NaN" if math.isnan(f) else f
+        return exact(value)
     if isinstance(value, (np.integer, int, bool, np.bool_)):
         return value.item() if hasattr(value, "item") else value
     if isinstance(value, str) or value is None:

@@ -1,17 +1,398 @@
-//! Interop with real third-party readers and writers (Python `mcap`, `mcap-ros2-support`,
+//! Interop with real third-party readers and writers (Python `mcap` + `mcap-ros2-support`,
 //! `rosbags`). These tests fail, not skip, when python3 or the packages are missing.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
 
+use std::collections::BTreeMap;
+
+use ca_record::{InputMessage, JointTopic, Record, SessionReader, TopicSelection};
 use common::*;
+use serde_json::Value;
+
+fn f(v: &Value) -> f64 {
+    match v {
+        // Floats travel as their exact IEEE-754 bits (see tests/python/_common.py).
+        Value::String(s) if s.starts_with("b:") => {
+            f64::from_bits(u64::from_str_radix(&s[2..], 16).unwrap_or_else(|e| panic!("{s}: {e}")))
+        }
+        _ => v.as_f64().unwrap_or_else(|| panic!("not a number: {v}")),
+    }
+}
+
+fn xyz(v: &Value) -> [f64; 3] {
+    [f(&v["x"]), f(&v["y"]), f(&v["z"])]
+}
+
+fn stamp_ns(header: &Value) -> u64 {
+    header["stamp"]["sec"].as_u64().unwrap() * 1_000_000_000
+        + header["stamp"]["nanosec"].as_u64().unwrap()
+}
+
+fn f64s(v: &Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().map(f).collect()
+}
+
+fn same(a: f64, b: f64) -> bool {
+    a == b || (a.is_nan() && b.is_nan())
+}
+
+/// Checks one reader's decoded topics against the records we wrote.
+fn check_decoded(reader: &str, topics: &Value, records: &[Record]) {
+    let mut next: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut take = |topic: &'static str| -> Value {
+        let i = next.entry(topic).or_insert(0);
+        let list = topics[topic]
+            .as_array()
+            .unwrap_or_else(|| panic!("{reader}: no {topic}"));
+        let m = list
+            .get(*i)
+            .unwrap_or_else(|| panic!("{reader}: too few on {topic}"))
+            .clone();
+        *i += 1;
+        m
+    };
+    for record in records {
+        match record {
+            Record::DepthImage(r) => {
+                let e = take(ca_record::TOPIC_DEPTH);
+                let m = &e["msg"];
+                assert_eq!(e["log_time"].as_u64(), Some(r.stamp_ns), "{reader}");
+                assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
+                assert_eq!(m["header"]["frame_id"], "camera_depth_optical_frame");
+                assert_eq!(m["encoding"], "16UC1", "{reader}");
+                assert_eq!(m["step"].as_u64(), Some(u64::from(r.width) * 2), "{reader}");
+                assert_eq!(
+                    (m["width"].as_u64(), m["height"].as_u64()),
+                    (Some(64), Some(48))
+                );
+                assert_eq!(m["is_bigendian"].as_u64(), Some(0));
+                let bytes: Vec<u8> = r.mm.iter().flat_map(|v| v.to_le_bytes()).collect();
+                let got: Vec<u8> = serde_json::from_value(m["data"].clone()).unwrap();
+                assert_eq!(got, bytes, "{reader}: depth image bytes");
+            }
+            Record::Mask(r) => {
+                let m = take(ca_record::TOPIC_MASK)["msg"].clone();
+                assert_eq!(m["encoding"], "mono8");
+                assert_eq!(m["step"].as_u64(), Some(u64::from(r.width)));
+                let want: Vec<u8> = r
+                    .data
+                    .iter()
+                    .map(|&b| if b != 0 { 255 } else { 0 })
+                    .collect();
+                let got: Vec<u8> = serde_json::from_value(m["data"].clone()).unwrap();
+                assert_eq!(got, want, "{reader}: mask bytes");
+            }
+            Record::CameraInfo(r) => {
+                let m = take(ca_record::TOPIC_CAMERA_INFO)["msg"].clone();
+                assert_eq!(m["width"].as_u64(), Some(u64::from(r.width)));
+                assert_eq!(m["height"].as_u64(), Some(u64::from(r.height)));
+                assert_eq!(
+                    f64s(&m["k"]),
+                    [r.fx, 0.0, r.cx, 0.0, r.fy, r.cy, 0.0, 0.0, 1.0]
+                );
+                assert_eq!(
+                    f64s(&m["p"]),
+                    [r.fx, 0.0, r.cx, 0.0, 0.0, r.fy, r.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+                );
+                assert_eq!(m["distortion_model"], "plumb_bob");
+            }
+            Record::JointState(r) => {
+                let topic = match r.topic {
+                    JointTopic::Measured => ca_record::TOPIC_JOINT_STATES,
+                    JointTopic::Command => ca_record::TOPIC_JOINT_COMMAND,
+                };
+                let m = take(topic)["msg"].clone();
+                assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
+                let names: Vec<String> = serde_json::from_value(m["name"].clone()).unwrap();
+                assert_eq!(names[0], "lwr_joint_1");
+                assert_eq!(names.len(), 7);
+                assert_eq!(
+                    f64s(&m["position"]),
+                    r.position_rad,
+                    "{reader}: joint positions"
+                );
+                assert_eq!(f64s(&m["velocity"]), r.velocity_rad_s);
+                assert_eq!(
+                    f64s(&m["effort"]),
+                    r.effort_nm.map(Vec::from).unwrap_or_default()
+                );
+            }
+            Record::Tf(r) => {
+                let topic = if r.is_static {
+                    ca_record::TOPIC_TF_STATIC
+                } else {
+                    ca_record::TOPIC_TF
+                };
+                let m = take(topic)["msg"].clone();
+                let t = &m["transforms"][0];
+                assert_eq!(
+                    t["header"]["frame_id"],
+                    r.transforms[0].parent_frame.as_ref()
+                );
+                assert_eq!(t["child_frame_id"], r.transforms[0].child_frame.as_ref());
+                assert_eq!(
+                    xyz(&t["transform"]["translation"]),
+                    r.transforms[0].translation_m
+                );
+                assert_eq!(
+                    f(&t["transform"]["rotation"]["w"]),
+                    r.transforms[0].rotation_xyzw[3]
+                );
+            }
+            Record::Markers(r) => {
+                let m = take(ca_record::TOPIC_MARKERS)["msg"].clone();
+                for (got, want) in m["markers"].as_array().unwrap().iter().zip(&r.markers) {
+                    assert_eq!(got["ns"], want.ns.as_ref());
+                    assert_eq!(got["id"].as_i64(), Some(i64::from(want.id)));
+                    assert_eq!(
+                        xyz(&got["pose"]["position"]),
+                        want.position_in_world_m,
+                        "{reader}"
+                    );
+                    assert_eq!(
+                        f(&got["pose"]["orientation"]["w"]),
+                        want.orientation_xyzw[3]
+                    );
+                    assert_eq!(xyz(&got["scale"]), want.scale_m);
+                    assert_eq!(f(&got["color"]["a"]), f64::from(want.color_rgba[3]));
+                    let points = got["points"].as_array().unwrap();
+                    if want.kind == ca_record::MarkerKind::Arrow {
+                        assert_eq!(got["type"].as_i64(), Some(0));
+                        assert_eq!(xyz(&points[0]), want.arrow_in_world_m[0]);
+                        assert_eq!(xyz(&points[1]), want.arrow_in_world_m[1]);
+                    } else {
+                        assert_eq!(got["type"].as_i64(), Some(2));
+                        assert!(points.is_empty());
+                    }
+                }
+            }
+            Record::Distances(r) => {
+                let m = take(ca_record::TOPIC_DISTANCES)["msg"].clone();
+                assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
+                let points = m["points"].as_array().unwrap();
+                assert_eq!(points.len(), r.points.len());
+                for ((got, want), name) in points.iter().zip(&r.points).zip(control_point_names()) {
+                    assert_eq!(got["name"], name.as_str());
+                    assert!(same(
+                        f(&got["min_distance_m"]),
+                        want.min_distance_m.unwrap_or(f64::NAN)
+                    ));
+                    assert_eq!(
+                        xyz(&got["closest_point_in_world"]),
+                        want.closest_point_in_world_m
+                    );
+                    assert_eq!(xyz(&got["repulsive_in_world"]), want.repulsive_in_world_m_s);
+                    assert_eq!(
+                        xyz(&got["obstacle_velocity_in_world"]),
+                        want.obstacle_velocity_in_world_m_s
+                    );
+                    assert_eq!(
+                        got["pixels_in_range"].as_u64(),
+                        Some(u64::from(want.pixels_in_range))
+                    );
+                }
+            }
+            Record::GroundTruth(r) => {
+                let m = take(ca_record::TOPIC_GROUND_TRUTH)["msg"].clone();
+                assert!(same(f(&m["human_m"]), r.human_m.unwrap_or(f64::NAN)));
+                assert!(f(&m["ball_m"]).is_nan());
+                assert_eq!((f(&m["table_m"]), f(&m["floor_m"])), (r.table_m, r.floor_m));
+                assert_eq!(m["collision"].as_bool(), Some(r.collision));
+            }
+            Record::Fault(r) => {
+                let m = take(ca_record::TOPIC_FAULTS)["msg"].clone();
+                assert_eq!(m["kind"], r.kind.as_ref());
+                assert_eq!(m["message"], r.message.as_ref());
+                assert_eq!(m["active"].as_bool(), Some(r.active));
+            }
+            _ => panic!("record kind not covered by the interop test"),
+        }
+    }
+    for (topic, n) in next {
+        assert_eq!(
+            topics[topic].as_array().unwrap().len(),
+            n,
+            "{reader}: extra on {topic}"
+        );
+    }
+}
 
 #[test]
-fn smoke_dump() {
+fn our_recording_decodes_in_mcap_and_rosbags_with_the_values_written() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("s.mcap");
-    record(&path, &sample_records(), config(&path));
+    let path = dir.path().join("session.mcap");
+    let records = sample_records();
+    record(&path, &records, config(&path));
     let v = python("check_ca_recording.py", &[&path]);
-    let s = serde_json::to_string(&v).unwrap();
-    std::fs::write("/tmp/ca_record_dump.json", s).unwrap();
+
+    let m = &v["mcap"];
+    assert_eq!(m["profile"], "ros2");
+    for (name, schema) in m["schemas"].as_object().unwrap() {
+        assert_eq!(schema["encoding"], "ros2msg", "{name}");
+    }
+    assert!(m["schemas"]["sensor_msgs/msg/Image"]["text"]
+        .as_str()
+        .unwrap()
+        .contains(&format!("{}\nMSG: std_msgs/Header\n", "=".repeat(80))));
+    for (topic, ch) in m["channels"].as_object().unwrap() {
+        assert_eq!(ch["message_encoding"], "cdr", "{topic}");
+        let qos = ch["metadata"]["offered_qos_profiles"].as_str().unwrap();
+        assert!(qos.contains("reliability: 1"), "{topic}: {qos}");
+    }
+    check_decoded("mcap+mcap_ros2", &m["topics"], &records);
+    check_decoded("rosbags", &v["rosbags"]["topics"], &records);
+}
+
+#[test]
+fn our_cdr_is_byte_identical_to_rosbags_serializer_for_every_type() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("session.mcap");
+    let records = sample_records();
+    record(&path, &records, config(&path));
+    let v = python("check_ca_recording.py", &[&path]);
+    let r = &v["rosbags"];
+    assert_eq!(
+        r["cdr_different"],
+        serde_json::json!({}),
+        "rosbags re-serialised differently"
+    );
+    let identical: u64 = r["cdr_identical"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(identical, records.len() as u64);
+    assert_eq!(
+        r["cdr_identical"].as_object().unwrap().len(),
+        11,
+        "every topic/type covered"
+    );
+}
+
+fn read_all(path: &std::path::Path, sel: &TopicSelection) -> Vec<InputMessage> {
+    SessionReader::open(path, sel)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .collect()
+}
+
+#[test]
+fn rosbags_written_bag_reads_with_the_same_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let expected = python("write_rosbags_bag.py", &[&bag]);
+    check_rosbags_bag(&bag, &expected);
+}
+
+#[test]
+fn committed_rosbags_fixture_reads_with_the_same_values() {
+    let bag = repo_root().join("fixtures/bags/rosbags_depth");
+    let expected: Value =
+        serde_json::from_slice(&std::fs::read(bag.join("expected.json")).unwrap()).unwrap();
+    check_rosbags_bag(&bag, &expected);
+}
+
+fn check_rosbags_bag(bag: &std::path::Path, expected: &Value) {
+    // Default selection: topics found by type; the 16UC1 depth topic is picked.
+    let msgs = read_all(bag, &TopicSelection::default());
+    let reader = SessionReader::open(bag, &TopicSelection::default()).unwrap();
+    assert_eq!(
+        reader.topics().depth.as_deref(),
+        Some("/camera/depth/image_rect_raw")
+    );
+    assert_eq!(
+        reader.topics().joint_states.as_deref(),
+        Some("/joint_states")
+    );
+    let log_times: Vec<u64> = msgs.iter().map(InputMessage::log_time_ns).collect();
+    assert!(log_times.windows(2).all(|w| w[0] <= w[1]), "log-time order");
+    compare_depth(&msgs, &expected["depth_u16"], 1e-3);
+    compare_camera_info(&msgs, &expected["camera_info"]);
+    let joints: Vec<_> = msgs
+        .iter()
+        .filter_map(|m| {
+            if let InputMessage::JointState(j) = m {
+                Some(j)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let want = expected["joint_states"].as_array().unwrap();
+    assert_eq!(joints.len(), want.len());
+    for (got, want) in joints.iter().zip(want) {
+        assert_eq!(got.stamp_ns, want["stamp_ns"].as_u64().unwrap());
+        assert_eq!(
+            got.names,
+            serde_json::from_value::<Vec<String>>(want["name"].clone()).unwrap()
+        );
+        assert_eq!(got.position_rad, f64s(&want["position"]));
+        assert_eq!(got.velocity_rad_s, f64s(&want["velocity"]));
+        assert_eq!(got.role, JointTopic::Measured);
+    }
+    // Named 32FC1 topic.
+    let sel = TopicSelection {
+        depth: Some("/camera/depth_f32/image".into()),
+        ..Default::default()
+    };
+    let msgs = read_all(bag, &sel);
+    compare_depth(&msgs, &expected["depth_f32"], 1.0);
+}
+
+fn compare_depth(msgs: &[InputMessage], want: &Value, scale: f64) {
+    let frames: Vec<_> = msgs
+        .iter()
+        .filter_map(|m| {
+            if let InputMessage::Depth(d) = m {
+                Some(d)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let want = want.as_array().unwrap();
+    assert_eq!(frames.len(), want.len());
+    for (got, want) in frames.iter().zip(want) {
+        assert_eq!(got.stamp_ns, want["stamp_ns"].as_u64().unwrap());
+        assert_eq!(got.log_time_ns, want["log_time_ns"].as_u64().unwrap());
+        assert_eq!(u64::from(got.width), want["width"].as_u64().unwrap());
+        assert_eq!(u64::from(got.height), want["height"].as_u64().unwrap());
+        let values = f64s(&want["values"]);
+        assert_eq!(got.depth_m.len(), values.len());
+        for (g, w) in got.depth_m.iter().zip(values) {
+            // 16UC1: mm → m with the documented expression; 32FC1: bad values → 0.
+            let w = if scale == 1.0 {
+                if w.is_finite() && w > 0.0 {
+                    w as f32
+                } else {
+                    0.0
+                }
+            } else {
+                (w as u16) as f32 * 1e-3
+            };
+            assert_eq!(*g, w);
+        }
+    }
+}
+
+fn compare_camera_info(msgs: &[InputMessage], want: &Value) {
+    let infos: Vec<_> = msgs
+        .iter()
+        .filter_map(|m| {
+            if let InputMessage::CameraInfo(c) = m {
+                Some(c)
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert_eq!(infos.len(), 1);
+    let k = f64s(&want["k"]);
+    assert_eq!(
+        (infos[0].fx, infos[0].fy, infos[0].cx, infos[0].cy),
+        (k[0], k[4], k[2], k[5])
+    );
+    assert_eq!(u64::from(infos[0].width), want["width"].as_u64().unwrap());
 }
