@@ -120,20 +120,26 @@ impl Primitive {
         match self {
             Primitive::Sphere(s) => sphere_window(camera, &s.center, s.radius_m, near_m),
             Primitive::Capsule(c) => {
-                let wa = sphere_window(camera, &c.a, c.radius_m, near_m);
-                let wb = sphere_window(camera, &c.b, c.radius_m, near_m);
-                match (wa, wb) {
-                    (Some(a), Some(b)) => Some(a.union(&b)),
-                    (Some(a), None) => Some(a),
-                    (None, Some(b)) => Some(b),
-                    (None, None) => {
-                        // Both ends project outside the image, but the segment between them
-                        // may cross it; use the unclipped extremes.
-                        let ea = sphere_extent(camera, &c.a, c.radius_m, near_m)?;
-                        let eb = sphere_extent(camera, &c.b, c.radius_m, near_m)?;
-                        clip_extent(camera, ea.union(&eb))
-                    }
+                // A capsule reaching the near plane covers the whole image (its end spheres'
+                // boxes are unbounded there), otherwise it is the union of their extents,
+                // clipped only at the end (one end can project off the image while the
+                // segment crosses it).
+                let lowest = c.a.z.min(c.b.z) - c.radius_m;
+                let highest = c.a.z.max(c.b.z) + c.radius_m;
+                if !(highest > 0.0) {
+                    return None;
                 }
+                if lowest <= near_m.max(0.0) {
+                    return Some(PixelWindow {
+                        u_min: 0,
+                        u_max: camera.width() - 1,
+                        v_min: 0,
+                        v_max: camera.height() - 1,
+                    });
+                }
+                let ea = sphere_extent(camera, &c.a, c.radius_m, near_m)?;
+                let eb = sphere_extent(camera, &c.b, c.radius_m, near_m)?;
+                clip_extent(camera, ea.union(&eb))
             }
         }
     }

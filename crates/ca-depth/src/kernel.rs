@@ -464,3 +464,54 @@ fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k:
         };
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+    use crate::camera::CameraIntrinsics;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// The rows and per-row spans the kernel scans hold every pixel whose ray passes
+        /// within r + ρ of the centre (brute force over the whole image).
+        #[test]
+        fn scanned_spans_cover_every_pixel_within_rho(
+            u in -80.0..720.0f64, v in -80.0..560.0f64, z in 0.2..4.0f64, reach in 0.05..0.8f64,
+        ) {
+            let cam = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
+            let c = cam.back_project(u, v, z);
+            let p = [c.x, c.y, c.z];
+            let rows = row_range(&cam, p, reach);
+            let k = *cam.intrinsics();
+            for pv in 0..480usize {
+                let span = rows
+                    .filter(|&(v0, v1)| (v0..=v1).contains(&pv))
+                    .and_then(|_| row_span(&cam, p, reach, pv));
+                for pu in 0..640usize {
+                    let d = nalgebra::Vector3::new(
+                        (pu as f64 - k.cx) / k.fx, (pv as f64 - k.cy) / k.fy, 1.0);
+                    let t = (c.coords.dot(&d) / d.norm_squared()).max(0.0);
+                    if (c.coords - d * t).norm() < reach {
+                        let (u0, u1) = span.expect("row not scanned");
+                        prop_assert!((u0..=u1).contains(&pu), "({pu}, {pv}) outside {u0}..={u1}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exp2_approx_is_accurate() {
+        for i in -2000..=2000 {
+            let t = i as f32 * 0.01;
+            let want = f64::from(t).exp2();
+            let got = f64::from(exp2_approx(t));
+            assert!(((got - want) / want).abs() < 5e-7, "2^{t}: {got} vs {want}");
+        }
+        assert!(exp2_approx(1e9).is_finite() && exp2_approx(-1e9) > 0.0);
+    }
+}

@@ -1,0 +1,71 @@
+//! Depth frames: PNG (16-bit mm) and raw buffers.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use ca_depth::{DepthError, DepthFrame};
+
+#[test]
+fn png_round_trip_in_millimetres() {
+    let dir = std::env::temp_dir().join(format!("ca-depth-frame-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("f.png");
+    let mm: Vec<u16> = (0..64 * 48).map(|i| (i * 37 % 5000) as u16).collect();
+    let frame = DepthFrame::from_mm_u16(64, 48, &mm).unwrap();
+    frame.save_png_mm(&path).unwrap();
+    let back = DepthFrame::load_png_mm(&path).unwrap();
+    let mut out = Vec::new();
+    back.write_mm_u16(&mut out);
+    assert_eq!(out, mm);
+    assert_eq!(back.get(1, 0), Some(0.037));
+
+    // An 8-bit PNG (written with the png crate directly) is rejected with a clear error.
+    let path8 = dir.join("g8.png");
+    let file = std::fs::File::create(&path8).unwrap();
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), 4, 4);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.write_header()
+        .unwrap()
+        .write_image_data(&[7u8; 16])
+        .unwrap();
+    let err = DepthFrame::load_png_mm(&path8).unwrap_err();
+    assert!(
+        matches!(err, DepthError::PngFormat { bit_depth: 8, .. }),
+        "{err}"
+    );
+    assert!(matches!(
+        DepthFrame::load_png_mm(&dir.join("missing.png")),
+        Err(DepthError::Io { .. })
+    ));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn invalid_values_become_zero_and_sizes_are_checked() {
+    let f = DepthFrame::from_m_f32(4, 1, &[f32::NAN, f32::INFINITY, -1.0, 1.5]).unwrap();
+    assert_eq!(f.depth_m(), &[0.0, 0.0, 0.0, 1.5]);
+    assert!(DepthFrame::from_mm_u16(4, 2, &[0; 7]).is_err());
+    let mut out = Vec::new();
+    DepthFrame::from_m_f32(3, 1, &[1.2344, 70.0, 0.0])
+        .unwrap()
+        .write_mm_u16(&mut out);
+    assert_eq!(out, [1234, 65535, 0]);
+}
+
+#[test]
+fn raw_buffers_16uc1_and_32fc1() {
+    let le: Vec<u8> = [1000u16, 2500]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let f = DepthFrame::from_raw_bytes(2, 1, 4, 2, false, &le).unwrap();
+    assert_eq!(f.depth_m(), &[1.0, 2.5]);
+    // 32FC1 big-endian with a padded row step.
+    let mut be: Vec<u8> = [1.25f32, f32::NAN]
+        .iter()
+        .flat_map(|v| v.to_be_bytes())
+        .collect();
+    be.extend([0u8; 4]);
+    let f = DepthFrame::from_raw_bytes(2, 1, 12, 4, true, &be).unwrap();
+    assert_eq!(f.depth_m(), &[1.25, 0.0]);
+    assert!(DepthFrame::from_raw_bytes(2, 2, 4, 2, false, &le).is_err());
+}
