@@ -1,0 +1,92 @@
+//! Per-cycle calls do not allocate: a counting global allocator (per thread) proves it.
+#![allow(unsafe_code, clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use ca_depth::{Primitive, Sphere};
+use ca_kin::{
+    default_control_points, dls_inverse_6x7, null_space_projector, ControlPoints, DampingParams,
+    LinkPoses, TableAvoidance, TableAvoidanceParams,
+};
+use nalgebra::{Isometry3, Point3, Vector3};
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+struct CountingAllocator;
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn per_cycle_calls_do_not_allocate() {
+    let chain = common::lwr4();
+    let points = ControlPoints::new(&chain, &default_control_points()).unwrap();
+    let table = TableAvoidance::new(&chain, &TableAvoidanceParams::default()).unwrap();
+    let mut poses = LinkPoses::new(&chain);
+    let mut centres = vec![Point3::origin(); points.len()];
+    let zero = Primitive::Sphere(Sphere {
+        center: Point3::origin(),
+        radius_m: 0.0,
+    });
+    let mut prims = vec![zero; chain.num_primitives()];
+    let camera_from_world =
+        Isometry3::new(Vector3::new(0.0, 0.5, 2.0), Vector3::new(1.2, 0.0, 0.0));
+    let damping = DampingParams::default();
+    // Regular, singular (q = 0) and elbow-low configurations, plus NaN input.
+    let configs = [
+        [0.3, 0.5, -0.2, -1.0, 0.4, 0.9, 0.1],
+        [0.0; 7],
+        [0.0, 2.0, 0.0, 0.3, 0.0, 0.0, 0.0],
+        [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ];
+    let mut checksum = 0.0;
+    let before = allocations();
+    for q in &configs {
+        chain.forward(q, &mut poses);
+        let jac = chain.tool_jacobian(&poses);
+        let pinv = dls_inverse_6x7(&jac, &damping);
+        let null = null_space_projector(&jac, &pinv);
+        let pj = chain.point_jacobian(&poses, 4, &Point3::new(0.0, 0.0, 0.1));
+        points.positions_in_world(&poses, &mut centres);
+        let pj2 = points.jacobian(&chain, &poses, 3);
+        let grad = table.gradient(&chain, &poses);
+        chain.collision_primitives(&poses, &camera_from_world, &mut prims);
+        checksum += null[(0, 0)] + pj[(0, 0)] + pj2[(1, 1)] + grad[1] + centres[0].z;
+    }
+    let after = allocations();
+    assert_eq!(after - before, 0, "per-cycle calls allocated");
+    assert!(
+        checksum.is_nan(),
+        "NaN configuration propagates instead of panicking"
+    );
+    // The counter works (it could fail): a Vec allocates.
+    let v: Vec<u8> = Vec::with_capacity(16);
+    assert!(allocations() > after, "{}", v.capacity());
+}
