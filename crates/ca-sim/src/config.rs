@@ -80,9 +80,11 @@ impl Default for KinectConfig {
             edge_jump_m: 0.1,
             edge_dropout_probability: 0.5,
             seed: 1,
-            // 2 m planar distance and 1.2 m height from the robot base (paper §VI).
-            position_m: [2.0, 0.0, 1.2],
-            look_at_m: [0.0, 0.25, 0.35],
+            // 2 m planar distance and 1.2 m height from the robot base (paper §VI), in front
+            // of the arm (the lab start pose reaches toward −x), looking between the tool and
+            // the place where the human stands.
+            position_m: [-2.0, 0.0, 1.2],
+            look_at_m: [-0.3, -0.15, 0.3],
         }
     }
 }
@@ -243,9 +245,9 @@ pub struct CapsuleConfig {
     pub radius_m: f64,
 }
 
-/// `[scene]`: the static scene. Default: the lab of SPEC §6 — a table whose top is z = 0
-/// with the robot base at its centre, the floor at z = −0.8 m and a wall 1.2 m behind the
-/// robot (seen from the camera).
+/// `[scene]`: the static scene. Default: the lab of SPEC §6 — a 0.8 m × 1.0 m table whose top
+/// is z = 0 with the robot base at its centre, the floor at z = −0.8 m and a wall 1.2 m
+/// behind the robot (seen from the camera, which stands on the −x side).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SceneConfig {
@@ -273,14 +275,14 @@ impl Default for SceneConfig {
                 },
                 PlaneConfig {
                     name: "wall".into(),
-                    point_m: [-1.2, 0.0, 0.0],
-                    normal: [1.0, 0.0, 0.0],
+                    point_m: [1.2, 0.0, 0.0],
+                    normal: [-1.0, 0.0, 0.0],
                 },
             ],
             boxes: vec![BoxConfig {
                 name: "table".into(),
                 center_m: [0.0, 0.0, 0.5 * LAB_FLOOR_Z_M],
-                size_m: [1.0, 1.2, -LAB_FLOOR_Z_M],
+                size_m: [0.8, 1.0, -LAB_FLOOR_Z_M],
                 rpy_rad: [0.0; 3],
             }],
             spheres: Vec::new(),
@@ -455,9 +457,11 @@ impl Default for HumanConfig {
         Self {
             enabled: true,
             floor_z_m: LAB_FLOOR_Z_M,
-            start_xy_m: [0.55, 3.0],
-            stand_xy_m: [0.55, 0.8],
-            face_xy_m: [0.0, 0.0],
+            // Beside the arm's tool point of the lab start pose, ≈ (−0.60, 0, 0.40) m, within
+            // reach of the right hand, clear of the table edge.
+            start_xy_m: [-0.7, -3.0],
+            stand_xy_m: [-0.7, -0.45],
+            face_xy_m: [-0.6, 0.0],
             walk_speed_m_s: 1.0,
             enter_time_s: 1.0,
             leave_time_s: 14.0,
@@ -493,8 +497,8 @@ impl Default for BallConfig {
             enabled: false,
             radius_m: 0.08,
             path: PathScript::Pass {
-                from_m: [0.6, 1.0, 0.6],
-                to_m: [0.6, -1.0, 0.6],
+                from_m: [-0.6, -1.0, 0.45],
+                to_m: [-0.6, 1.0, 0.45],
                 speed_m_s: 1.0,
                 start_s: 2.0,
                 count: 2,

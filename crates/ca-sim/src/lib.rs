@@ -21,7 +21,7 @@
 //! let mut noise = KinectNoise::new(&kinect)?;
 //!
 //! // A stand-in robot: one sphere where the tool is.
-//! let tool = Point3::new(0.4, 0.0, 0.6);
+//! let tool = Point3::new(-0.6, 0.0, 0.4);
 //! let robot = [Primitive::Sphere(Sphere { center: tool, radius_m: 0.08 })];
 //! world.step(6_000_000_000, &tool); // t = 6 s: the human is reaching for the tool
 //!

@@ -4,13 +4,13 @@
 //! inside it, and the nearest hit per pixel wins. Rows are rendered in parallel (rayon);
 //! each pixel's result is a minimum over solids, so it does not depend on thread count.
 
-use ca_depth::{Camera, DepthFrame, PixelWindow, Primitive, Sphere};
+use ca_depth::{Camera, DepthFrame, PixelWindow, Primitive};
 use nalgebra::Isometry3;
 use rayon::prelude::*;
 
 use crate::error::SimError;
 use crate::human::HUMAN_PRIMITIVES;
-use crate::shapes::{full_window, SceneShape};
+use crate::shapes::SceneShape;
 use crate::world::World;
 
 /// Solids reaching closer than this to the camera plane get the whole image as window, m.
@@ -35,25 +35,6 @@ pub struct DepthRenderer {
     /// (v − cy)/fy per row.
     ray_y: Vec<f64>,
     items: Vec<Item>,
-}
-
-/// Window of a primitive in the camera frame. Works around ca-depth's capsule window, which
-/// takes the union of the end spheres' *clipped* windows and so misses the body of a capsule
-/// with one end off the image or behind the camera: in that case the whole image is used.
-fn primitive_window(camera: &Camera, p: &Primitive) -> Option<PixelWindow> {
-    if let Primitive::Capsule(c) = p {
-        let end = |center| {
-            Primitive::Sphere(Sphere {
-                center,
-                radius_m: c.radius_m,
-            })
-            .image_window(camera, NEAR_M)
-        };
-        if end(c.a).is_some() != end(c.b).is_some() {
-            return Some(full_window(camera.width(), camera.height()));
-        }
-    }
-    p.image_window(camera, NEAR_M)
 }
 
 impl DepthRenderer {
@@ -106,11 +87,7 @@ impl DepthRenderer {
             .chain(robot_in_world)
             .map(|p| SceneShape::Primitive(p.transformed(&camera_from_world)));
         for shape in statics.chain(dynamic) {
-            let window = match &shape {
-                SceneShape::Primitive(p) => primitive_window(cam, p),
-                other => other.image_window(cam, NEAR_M),
-            };
-            if let Some(window) = window {
+            if let Some(window) = shape.image_window(cam, NEAR_M) {
                 self.items.push(Item { shape, window });
             }
         }
