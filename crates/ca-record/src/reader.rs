@@ -58,7 +58,8 @@ struct Feed {
     consumed: u64,
 }
 
-const RECORD_LIMIT_BYTES: usize = 1 << 30;
+/// Largest record (or chunk, compressed or not) we accept; guards allocations against corrupt lengths.
+const RECORD_LIMIT_BYTES: usize = 256 << 20;
 
 impl Feed {
     fn open(path: &Path) -> Result<Feed, RecordError> {
