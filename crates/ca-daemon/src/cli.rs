@@ -10,8 +10,40 @@ use clap::{Args, Parser, Subcommand};
 pub struct Cli {
     /// Session config (TOML), e.g. config/lab.toml.
     pub config: Option<PathBuf>,
+    /// Options of a session run.
+    #[command(flatten)]
+    pub run: RunArgs,
     #[command(subcommand)]
     pub command: Option<Command>,
+}
+
+/// Options of `ca-daemon CONFIG`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Clock mode; overrides `session.clock`.
+    #[arg(long, value_enum)]
+    pub clock: Option<crate::config::ClockMode>,
+    /// Session length in seconds; overrides `session.duration_s`.
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Recording path; overrides `record.path` (default runs/<config>-<clock>.mcap).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Do not record the session.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Write the summary as JSON to this path.
+    #[arg(long)]
+    pub summary_json: Option<PathBuf>,
+    /// Override a config key with a TOML value, e.g. --set perception.rho_m=0.3 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Print the default configuration (every key, with its default) and exit.
+    #[arg(long)]
+    pub print_default_config: bool,
+    /// No progress line while running.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// Tool subcommands.
@@ -23,6 +55,50 @@ pub enum Command {
     Fk(FkArgs),
     /// Render the simulated Kinect frame of a config at a scene time.
     Render(RenderArgs),
+    /// Re-run perception and control on a recorded session (lockstep).
+    Replay(ReplayArgs),
+    /// Draw PNG plots and a summary.md of a recorded session.
+    Report(ReportArgs),
+}
+
+/// `ca-daemon replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Recording (ours) or a ROS 2 MCAP bag with depth + camera info.
+    pub file: PathBuf,
+    /// Config for perception and control (default: the one embedded in our recordings,
+    /// else config/lab.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Compare every recomputed distance, repulsive vector and command with the recorded
+    /// ones; exit 1 on the first mismatch.
+    #[arg(long)]
+    pub check: bool,
+    /// Record the replayed session here.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Write the summary as JSON to this path.
+    #[arg(long)]
+    pub summary_json: Option<PathBuf>,
+    /// Depth image topic (default: found by type).
+    #[arg(long)]
+    pub depth_topic: Option<String>,
+    /// Camera info topic (default: found by type).
+    #[arg(long)]
+    pub camera_info_topic: Option<String>,
+    /// Joint state topic (default: /joint_states when present).
+    #[arg(long)]
+    pub joint_topic: Option<String>,
+}
+
+/// `ca-daemon report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Recording to draw.
+    pub file: PathBuf,
+    /// Output directory for the PNGs and summary.md.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// `ca-daemon distance`.

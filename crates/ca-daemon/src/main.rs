@@ -1,31 +1,128 @@
 //! `ca-daemon`: the collision-avoidance controller and its tool subcommands.
 //!
 //! `ca-daemon CONFIG` runs a session; `distance`, `fk`, `render`, `replay` and `report` are
-//! subcommands with stable JSON output for users and tests. Every error is one line on
-//! stderr and exit code 2 (`replay --check` mismatches exit 1).
+//! subcommands with stable JSON output for users and tests. Exit codes: 0 success, 1 a
+//! `replay --check` mismatch, 2 any error (one line on stderr).
 
 mod cli;
+mod config;
+mod controller;
+mod core;
 mod distance_cmd;
+mod faults;
 mod fk_cmd;
+mod history;
+mod lockstep;
+mod pacer;
+mod perception;
+mod plant;
+mod progress;
+mod realtime;
+mod records;
 mod render_cmd;
+mod sensor;
+mod session;
+mod summary;
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use anyhow::{bail, Context, Result};
 use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
+    init_logging();
     let result = match cli.command {
         Some(cli::Command::Distance(args)) => distance_cmd::run(&args),
         Some(cli::Command::Fk(args)) => fk_cmd::run(&args),
         Some(cli::Command::Render(args)) => render_cmd::run(&args),
-        None => Err(anyhow::anyhow!("running a session is not implemented yet")),
+        Some(cli::Command::Replay(_)) => Err(anyhow::anyhow!("replay is not implemented yet")),
+        Some(cli::Command::Report(_)) => Err(anyhow::anyhow!("report is not implemented yet")),
+        None => run_session(cli.config.as_deref(), &cli.run),
     };
     match result {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("ca-daemon: error: {err:#}");
+            eprintln!("ca-daemon: error: {}", one_line(&err));
             ExitCode::from(2)
         }
     }
+}
+
+fn one_line(err: &anyhow::Error) -> String {
+    format!("{err:#}").replace('\n', " ")
+}
+
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .compact()
+        .init();
+}
+
+fn run_session(config_path: Option<&Path>, args: &cli::RunArgs) -> Result<ExitCode> {
+    if args.print_default_config {
+        let text = toml::to_string_pretty(&config::Config::default())
+            .context("cannot print the default config")?;
+        print!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let Some(path) = config_path else {
+        bail!("no config given: try `ca-daemon config/lab.toml` or `ca-daemon --help`");
+    };
+    let mut config = config::load(path, &args.overrides)?;
+    if let Some(clock) = args.clock {
+        config.session.clock = clock;
+    }
+    if let Some(d) = args.duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration-s must be a number > 0, got {d}");
+        }
+        config.session.duration_s = d;
+    }
+    let record_path = if args.no_record || !config.record.enabled {
+        None
+    } else {
+        Some(
+            match (&args.record, config.record.path.as_os_str().is_empty()) {
+                (Some(p), _) => p.clone(),
+                (None, false) => config.record.path.clone(),
+                (None, true) => default_record_path(path, config.session.clock),
+            },
+        )
+    };
+    let options = session::RunOptions {
+        record_path,
+        progress: !args.quiet,
+    };
+    tracing::info!(
+        config = %path.display(),
+        clock = ?config.session.clock,
+        duration_s = config.session.duration_s,
+        "starting session"
+    );
+    let summary = session::run(config, &options)?;
+    print!("{}", summary.table());
+    if let Some(p) = &args.summary_json {
+        let json = serde_json::to_string_pretty(&summary).context("cannot encode the summary")?;
+        std::fs::write(p, json + "\n").with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `runs/<config stem>-<clock>.mcap` (runs/ is git-ignored).
+fn default_record_path(config: &Path, clock: config::ClockMode) -> PathBuf {
+    let stem = config
+        .file_stem()
+        .map_or_else(|| "session".into(), |s| s.to_string_lossy().into_owned());
+    let clock = match clock {
+        config::ClockMode::Realtime => "realtime",
+        config::ClockMode::Lockstep => "lockstep",
+    };
+    PathBuf::from("runs").join(format!("{stem}-{clock}.mcap"))
 }

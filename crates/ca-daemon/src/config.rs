@@ -1,0 +1,421 @@
+//! Session configuration: TOML via serde, `deny_unknown_fields` everywhere, units in key
+//! names, errors that name the key and the line.
+//!
+//! Every key has a default (see `config/lab.toml`, which spells them all out with comments),
+//! so a scenario file only states what differs. `--set KEY=VALUE` overrides any key with a
+//! TOML value and is validated exactly like the file.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{anyhow, bail, Context, Result};
+use serde::{Deserialize, Serialize};
+
+/// The whole session configuration.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Clock, duration, rates, seed.
+    pub session: SessionConfig,
+    /// The arm: URDF and start pose.
+    pub robot: RobotConfig,
+    /// The simulated Kinect (intrinsics, pose, noise).
+    pub camera: ca_sim::KinectConfig,
+    /// Static scene primitives (table, floor, walls).
+    pub scene: ca_sim::SceneConfig,
+    /// The simulated human.
+    pub human: ca_sim::HumanConfig,
+    /// The simulated ball.
+    pub ball: ca_sim::BallConfig,
+    /// Depth-space perception.
+    pub perception: PerceptionConfig,
+    /// The control law.
+    pub control: ControlConfig,
+    /// Jerk-limited trajectory stage limits.
+    pub trajectory: TrajectoryConfig,
+    /// Fault handling and fault injection.
+    pub faults: FaultConfig,
+    /// MCAP recording.
+    pub record: RecordConfig,
+}
+
+/// How session time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockMode {
+    /// Paced by the wall clock; sensor, perception and control on their own threads.
+    #[default]
+    Realtime,
+    /// Simulated clock, as fast as possible, deterministic.
+    Lockstep,
+}
+
+/// `[session]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SessionConfig {
+    /// Session length in seconds of session time.
+    pub duration_s: f64,
+    /// `realtime` or `lockstep`.
+    pub clock: ClockMode,
+    /// Control loop rate in Hz.
+    pub control_rate_hz: f64,
+}
+
+impl Default for SessionConfig {
+    fn default() -> Self {
+        Self {
+            duration_s: 20.0,
+            clock: ClockMode::Realtime,
+            control_rate_hz: 1000.0,
+        }
+    }
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    /// URDF of the arm, relative to the working directory.
+    pub urdf: PathBuf,
+    /// Start (and held) joint configuration in radians.
+    pub start_q_rad: [f64; 7],
+    /// Cycles of delay between command and measured position in the simulated arm.
+    pub backend_delay_cycles: u32,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        Self {
+            urdf: PathBuf::from("models/lwr4.urdf"),
+            start_q_rad: [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0],
+            backend_delay_cycles: 1,
+        }
+    }
+}
+
+/// `[perception]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionConfig {
+    /// Surveillance distance ρ from each control sphere surface, metres.
+    pub rho_m: f64,
+    /// Steepness α of the repulsive magnitude function (paper Fig. 1), dimensionless.
+    pub alpha: f64,
+    /// Maximum repulsive speed v_max, m/s.
+    pub v_max_m_s: f64,
+    /// Inflation of the robot's primitives for the self-filter, metres.
+    pub self_filter_margin_m: f64,
+    /// Rotate the repulsive direction away from the obstacle's velocity (paper §IV).
+    pub velocity_rotation: bool,
+    /// Robot speed v_robot_max at which the rotation is complete (s = ‖v_O‖ / this), m/s.
+    pub robot_max_speed_m_s: f64,
+    /// Time constant of the obstacle-velocity low-pass filter, seconds.
+    pub velocity_filter_time_constant_s: f64,
+    /// A closest-point jump larger than this resets the velocity estimate, metres.
+    pub velocity_jump_gate_m: f64,
+    /// Modelled perception latency in lockstep (result usable this long after capture), ms.
+    pub lockstep_latency_ms: f64,
+    /// Control points; empty = the default set of ca-kin (tool point first).
+    pub control_points: Vec<ca_kin::ControlPointSpec>,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            rho_m: 0.4,
+            alpha: 6.0,
+            v_max_m_s: 0.5,
+            self_filter_margin_m: 0.04,
+            velocity_rotation: true,
+            robot_max_speed_m_s: 0.5,
+            velocity_filter_time_constant_s: 0.1,
+            velocity_jump_gate_m: 0.25,
+            lockstep_latency_ms: 10.0,
+            control_points: Vec::new(),
+        }
+    }
+}
+
+/// `[control]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Proportional gain of the tool-position task, 1/s.
+    pub position_gain_per_s: f64,
+    /// Proportional gain of the tool-orientation task, 1/s.
+    pub orientation_gain_per_s: f64,
+    /// Saturation of the task's translational speed, m/s.
+    pub max_task_speed_m_s: f64,
+    /// Saturation of the task's angular speed, rad/s.
+    pub max_task_angular_speed_rad_s: f64,
+    /// Largest damping λ of the damped least-squares inverse, dimensionless.
+    pub damping_lambda_max: f64,
+    /// Smallest singular value below which damping starts, dimensionless.
+    pub damping_epsilon: f64,
+    /// Null-space posture gain toward the start configuration, 1/s.
+    pub posture_gain_per_s: f64,
+    /// Elbow/table avoidance in the null space (paper §V): `[control.table_avoidance]`.
+    pub table_avoidance: ca_kin::TableAvoidanceParams,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            position_gain_per_s: 2.0,
+            orientation_gain_per_s: 2.0,
+            max_task_speed_m_s: 0.3,
+            max_task_angular_speed_rad_s: 0.8,
+            damping_lambda_max: 0.08,
+            damping_epsilon: 0.05,
+            posture_gain_per_s: 1.0,
+            table_avoidance: ca_kin::TableAvoidanceParams::default(),
+        }
+    }
+}
+
+/// `[trajectory]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectoryConfig {
+    /// Per-joint velocity limits in rad/s; empty = the URDF's.
+    pub max_velocity_rad_s: Vec<f64>,
+    /// Per-joint acceleration limits, rad/s².
+    pub max_acceleration_rad_s2: [f64; 7],
+    /// Per-joint jerk limits, rad/s³.
+    pub max_jerk_rad_s3: [f64; 7],
+}
+
+impl Default for TrajectoryConfig {
+    fn default() -> Self {
+        Self {
+            max_velocity_rad_s: Vec::new(),
+            max_acceleration_rad_s2: [6.0, 6.0, 7.0, 7.0, 10.0, 10.0, 10.0],
+            max_jerk_rad_s3: [60.0, 60.0, 70.0, 70.0, 100.0, 100.0, 100.0],
+        }
+    }
+}
+
+/// `[faults]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultConfig {
+    /// A depth result older than this (since capture) stops the arm, ms.
+    pub stale_frame_ms: f64,
+    /// Resume after a fault once its cause has been clear this long, ms; negative = never.
+    pub resume_after_ms: f64,
+    /// Injected sensor stall: start time, seconds of session time (negative = none).
+    pub inject_stall_start_s: f64,
+    /// Injected sensor stall: length, seconds.
+    pub inject_stall_duration_s: f64,
+    /// Injected NaN depth frames: start time, seconds (negative = none).
+    pub inject_nan_start_s: f64,
+    /// Injected NaN depth frames: length, seconds.
+    pub inject_nan_duration_s: f64,
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        Self {
+            stale_frame_ms: 150.0,
+            resume_after_ms: 300.0,
+            inject_stall_start_s: -1.0,
+            inject_stall_duration_s: 0.0,
+            inject_nan_start_s: -1.0,
+            inject_nan_duration_s: 0.0,
+        }
+    }
+}
+
+/// `[record]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordConfig {
+    /// Record the session at all.
+    pub enabled: bool,
+    /// Output file; empty = `runs/<config name>-<clock>.mcap`.
+    pub path: PathBuf,
+    /// Bounded queue between the producers and the writer thread, records.
+    pub queue_capacity: usize,
+    /// Ground truth and measured joints are recorded every this many control cycles.
+    pub every_n_cycles: u32,
+}
+
+impl Default for RecordConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            path: PathBuf::new(),
+            queue_capacity: 8192,
+            every_n_cycles: 1,
+        }
+    }
+}
+
+/// Loads `path`, applies `--set` overrides, validates.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    let name = path.display().to_string();
+    let mut config = parse_str(&text, &name)?;
+    if !overrides.is_empty() {
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| toml_error(&name, &text, &e))?;
+        for item in overrides {
+            apply_override(&mut table, item)?;
+        }
+        config = Config::deserialize(toml::Value::Table(table))
+            .map_err(|e| anyhow!("--set: {}", e.message().replace('\n', " ")))?;
+    }
+    validate(&config).with_context(|| format!("{name}: invalid config"))?;
+    Ok(config)
+}
+
+/// Parses config text; errors name the file, line and key.
+pub fn parse_str(text: &str, name: &str) -> Result<Config> {
+    toml::from_str(text).map_err(|e| toml_error(name, text, &e))
+}
+
+fn toml_error(name: &str, text: &str, err: &toml::de::Error) -> anyhow::Error {
+    let message = err.message().replace('\n', "; ");
+    let Some(span) = err.span() else {
+        return anyhow!("{name}: {message}");
+    };
+    let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+    match key_at(text, span.start) {
+        Some(key) => anyhow!("{name}:{line}: key `{key}`: {message}"),
+        None => anyhow!("{name}:{line}: {message}"),
+    }
+}
+
+/// The dotted key whose line holds byte `offset`, from the nearest `[table]` header above.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let start = text[..offset.min(text.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    let line = text[start..].lines().next()?.trim();
+    let table = text[..start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && !l.starts_with("[["))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    if line.starts_with('[') {
+        return Some(
+            line.trim_matches(|c| c == '[' || c == ']')
+                .trim()
+                .to_string(),
+        );
+    }
+    let key = line.split('=').next()?.trim();
+    if key.is_empty() {
+        return table;
+    }
+    Some(match table {
+        Some(t) => format!("{t}.{key}"),
+        None => key.to_string(),
+    })
+}
+
+/// Applies one `KEY=VALUE` (dotted key, TOML value; a bare word is taken as a string).
+fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
+    let (key, value_text) = item
+        .split_once('=')
+        .ok_or_else(|| anyhow!("--set {item}: expected KEY=VALUE"))?;
+    let key = key.trim();
+    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value_text}")) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(value_text.to_string())),
+        Err(_) => toml::Value::String(value_text.trim().to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    let Some((last, tables)) = parts.split_last() else {
+        bail!("--set {item}: empty key");
+    };
+    let mut node = table;
+    for part in tables {
+        let entry = node
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        node = entry
+            .as_table_mut()
+            .ok_or_else(|| anyhow!("--set {item}: `{part}` is not a table"))?;
+    }
+    node.insert(last.to_string(), value);
+    Ok(())
+}
+
+/// Range checks serde cannot express.
+fn validate(c: &Config) -> Result<()> {
+    let positive = [
+        ("session.duration_s", c.session.duration_s),
+        ("session.control_rate_hz", c.session.control_rate_hz),
+        ("perception.rho_m", c.perception.rho_m),
+        ("perception.alpha", c.perception.alpha),
+        ("perception.v_max_m_s", c.perception.v_max_m_s),
+        (
+            "perception.robot_max_speed_m_s",
+            c.perception.robot_max_speed_m_s,
+        ),
+        ("faults.stale_frame_ms", c.faults.stale_frame_ms),
+        ("control.max_task_speed_m_s", c.control.max_task_speed_m_s),
+    ];
+    for (key, value) in positive {
+        if !(value.is_finite() && value > 0.0) {
+            bail!("key `{key}` must be a finite number > 0, got {value}");
+        }
+    }
+    if c.session.control_rate_hz > 10_000.0 {
+        bail!("key `session.control_rate_hz` must be at most 10000 Hz");
+    }
+    let v = &c.trajectory.max_velocity_rad_s;
+    if !v.is_empty() && v.len() != 7 {
+        bail!("key `trajectory.max_velocity_rad_s` must have 7 values or be empty");
+    }
+    if c.record.queue_capacity == 0 || c.record.every_n_cycles == 0 {
+        bail!("keys `record.queue_capacity` and `record.every_n_cycles` must be > 0");
+    }
+    if c.robot.start_q_rad.iter().any(|q| !q.is_finite()) {
+        bail!("key `robot.start_q_rad` must be finite");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let err = parse_str("[session]\nduration_s = 1.0\nfoo = 2\n", "x.toml").unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("x.toml:3"), "{text}");
+        assert!(text.contains("session.foo"), "{text}");
+    }
+
+    #[test]
+    fn wrong_type_is_named_with_its_line() {
+        let err = parse_str("[session]\n\nduration_s = \"long\"\n", "x.toml").unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("x.toml:3"), "{text}");
+        assert!(text.contains("session.duration_s"), "{text}");
+    }
+
+    #[test]
+    fn override_replaces_a_nested_key() {
+        let mut table: toml::Table = toml::from_str("[perception]\nrho_m = 0.4\n").unwrap();
+        apply_override(&mut table, "perception.velocity_rotation=false").unwrap();
+        apply_override(&mut table, "session.clock=lockstep").unwrap();
+        let c = Config::deserialize(toml::Value::Table(table)).unwrap();
+        assert!(!c.perception.velocity_rotation);
+        assert_eq!(c.session.clock, ClockMode::Lockstep);
+    }
+
+    #[test]
+    fn override_with_wrong_type_is_rejected() {
+        let mut table = toml::Table::new();
+        apply_override(&mut table, "session.duration_s=\"x\"").unwrap();
+        assert!(Config::deserialize(toml::Value::Table(table)).is_err());
+    }
+}

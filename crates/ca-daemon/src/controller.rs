@@ -1,0 +1,196 @@
+//! The control law of SPEC §5, one call per control cycle.
+//!
+//! 1. Task: hold the tool pose captured at start, ẋ_task = K·(pose error), saturated.
+//! 2. ẋ_c = ẋ_task + [V_rep(EE); 0] — the end effector's repulsive velocity is added to the
+//!    translational part; the orientation task is kept (paper §III, §V).
+//! 3. q̇ = J⁺ ẋ_c + N·q̇_null with J⁺ the damped least-squares inverse, N = I − J⁺J, and
+//!    q̇_null = table-avoidance gradient (elbow and wrist above the table, paper §V) plus
+//!    posture keeping toward the start configuration.
+//! 4.–5. Position-limit shaping and jerk-limited execution in `ca_traj::TrajectoryStage`.
+//!
+//! `update` does no allocation, no I/O, takes no lock and never panics.
+
+use anyhow::{Context, Result};
+use ca_kin::{
+    dls_inverse_6x7, null_space_projector, Chain, DampingParams, LinkPoses, TableAvoidance,
+};
+use ca_traj::{JointLimits, JointSample, Status, TrajectoryStage};
+use nalgebra::{Isometry3, Point3, SVector, Vector3, Vector6};
+
+use crate::config::Config;
+
+/// Inputs of one control cycle.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlInput {
+    /// Measured joint positions, rad.
+    pub q_measured_rad: [f64; 7],
+    /// Repulsive velocity of the end effector in the world frame, m/s (zero when clear).
+    pub repulsive_ee_in_world_m_s: Vector3<f64>,
+    /// A fault is active or not yet cleared long enough: stop and hold.
+    pub hold: bool,
+}
+
+/// Outputs of one control cycle.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ControlOutput {
+    /// The joint-position command (with velocity and acceleration) for the backend.
+    pub command: JointSample,
+    /// Joint velocity asked of the trajectory stage this cycle, rad/s.
+    pub desired_velocity_rad_s: [f64; 7],
+    /// Tool point position in the world frame from the measured joints, metres.
+    pub tool_in_world: Point3<f64>,
+    /// Distance of the tool point from its held position, metres.
+    pub tool_displacement_m: f64,
+}
+
+/// Controller gains and state; build with [`Controller::new`].
+#[derive(Debug)]
+pub struct Controller {
+    chain: Chain,
+    poses: LinkPoses,
+    table: TableAvoidance,
+    traj: TrajectoryStage,
+    damping: DampingParams,
+    held_tool: Isometry3<f64>,
+    q_home_rad: [f64; 7],
+    position_gain_per_s: f64,
+    orientation_gain_per_s: f64,
+    max_task_speed_m_s: f64,
+    max_task_angular_speed_rad_s: f64,
+    posture_gain_per_s: f64,
+}
+
+impl Controller {
+    /// Builds the controller holding the tool pose of `config.robot.start_q_rad`.
+    pub fn new(config: &Config, chain: Chain, period_ns: u64) -> Result<Self> {
+        let q0 = config.robot.start_q_rad;
+        let mut poses = LinkPoses::new(&chain);
+        chain.forward(&q0, &mut poses);
+        let held_tool = *poses.world_from_tool();
+        let limits = joint_limits(config, &chain)?;
+        let start = JointSample {
+            position_rad: q0,
+            ..JointSample::default()
+        };
+        let traj = TrajectoryStage::new(limits, period_ns, &start)
+            .context("cannot build the trajectory stage")?;
+        let c = &config.control;
+        let table = TableAvoidance::new(&chain, &c.table_avoidance)
+            .context("key `control.table_avoidance`")?;
+        Ok(Self {
+            chain,
+            poses,
+            table,
+            traj,
+            damping: DampingParams {
+                lambda_max: c.damping_lambda_max,
+                epsilon: c.damping_epsilon,
+            },
+            held_tool,
+            q_home_rad: q0,
+            position_gain_per_s: c.position_gain_per_s,
+            orientation_gain_per_s: c.orientation_gain_per_s,
+            max_task_speed_m_s: c.max_task_speed_m_s,
+            max_task_angular_speed_rad_s: c.max_task_angular_speed_rad_s,
+            posture_gain_per_s: c.posture_gain_per_s,
+        })
+    }
+
+    /// The held tool position in the world frame, metres.
+    pub fn held_tool_position(&self) -> Point3<f64> {
+        Point3::from(self.held_tool.translation.vector)
+    }
+
+    /// The kinematic chain.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// One control cycle.
+    pub fn update(&mut self, input: &ControlInput, out: &mut ControlOutput) -> Status {
+        self.chain.forward(&input.q_measured_rad, &mut self.poses);
+        let tool = *self.poses.world_from_tool();
+        out.tool_in_world = Point3::from(tool.translation.vector);
+        out.tool_displacement_m =
+            (self.held_tool.translation.vector - tool.translation.vector).norm();
+
+        let q_dot = if input.hold {
+            [0.0; 7]
+        } else {
+            self.joint_velocity(
+                &tool,
+                &input.q_measured_rad,
+                &input.repulsive_ee_in_world_m_s,
+            )
+        };
+        out.desired_velocity_rad_s = q_dot;
+        if input.hold {
+            self.traj.request_stop();
+        } else if self.traj.is_stopped() {
+            self.traj.release_stop();
+        }
+        self.traj.update(&q_dot, &mut out.command)
+    }
+
+    fn joint_velocity(
+        &self,
+        tool: &Isometry3<f64>,
+        q: &[f64; 7],
+        repulsive: &Vector3<f64>,
+    ) -> [f64; 7] {
+        let position_error = self.held_tool.translation.vector - tool.translation.vector;
+        let v_task = saturate(
+            position_error * self.position_gain_per_s,
+            self.max_task_speed_m_s,
+        );
+        let rotation_error = (self.held_tool.rotation * tool.rotation.inverse()).scaled_axis();
+        let w_task = saturate(
+            rotation_error * self.orientation_gain_per_s,
+            self.max_task_angular_speed_rad_s,
+        );
+        let v = v_task + repulsive;
+        let x_dot = Vector6::new(v.x, v.y, v.z, w_task.x, w_task.y, w_task.z);
+
+        let j = self.chain.tool_jacobian(&self.poses);
+        let j_pinv = dls_inverse_6x7(&j, &self.damping);
+        let n = null_space_projector(&j, &j_pinv);
+        let table = SVector::<f64, 7>::from(self.table.gradient(&self.chain, &self.poses));
+        let posture = (SVector::<f64, 7>::from(self.q_home_rad) - SVector::<f64, 7>::from(*q))
+            * self.posture_gain_per_s;
+        let q_dot = j_pinv * x_dot + n * (table + posture);
+        let mut out = [0.0; 7];
+        for (o, v) in out.iter_mut().zip(q_dot.iter()) {
+            *o = if v.is_finite() { *v } else { 0.0 };
+        }
+        out
+    }
+}
+
+/// Joint limits for the trajectory stage: velocity from the URDF (or config), acceleration
+/// and jerk from config, positions from the URDF.
+pub fn joint_limits(config: &Config, chain: &Chain) -> Result<JointLimits> {
+    let t = &config.trajectory;
+    let max_velocity_rad_s = if t.max_velocity_rad_s.is_empty() {
+        chain.max_velocity_rad_s()
+    } else {
+        let mut v = [0.0; 7];
+        v.copy_from_slice(&t.max_velocity_rad_s);
+        v
+    };
+    Ok(JointLimits {
+        max_velocity_rad_s,
+        max_acceleration_rad_s2: t.max_acceleration_rad_s2,
+        max_jerk_rad_s3: t.max_jerk_rad_s3,
+        position_min_rad: chain.position_min_rad(),
+        position_max_rad: chain.position_max_rad(),
+    })
+}
+
+fn saturate(v: Vector3<f64>, max_norm: f64) -> Vector3<f64> {
+    let n = v.norm();
+    if n > max_norm && n > 0.0 {
+        v * (max_norm / n)
+    } else {
+        v
+    }
+}

@@ -1,0 +1,244 @@
+//! One control cycle around the control law: perception results in, fault policy, the
+//! controller, statistics. Shared by the lockstep, realtime and replay drivers so they run
+//! the very same per-cycle code.
+//!
+//! Per cycle: no allocation, no I/O, no lock, no panic (records go to a bounded channel with
+//! `try_send`).
+
+use ca_record::{FaultRecord, JointStateRecord, JointTopic, Record, RecordSender};
+use ca_traj::Status;
+use nalgebra::Vector3;
+
+use crate::config::Config;
+use crate::controller::{ControlInput, ControlOutput, Controller};
+use crate::faults::{FaultEdge, FaultKind, FaultMonitor};
+use crate::perception::PerceptionResult;
+
+/// Statistics the summary is made of, updated per cycle.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CoreStats {
+    /// Control cycles run.
+    pub cycles: u64,
+    /// Perception results applied.
+    pub results: u64,
+    /// Smallest perceived control-point distance, metres.
+    pub min_control_point_distance_m: Option<f64>,
+    /// Largest tool-point distance from its held pose, metres.
+    pub max_tool_displacement_m: f64,
+    /// Tool-point distance from its held pose in the last cycle, metres.
+    pub last_tool_displacement_m: f64,
+}
+
+/// The control core.
+#[derive(Debug)]
+pub struct ControlCore {
+    controller: Controller,
+    faults: FaultMonitor,
+    latest: PerceptionResult,
+    stale_ns: u64,
+    frame_period_ns: u64,
+    measure_overrun: bool,
+    input: ControlInput,
+    out: ControlOutput,
+    stats: CoreStats,
+    recorder: Option<RecordSender>,
+    record_every: u64,
+    events: crossbeam_channel::Sender<FaultEvent>,
+}
+
+/// A fault edge for the log, sent through a bounded channel so the control thread never
+/// writes to the terminal itself.
+#[derive(Debug, Clone, Copy)]
+pub struct FaultEvent {
+    /// Session time, ns.
+    pub t_ns: u64,
+    /// Which fault and whether it was raised or cleared.
+    pub edge: FaultEdge,
+    /// Why.
+    pub why: &'static str,
+}
+
+impl FaultEvent {
+    /// Logs the event (call from a thread that may do I/O).
+    pub fn log(&self) {
+        let t_s = self.t_ns as f64 * 1e-9;
+        let fault = self.edge.kind.name();
+        if self.edge.active {
+            tracing::warn!(t_s, fault, "fault raised: {}; stopping the arm", self.why);
+        } else {
+            tracing::info!(t_s, fault, "fault cleared");
+        }
+    }
+}
+
+impl ControlCore {
+    /// `measure_overrun`: raise perception-overrun faults from measured processing time
+    /// (realtime only; lockstep and replay results carry no wall time).
+    pub fn new(
+        config: &Config,
+        controller: Controller,
+        recorder: Option<RecordSender>,
+        events: crossbeam_channel::Sender<FaultEvent>,
+        measure_overrun: bool,
+    ) -> Self {
+        let resume = config.faults.resume_after_ms;
+        let q0 = config.robot.start_q_rad;
+        Self {
+            controller,
+            faults: FaultMonitor::new((resume >= 0.0).then(|| (resume * 1e6) as u64)),
+            latest: PerceptionResult::default(),
+            stale_ns: (config.faults.stale_frame_ms * 1e6) as u64,
+            frame_period_ns: config.camera.frame_period_ns(),
+            measure_overrun,
+            input: ControlInput {
+                q_measured_rad: q0,
+                repulsive_ee_in_world_m_s: Vector3::zeros(),
+                hold: false,
+            },
+            out: ControlOutput::default(),
+            stats: CoreStats::default(),
+            recorder,
+            record_every: u64::from(config.record.every_n_cycles),
+            events,
+        }
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// Statistics so far.
+    pub fn stats(&self) -> &CoreStats {
+        &self.stats
+    }
+
+    /// Fault monitor (counts for the summary).
+    pub fn faults(&self) -> &FaultMonitor {
+        &self.faults
+    }
+
+    /// The latest applied perception result.
+    pub fn latest(&self) -> &PerceptionResult {
+        &self.latest
+    }
+
+    /// Hands a new perception result to the loop at `now_ns`.
+    pub fn apply_result(&mut self, result: &PerceptionResult, now_ns: u64) {
+        if result.stamp_ns < self.latest.stamp_ns && self.stats.results > 0 {
+            return; // out of order: keep the newer one
+        }
+        self.latest = *result;
+        self.stats.results += 1;
+        self.set_fault(
+            FaultKind::Nan,
+            result.invalid,
+            now_ns,
+            "non-finite or blind frame",
+        );
+        let overrun = self.measure_overrun && result.processing_ns > self.frame_period_ns;
+        self.set_fault(
+            FaultKind::PerceptionOverrun,
+            overrun,
+            now_ns,
+            "perception took longer than a frame period",
+        );
+        if !result.invalid {
+            if let Some(d) = result.min_distance_m() {
+                let m = self
+                    .stats
+                    .min_control_point_distance_m
+                    .map_or(d, |m| m.min(d));
+                self.stats.min_control_point_distance_m = Some(m);
+            }
+        }
+    }
+
+    /// Reports a backend verdict on the previous command.
+    pub fn backend_fault(&mut self, active: bool, now_ns: u64) {
+        self.set_fault(
+            FaultKind::Backend,
+            active,
+            now_ns,
+            "robot backend rejected a command",
+        );
+    }
+
+    /// One control cycle at `now_ns` with the measured joints; returns the command.
+    pub fn cycle(&mut self, now_ns: u64, q_measured_rad: &[f64; 7]) -> (&ControlOutput, Status) {
+        let age_ns = now_ns.saturating_sub(self.latest.stamp_ns);
+        self.set_fault(
+            FaultKind::StaleSensor,
+            age_ns > self.stale_ns,
+            now_ns,
+            "no fresh depth frame within the staleness bound",
+        );
+        let q_ok = q_measured_rad.iter().all(|q| q.is_finite());
+        if q_ok {
+            self.input.q_measured_rad = *q_measured_rad;
+        }
+        let ee = &self.latest.points[0];
+        let usable = !self.latest.invalid && self.latest.count > 0;
+        self.input.repulsive_ee_in_world_m_s = if usable {
+            ee.repulsive_in_world_m_s
+        } else {
+            Vector3::zeros()
+        };
+        self.input.hold = !q_ok || self.faults.must_hold(now_ns);
+        let status = self.controller.update(&self.input, &mut self.out);
+        let command_ok = self.out.command.position_rad.iter().all(|q| q.is_finite());
+        self.set_fault(
+            FaultKind::Nan,
+            !command_ok || !q_ok,
+            now_ns,
+            "non-finite command or state",
+        );
+        self.stats.cycles += 1;
+        self.stats.last_tool_displacement_m = self.out.tool_displacement_m;
+        self.stats.max_tool_displacement_m = self
+            .stats
+            .max_tool_displacement_m
+            .max(self.out.tool_displacement_m);
+        if self.stats.cycles % self.record_every == 0 {
+            self.record_cycle(now_ns);
+        }
+        (&self.out, status)
+    }
+
+    fn record_cycle(&self, now_ns: u64) {
+        let Some(rec) = &self.recorder else { return };
+        rec.try_send(Record::JointState(JointStateRecord {
+            topic: JointTopic::Measured,
+            stamp_ns: now_ns,
+            position_rad: self.input.q_measured_rad,
+            velocity_rad_s: [0.0; 7],
+            effort_nm: None,
+        }));
+        rec.try_send(Record::JointState(JointStateRecord {
+            topic: JointTopic::Command,
+            stamp_ns: now_ns,
+            position_rad: self.out.command.position_rad,
+            velocity_rad_s: self.out.command.velocity_rad_s,
+            effort_nm: None,
+        }));
+    }
+
+    fn set_fault(&mut self, kind: FaultKind, active: bool, now_ns: u64, why: &'static str) {
+        let Some(edge) = self.faults.set(kind, active, now_ns) else {
+            return;
+        };
+        let _ = self.events.try_send(FaultEvent {
+            t_ns: now_ns,
+            edge,
+            why,
+        });
+        if let Some(rec) = &self.recorder {
+            rec.try_send(Record::Fault(FaultRecord {
+                stamp_ns: now_ns,
+                kind: kind.name().into(),
+                message: why.into(),
+                active: edge.active,
+            }));
+        }
+    }
+}

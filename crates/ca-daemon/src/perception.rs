@@ -1,0 +1,276 @@
+//! Per-frame perception (SPEC §3): self-filter with the arm at capture time, the depth-space
+//! distance kernel for every control point, repulsive vectors in the world frame, and the
+//! obstacle-velocity rotation of paper §IV.
+//!
+//! `process` allocates nothing: every buffer is sized in `new`.
+
+use anyhow::{bail, Context, Result};
+use ca_depth::{
+    rotate_repulsive, Camera, ControlSphere, DepthFrame, DistanceKernel, ObstacleVelocityEstimator,
+    ObstacleVelocityParams, PointDistance, Primitive, RepulsionParams, SelfFilter,
+};
+use ca_kin::{Chain, ControlPoints, LinkPoses};
+use nalgebra::{Isometry3, Point3, Vector3};
+
+use crate::config::PerceptionConfig;
+
+/// Largest number of control points a session may configure.
+pub const MAX_POINTS: usize = 32;
+
+/// One control point's perception result, world frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PointResult {
+    /// Distance from the sphere surface to the closest obstacle pixel, metres; `None` when
+    /// nothing valid is within ρ.
+    pub min_distance_m: Option<f64>,
+    /// Closest obstacle point, world frame, metres.
+    pub closest_in_world: Point3<f64>,
+    /// Repulsive velocity (after the velocity rotation, if on), world frame, m/s.
+    pub repulsive_in_world_m_s: Vector3<f64>,
+    /// Estimated velocity of the closest obstacle point, world frame, m/s.
+    pub obstacle_velocity_in_world_m_s: Vector3<f64>,
+    /// Pixels within ρ of the sphere surface.
+    pub pixels_in_range: u32,
+}
+
+/// One frame's perception result, as handed to the control loop (plain data, `Copy`).
+#[derive(Debug, Clone, Copy)]
+pub struct PerceptionResult {
+    /// Capture time of the frame, ns.
+    pub stamp_ns: u64,
+    /// Control points in `points` (the first is the end effector).
+    pub count: usize,
+    /// Per-point results; entries past `count` are unused.
+    pub points: [PointResult; MAX_POINTS],
+    /// Pixels the self-filter labelled robot.
+    pub robot_pixels: u32,
+    /// The kernel rejected the query or produced a non-finite value: a NaN fault.
+    pub invalid: bool,
+    /// Wall time the processing took, ns (0 in lockstep replays where it is not measured).
+    pub processing_ns: u64,
+}
+
+impl Default for PerceptionResult {
+    fn default() -> Self {
+        Self {
+            stamp_ns: 0,
+            count: 0,
+            points: [PointResult::default(); MAX_POINTS],
+            robot_pixels: 0,
+            invalid: false,
+            processing_ns: 0,
+        }
+    }
+}
+
+impl PerceptionResult {
+    /// The smallest distance over all control points, metres.
+    pub fn min_distance_m(&self) -> Option<f64> {
+        self.points[..self.count]
+            .iter()
+            .filter_map(|p| p.min_distance_m)
+            .min_by(f64::total_cmp)
+    }
+}
+
+/// The perception stage; one per session, owned by the perception thread.
+#[derive(Debug)]
+pub struct Perception {
+    chain: Chain,
+    poses: LinkPoses,
+    points: ControlPoints,
+    world_from_camera: Isometry3<f64>,
+    camera_from_world: Isometry3<f64>,
+    self_filter: SelfFilter,
+    kernel: DistanceKernel,
+    primitives: Vec<Primitive>,
+    filtered: DepthFrame,
+    mask: Vec<u8>,
+    centers_in_world: Vec<Point3<f64>>,
+    spheres: Vec<ControlSphere>,
+    distances: Vec<PointDistance>,
+    estimators: Vec<ObstacleVelocityEstimator>,
+    velocity_rotation: bool,
+    robot_max_speed_m_s: f64,
+}
+
+impl Perception {
+    /// Builds the stage for a camera at `world_from_camera`.
+    pub fn new(
+        config: &PerceptionConfig,
+        chain: Chain,
+        camera: &Camera,
+        world_from_camera: Isometry3<f64>,
+    ) -> Result<Self> {
+        let specs = if config.control_points.is_empty() {
+            ca_kin::default_control_points()
+        } else {
+            config.control_points.clone()
+        };
+        if specs.len() > MAX_POINTS {
+            bail!(
+                "key `perception.control_points`: {} points, at most {MAX_POINTS}",
+                specs.len()
+            );
+        }
+        let points = ControlPoints::new(&chain, &specs).context("bad control points")?;
+        let params = RepulsionParams {
+            rho_m: config.rho_m as f32,
+            alpha: config.alpha as f32,
+            v_max_m_s: config.v_max_m_s as f32,
+        };
+        let kernel = DistanceKernel::new(camera, params, MAX_POINTS)
+            .context("cannot build the distance kernel")?;
+        let intr = camera.intrinsics();
+        let n = points.len();
+        let estimator = ObstacleVelocityEstimator::new(ObstacleVelocityParams {
+            filter_time_constant_s: config.velocity_filter_time_constant_s,
+            jump_gate_m: config.velocity_jump_gate_m,
+            max_gap_ns: 200_000_000,
+        });
+        Ok(Self {
+            poses: LinkPoses::new(&chain),
+            primitives: vec![
+                Primitive::Sphere(ca_depth::Sphere {
+                    center: Point3::origin(),
+                    radius_m: 0.0
+                });
+                chain.num_primitives()
+            ],
+            chain,
+            points,
+            world_from_camera,
+            camera_from_world: world_from_camera.inverse(),
+            self_filter: SelfFilter::new(camera, config.self_filter_margin_m)
+                .context("key `perception.self_filter_margin_m`")?,
+            kernel,
+            filtered: DepthFrame::new(intr.width, intr.height),
+            mask: vec![0; (intr.width * intr.height) as usize],
+            centers_in_world: vec![Point3::origin(); n],
+            spheres: vec![
+                ControlSphere {
+                    center_in_camera_m: [0.0; 3],
+                    radius_m: 0.0
+                };
+                n
+            ],
+            distances: vec![PointDistance::default(); n],
+            estimators: vec![estimator; n],
+            velocity_rotation: config.velocity_rotation,
+            robot_max_speed_m_s: config.robot_max_speed_m_s,
+        })
+    }
+
+    /// Names of the control points, in result order.
+    pub fn point_names(&self) -> Vec<String> {
+        self.points.names().to_vec()
+    }
+
+    /// The self-filter mask of the last processed frame (1 = robot), row-major.
+    pub fn mask(&self) -> &[u8] {
+        &self.mask
+    }
+
+    /// Control spheres of the last processed frame: world-frame centres and radii.
+    pub fn spheres_in_world(&self) -> impl Iterator<Item = (Point3<f64>, f64)> + '_ {
+        self.centers_in_world
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (*c, self.points.radius_m(i)))
+    }
+
+    /// Forgets the obstacle-velocity history (after missing frames).
+    pub fn reset_velocity(&mut self) {
+        for e in &mut self.estimators {
+            e.reset();
+        }
+    }
+
+    /// Processes one frame captured at `stamp_ns` with the arm at `q_at_capture_rad`.
+    pub fn process(
+        &mut self,
+        frame: &DepthFrame,
+        stamp_ns: u64,
+        q_at_capture_rad: &[f64; 7],
+        out: &mut PerceptionResult,
+    ) {
+        out.stamp_ns = stamp_ns;
+        out.count = self.points.len();
+        out.invalid = false;
+        self.chain.forward(q_at_capture_rad, &mut self.poses);
+        self.chain
+            .collision_primitives(&self.poses, &self.camera_from_world, &mut self.primitives);
+        match self
+            .self_filter
+            .apply(frame, &self.primitives, &mut self.filtered, &mut self.mask)
+        {
+            Ok(n) => out.robot_pixels = n as u32,
+            Err(_) => {
+                // Wrong frame size: nothing of this frame can be trusted.
+                out.invalid = true;
+                return;
+            }
+        }
+        self.points
+            .positions_in_world(&self.poses, &mut self.centers_in_world);
+        for (i, (sphere, c)) in self
+            .spheres
+            .iter_mut()
+            .zip(&self.centers_in_world)
+            .enumerate()
+        {
+            let p = self.camera_from_world * c;
+            sphere.center_in_camera_m = [p.x as f32, p.y as f32, p.z as f32];
+            sphere.radius_m = self.points.radius_m(i) as f32;
+        }
+        if self
+            .kernel
+            .compute(&self.filtered, &self.spheres, &mut self.distances)
+            .is_err()
+        {
+            out.invalid = true;
+            return;
+        }
+        for i in 0..out.count {
+            out.points[i] = self.point_result(i, stamp_ns);
+            let p = &out.points[i];
+            if !(p.repulsive_in_world_m_s.iter().all(|v| v.is_finite())
+                && p.min_distance_m.is_none_or(f64::is_finite))
+            {
+                out.invalid = true;
+            }
+        }
+    }
+
+    fn point_result(&mut self, i: usize, stamp_ns: u64) -> PointResult {
+        let d = &self.distances[i];
+        let Some(min_distance) = d.min_distance_m else {
+            self.estimators[i].update(stamp_ns, None);
+            return PointResult::default();
+        };
+        let [x, y, z] = d.closest_point_in_camera_m;
+        let closest_in_world =
+            self.world_from_camera * Point3::new(f64::from(x), f64::from(y), f64::from(z));
+        let [rx, ry, rz] = d.repulsive_in_camera_m_s;
+        let mut repulsive = self.world_from_camera.rotation
+            * Vector3::new(f64::from(rx), f64::from(ry), f64::from(rz));
+        let velocity = self.estimators[i]
+            .update(stamp_ns, Some(&closest_in_world))
+            .unwrap_or_else(Vector3::zeros);
+        if self.velocity_rotation {
+            repulsive = rotate_repulsive(
+                &repulsive,
+                &velocity,
+                self.robot_max_speed_m_s,
+                &Vector3::zeros(),
+            );
+        }
+        PointResult {
+            min_distance_m: Some(f64::from(min_distance)),
+            closest_in_world,
+            repulsive_in_world_m_s: repulsive,
+            obstacle_velocity_in_world_m_s: velocity,
+            pixels_in_range: d.pixels_in_range,
+        }
+    }
+}

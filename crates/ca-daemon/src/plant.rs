@@ -1,0 +1,100 @@
+//! The simulated plant: the LWR backend, the scene (human, ball) and the ground-truth
+//! monitor, advanced once per control cycle. Ground truth is for evaluation only; the
+//! controller never sees it.
+
+use anyhow::{Context, Result};
+use ca_depth::{Primitive, Sphere};
+use ca_kin::{Chain, LinkPoses};
+use ca_sim::{ground_truth, GroundTruthSample, LwrLimits, SimFault, SimLwr, World};
+use nalgebra::{Isometry3, Point3};
+
+use crate::config::Config;
+
+/// The simulated arm and its surroundings.
+#[derive(Debug)]
+pub struct Plant {
+    lwr: SimLwr,
+    world: World,
+    chain: Chain,
+    poses: LinkPoses,
+    robot_in_world: Vec<Primitive>,
+    mounted_primitives: usize,
+}
+
+impl Plant {
+    /// Builds the plant at session time 0 with the arm at rest at `robot.start_q_rad`.
+    pub fn new(config: &Config, chain: Chain) -> Result<Self> {
+        let limits = LwrLimits {
+            position_min_rad: chain.position_min_rad(),
+            position_max_rad: chain.position_max_rad(),
+            max_velocity_rad_s: chain.max_velocity_rad_s(),
+        };
+        let lwr = SimLwr::new(
+            &limits,
+            config.robot.start_q_rad,
+            config.robot.backend_delay_cycles,
+        )
+        .context("cannot build the simulated LWR")?;
+        let world = World::new(&config.scene, &config.human, &config.ball)
+            .context("cannot build the simulated scene")?;
+        let mounted_primitives = (0..chain.num_primitives())
+            .take_while(|i| chain.primitive_link(*i).is_some_and(|l| l <= 1))
+            .count();
+        let placeholder = Primitive::Sphere(Sphere {
+            center: Point3::origin(),
+            radius_m: 0.0,
+        });
+        let mut plant = Self {
+            lwr,
+            world,
+            poses: LinkPoses::new(&chain),
+            robot_in_world: vec![placeholder; chain.num_primitives()],
+            chain,
+            mounted_primitives,
+        };
+        plant.update_robot_geometry();
+        Ok(plant)
+    }
+
+    /// Measured joint positions, rad.
+    pub fn measured_rad(&self) -> [f64; 7] {
+        self.lwr.measured_rad()
+    }
+
+    /// The scene now.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Robot collision primitives at the measured joints, world frame.
+    pub fn robot_in_world(&self) -> &[Primitive] {
+        &self.robot_in_world
+    }
+
+    /// Sends one joint-position command to the arm.
+    pub fn command(&mut self, q_cmd_rad: &[f64; 7], period_ns: u64) -> Result<(), SimFault> {
+        self.lwr.command(q_cmd_rad, period_ns)
+    }
+
+    /// Advances the scene to `t_ns` (the pursuing hand aims at `tool_in_world`) and moves the
+    /// robot geometry to the measured joints.
+    pub fn advance(&mut self, t_ns: u64, tool_in_world: &Point3<f64>) {
+        self.world.step(t_ns, tool_in_world);
+        self.update_robot_geometry();
+    }
+
+    /// Exact robot–obstacle distances now.
+    pub fn ground_truth(&self) -> GroundTruthSample {
+        ground_truth(&self.robot_in_world, self.mounted_primitives, &self.world)
+    }
+
+    fn update_robot_geometry(&mut self) {
+        let q = self.lwr.measured_rad();
+        self.chain.forward(&q, &mut self.poses);
+        self.chain.collision_primitives(
+            &self.poses,
+            &Isometry3::identity(),
+            &mut self.robot_in_world,
+        );
+    }
+}

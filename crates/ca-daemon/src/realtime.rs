@@ -1,0 +1,402 @@
+//! The realtime driver: the control loop paced by the wall clock on its own thread, the
+//! simulated Kinect and perception on theirs, bounded crossbeam channels between them.
+//!
+//! ```text
+//!  control (1 kHz) ──snapshot @30 Hz──▶ sensor ──frame──▶ perception ──result──▶ control
+//!        └──────────── joint states @1 kHz ───────────────▶ perception (history)
+//! ```
+//! The control thread only ever `try_send`s and `try_recv`s; snapshot and frame buffers are
+//! recycled through return channels, so it allocates nothing per cycle.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread;
+use std::time::Instant;
+
+use anyhow::{anyhow, Context, Result};
+use ca_depth::{DepthFrame, Primitive};
+use ca_record::RecordSender;
+use ca_sim::World;
+use crossbeam_channel::{bounded, Receiver, Sender};
+
+use crate::core::{ControlCore, FaultEvent};
+use crate::history::JointHistory;
+use crate::pacer::Pacer;
+use crate::perception::{Perception, PerceptionResult};
+use crate::plant::Plant;
+use crate::progress::Progress;
+use crate::sensor::{Capture, SimSensor};
+use crate::session::{CoreOutcome, DriverReport, RunOptions, Setup};
+use crate::summary::Histogram;
+
+/// What the sensor needs to render one frame: the scene and the arm at capture time.
+#[derive(Debug)]
+struct Snapshot {
+    t_ns: u64,
+    world: World,
+    robot_in_world: Vec<Primitive>,
+}
+
+/// A captured frame on its way to perception.
+#[derive(Debug)]
+struct FrameMsg {
+    t_ns: u64,
+    frame: DepthFrame,
+    mm: Vec<u16>,
+}
+
+/// Counters shared with the main thread for the progress line (atomics, no locks).
+#[derive(Debug, Default)]
+struct Shared {
+    t_ns: AtomicU64,
+    frames: AtomicU64,
+    faults: AtomicU64,
+    nearest_mm: AtomicU64,
+    done: AtomicBool,
+}
+
+/// Runs the session against the wall clock.
+pub fn run(
+    setup: &Setup,
+    perception: Perception,
+    recorder: Option<RecordSender>,
+    stop: &Arc<AtomicBool>,
+    options: &RunOptions,
+) -> Result<(DriverReport, CoreOutcome)> {
+    let (events_tx, events) = bounded::<FaultEvent>(256);
+    let plant = Plant::new(&setup.config, setup.chain.clone())?;
+    let sensor = SimSensor::new(&setup.config, &setup.camera, &setup.world_from_camera)?;
+    let k = *setup.camera.intrinsics();
+
+    let (snap_tx, snap_rx) = bounded::<Snapshot>(2);
+    let (snap_pool_tx, snap_pool_rx) = bounded::<Snapshot>(3);
+    for _ in 0..3 {
+        let _ = snap_pool_tx.try_send(Snapshot {
+            t_ns: 0,
+            world: plant.world().clone(),
+            robot_in_world: plant.robot_in_world().to_vec(),
+        });
+    }
+    let (frame_tx, frame_rx) = bounded::<FrameMsg>(2);
+    let (frame_pool_tx, frame_pool_rx) = bounded::<FrameMsg>(3);
+    for _ in 0..3 {
+        let _ = frame_pool_tx.try_send(FrameMsg {
+            t_ns: 0,
+            frame: DepthFrame::new(k.width, k.height),
+            mm: Vec::with_capacity((k.width * k.height) as usize),
+        });
+    }
+    let (joint_tx, joint_rx) = bounded::<(u64, [f64; 7])>(4096);
+    let (result_tx, result_rx) = bounded::<PerceptionResult>(8);
+    let (perf_tx, perf_rx) = bounded::<u64>(64);
+    let shared = Arc::new(Shared::default());
+
+    let sensor_thread = thread::Builder::new()
+        .name("sensor".into())
+        .spawn(move || sensor_loop(sensor, snap_rx, snap_pool_tx, frame_pool_rx, frame_tx))
+        .context("cannot spawn the sensor thread")?;
+    let rec = recorder.clone();
+    let perception_thread = thread::Builder::new()
+        .name("perception".into())
+        .spawn(move || {
+            perception_loop(
+                perception,
+                k,
+                frame_rx,
+                frame_pool_tx,
+                joint_rx,
+                result_tx,
+                perf_tx,
+                rec,
+            )
+        })
+        .context("cannot spawn the perception thread")?;
+
+    let ctl = ControlThread {
+        plant,
+        snap_tx,
+        snap_pool_rx,
+        joint_tx,
+        result_rx,
+        recorder: recorder.clone(),
+        shared: Arc::clone(&shared),
+        stop: Arc::clone(stop),
+    };
+    let period_ns = setup.period_ns;
+    let (frame_period_ns, cycles, every) = (
+        setup.frame_period_ns,
+        setup.cycles,
+        u64::from(setup.config.record.every_n_cycles),
+    );
+    // The core is built on the control thread: Ruckig's handle is not `Send`.
+    let core_setup = CoreSetup {
+        config: setup.config.clone(),
+        chain: setup.chain.clone(),
+        period_ns,
+        recorder: recorder.clone(),
+        events: events_tx,
+    };
+    let control_thread = thread::Builder::new()
+        .name("control".into())
+        .spawn(move || -> Result<(DriverReport, CoreOutcome)> {
+            let core = core_setup.build()?;
+            Ok(ctl.run(core, period_ns, frame_period_ns, cycles, every))
+        })
+        .context("cannot spawn the control thread")?;
+
+    let mut progress = Progress::new(options.progress, setup.config.session.duration_s);
+    let mut perception_time = Histogram::default();
+    while !shared.done.load(Ordering::Acquire) {
+        thread::sleep(std::time::Duration::from_millis(20));
+        for e in events.try_iter() {
+            e.log();
+        }
+        for ns in perf_rx.try_iter() {
+            perception_time.record_us(ns as f64 * 1e-3);
+        }
+        let nearest = shared.nearest_mm.load(Ordering::Relaxed);
+        progress.tick(
+            shared.t_ns.load(Ordering::Relaxed) as f64 * 1e-9,
+            (nearest != u64::MAX && nearest != 0).then(|| nearest as f64 * 1e-3 - 1.0),
+            shared.frames.load(Ordering::Relaxed),
+            shared.faults.load(Ordering::Relaxed),
+        );
+    }
+    progress.finish();
+    let control = control_thread
+        .join()
+        .map_err(|_| anyhow!("the control thread panicked"));
+    shared.done.store(true, Ordering::Release);
+    for e in events.try_iter() {
+        e.log();
+    }
+    // The control thread dropped its senders: the sensor and perception threads drain and end.
+    sensor_thread
+        .join()
+        .map_err(|_| anyhow!("the sensor thread panicked"))??;
+    let frames = perception_thread
+        .join()
+        .map_err(|_| anyhow!("the perception thread panicked"))?;
+    for ns in perf_rx.try_iter() {
+        perception_time.record_us(ns as f64 * 1e-3);
+    }
+    let (mut report, outcome) = control??;
+    report.frames = frames;
+    report.perception_time = perception_time;
+    Ok((report, outcome))
+}
+
+/// What the control thread needs to build its core.
+struct CoreSetup {
+    config: crate::config::Config,
+    chain: ca_kin::Chain,
+    period_ns: u64,
+    recorder: Option<RecordSender>,
+    events: Sender<FaultEvent>,
+}
+
+impl CoreSetup {
+    fn build(self) -> Result<ControlCore> {
+        let controller =
+            crate::controller::Controller::new(&self.config, self.chain, self.period_ns)?;
+        Ok(ControlCore::new(
+            &self.config,
+            controller,
+            self.recorder,
+            self.events,
+            true,
+        ))
+    }
+}
+
+fn sensor_loop(
+    mut sensor: SimSensor,
+    snapshots: Receiver<Snapshot>,
+    snapshot_pool: Sender<Snapshot>,
+    frame_pool: Receiver<FrameMsg>,
+    frames: Sender<FrameMsg>,
+) -> Result<()> {
+    for snap in snapshots.iter() {
+        // No free frame buffer: perception is behind, the frame is dropped (the control
+        // loop's staleness check sees it).
+        if let Ok(mut msg) = frame_pool.try_recv() {
+            let capture =
+                sensor.capture(snap.t_ns, &snap.world, &snap.robot_in_world, &mut msg.frame)?;
+            if capture == Capture::Frame {
+                msg.t_ns = snap.t_ns;
+                msg.mm.clear();
+                msg.mm.extend_from_slice(sensor.last_mm());
+                let _ = frames.try_send(msg);
+            } else {
+                drop(msg);
+            }
+        }
+        let _ = snapshot_pool.try_send(snap);
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)] // one channel end per argument, wired once
+fn perception_loop(
+    mut perception: Perception,
+    k: ca_depth::CameraIntrinsics,
+    frames: Receiver<FrameMsg>,
+    frame_pool: Sender<FrameMsg>,
+    joints: Receiver<(u64, [f64; 7])>,
+    results: Sender<PerceptionResult>,
+    perf: Sender<u64>,
+    recorder: Option<RecordSender>,
+) -> u64 {
+    let mut history = JointHistory::new(4096);
+    let mut result = PerceptionResult::default();
+    let mut count = 0;
+    for msg in frames.iter() {
+        for (t, q) in joints.try_iter() {
+            history.push(t, &q);
+        }
+        let Some(q) = history.at(msg.t_ns) else {
+            let _ = frame_pool.try_send(msg);
+            continue;
+        };
+        let started = Instant::now();
+        perception.process(&msg.frame, msg.t_ns, &q, &mut result);
+        result.processing_ns = started.elapsed().as_nanos() as u64;
+        let _ = perf.try_send(result.processing_ns);
+        let _ = results.try_send(result);
+        count += 1;
+        if let Some(rec) = &recorder {
+            crate::records::send_frame(
+                rec,
+                &k,
+                &msg.mm,
+                perception.mask(),
+                &result,
+                perception.spheres_in_world(),
+            );
+        }
+        let _ = frame_pool.try_send(msg);
+    }
+    count
+}
+
+/// Timing of one realtime cycle.
+#[derive(Debug, Clone, Copy)]
+struct CycleClock {
+    t: u64,
+    k: u64,
+    period_ns: u64,
+    every: u64,
+    frame_period_ns: u64,
+}
+
+/// The control thread's state.
+struct ControlThread {
+    plant: Plant,
+    snap_tx: Sender<Snapshot>,
+    snap_pool_rx: Receiver<Snapshot>,
+    joint_tx: Sender<(u64, [f64; 7])>,
+    result_rx: Receiver<PerceptionResult>,
+    recorder: Option<RecordSender>,
+    shared: Arc<Shared>,
+    stop: Arc<AtomicBool>,
+}
+
+impl ControlThread {
+    fn run(
+        mut self,
+        mut core: ControlCore,
+        period_ns: u64,
+        frame_period_ns: u64,
+        cycles: u64,
+        every: u64,
+    ) -> (DriverReport, CoreOutcome) {
+        let mut report = DriverReport::default();
+        let mut pacer = Pacer::new(period_ns);
+        let mut next_frame_ns = 0;
+        let mut last_start = Instant::now();
+        for k in 0..cycles {
+            if self.stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let late_ns = if k == 0 { 0 } else { pacer.wait_next() };
+            let start = Instant::now();
+            if k > 0 {
+                report
+                    .loop_period
+                    .record_us((start - last_start).as_secs_f64() * 1e6);
+            }
+            last_start = start;
+            if late_ns > period_ns / 2 {
+                report.deadline_misses += 1;
+            }
+            let t = k * period_ns;
+            let clock = CycleClock {
+                t,
+                k,
+                period_ns,
+                every,
+                frame_period_ns,
+            };
+            self.cycle(&mut core, &clock, &mut next_frame_ns, &mut report);
+        }
+        self.shared.done.store(true, Ordering::Release);
+        (report, CoreOutcome::of(&core))
+    }
+
+    fn cycle(
+        &mut self,
+        core: &mut ControlCore,
+        clock: &CycleClock,
+        next_frame_ns: &mut u64,
+        report: &mut DriverReport,
+    ) {
+        let CycleClock {
+            t,
+            k,
+            period_ns,
+            every,
+            frame_period_ns,
+        } = *clock;
+        let q = self.plant.measured_rad();
+        let _ = self.joint_tx.try_send((t, q));
+        if t >= *next_frame_ns {
+            *next_frame_ns += frame_period_ns;
+            if let Ok(mut snap) = self.snap_pool_rx.try_recv() {
+                snap.t_ns = t;
+                snap.world.clone_from(self.plant.world());
+                snap.robot_in_world.clear();
+                snap.robot_in_world
+                    .extend_from_slice(self.plant.robot_in_world());
+                if let Err(e) = self.snap_tx.try_send(snap) {
+                    drop(e.into_inner());
+                }
+            }
+        }
+        while let Ok(r) = self.result_rx.try_recv() {
+            core.apply_result(&r, t);
+        }
+        let (out, _status) = core.cycle(t, &q);
+        let (command, tool) = (out.command.position_rad, out.tool_in_world);
+        let verdict = self.plant.command(&command, period_ns);
+        core.backend_fault(verdict.is_err(), t);
+        self.plant.advance(t + period_ns, &tool);
+        let truth = self.plant.ground_truth();
+        report.truth.add(&truth);
+        if let Some(rec) = &self.recorder {
+            if k % every == 0 {
+                rec.try_send(crate::records::ground_truth(t, &truth));
+            }
+        }
+        report.end_ns = t + period_ns;
+        let s = &self.shared;
+        s.t_ns.store(t, Ordering::Relaxed);
+        s.frames.store(core.stats().results, Ordering::Relaxed);
+        s.faults
+            .store(core.faults().counts().total, Ordering::Relaxed);
+        let nearest = core
+            .latest()
+            .min_distance_m()
+            .map_or(u64::MAX, |d| ((d + 1.0).max(0.0) * 1e3) as u64);
+        s.nearest_mm.store(nearest, Ordering::Relaxed);
+    }
+}

@@ -1,0 +1,155 @@
+//! Building the recorded messages of SPEC §8 from perception results, ground truth and the
+//! session set-up. Frame-rate records (depth, mask, markers, distances) are built on the
+//! perception side; per-cycle records are fixed-size and built in `core.rs`.
+
+use std::borrow::Cow;
+
+use ca_record::{
+    CameraInfoRecord, ControlPointDistance, DepthImageRecord, DistancesRecord, GroundTruthRecord,
+    MarkerKind, MarkerRecord, MarkersRecord, MaskRecord, Record, RecordSender, TfRecord,
+    TransformRecord,
+};
+use ca_sim::GroundTruthSample;
+use nalgebra::{Isometry3, Point3};
+
+use crate::perception::PerceptionResult;
+
+/// Length of a repulsive arrow per m/s of repulsive speed, metres.
+const ARROW_M_PER_M_S: f64 = 0.5;
+
+/// `/tf_static` world → camera and `/camera/depth/camera_info`, once at the start.
+pub fn send_static(
+    rec: &RecordSender,
+    world_from_camera: &Isometry3<f64>,
+    camera_frame: &'static str,
+    intrinsics: &ca_depth::CameraIntrinsics,
+) {
+    let t = world_from_camera.translation.vector;
+    let q = world_from_camera.rotation;
+    rec.try_send(Record::Tf(TfRecord {
+        stamp_ns: 0,
+        is_static: true,
+        transforms: vec![TransformRecord {
+            parent_frame: Cow::Borrowed("world"),
+            child_frame: Cow::Borrowed(camera_frame),
+            translation_m: [t.x, t.y, t.z],
+            rotation_xyzw: [q.i, q.j, q.k, q.w],
+        }],
+    }));
+    rec.try_send(camera_info(0, intrinsics));
+}
+
+/// A camera-info record.
+pub fn camera_info(stamp_ns: u64, k: &ca_depth::CameraIntrinsics) -> Record {
+    Record::CameraInfo(CameraInfoRecord {
+        stamp_ns,
+        width: k.width,
+        height: k.height,
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+    })
+}
+
+/// The frame-rate records of one processed frame: depth image, camera info, self-filter mask,
+/// distances and markers (control spheres coloured by distance, repulsive arrows).
+pub fn send_frame(
+    rec: &RecordSender,
+    intrinsics: &ca_depth::CameraIntrinsics,
+    mm: &[u16],
+    mask: &[u8],
+    result: &PerceptionResult,
+    spheres_in_world: impl Iterator<Item = (Point3<f64>, f64)>,
+) {
+    let (width, height, stamp_ns) = (intrinsics.width, intrinsics.height, result.stamp_ns);
+    rec.try_send(Record::DepthImage(DepthImageRecord {
+        stamp_ns,
+        width,
+        height,
+        mm: mm.to_vec(),
+    }));
+    rec.try_send(camera_info(stamp_ns, intrinsics));
+    rec.try_send(Record::Mask(MaskRecord {
+        stamp_ns,
+        width,
+        height,
+        data: mask.to_vec(),
+    }));
+    rec.try_send(Record::Distances(distances(result)));
+    rec.try_send(Record::Markers(markers(result, spheres_in_world)));
+}
+
+/// The `/ca/distances` record of a result.
+pub fn distances(result: &PerceptionResult) -> DistancesRecord {
+    DistancesRecord {
+        stamp_ns: result.stamp_ns,
+        points: result.points[..result.count]
+            .iter()
+            .map(|p| ControlPointDistance {
+                min_distance_m: p.min_distance_m,
+                closest_point_in_world_m: p.closest_in_world.coords.into(),
+                repulsive_in_world_m_s: p.repulsive_in_world_m_s.into(),
+                obstacle_velocity_in_world_m_s: p.obstacle_velocity_in_world_m_s.into(),
+                pixels_in_range: p.pixels_in_range,
+            })
+            .collect(),
+    }
+}
+
+fn markers(
+    result: &PerceptionResult,
+    spheres_in_world: impl Iterator<Item = (Point3<f64>, f64)>,
+) -> MarkersRecord {
+    let mut markers = Vec::with_capacity(2 * result.count);
+    for (i, ((center, radius), p)) in spheres_in_world.zip(&result.points).enumerate() {
+        let near = p.min_distance_m.is_some();
+        let color = if near {
+            [1.0, 0.35, 0.1, 0.6]
+        } else {
+            [0.2, 0.8, 0.3, 0.35]
+        };
+        let base = MarkerRecord {
+            ns: Cow::Borrowed("control_points"),
+            id: i as i32,
+            kind: MarkerKind::Sphere,
+            position_in_world_m: center.coords.into(),
+            orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            scale_m: [2.0 * radius; 3],
+            color_rgba: color,
+            arrow_in_world_m: [[0.0; 3]; 2],
+            lifetime_ns: 0,
+        };
+        let tip = center + p.repulsive_in_world_m_s * ARROW_M_PER_M_S;
+        let arrow = MarkerRecord {
+            ns: Cow::Borrowed("repulsion"),
+            kind: if near {
+                MarkerKind::Arrow
+            } else {
+                MarkerKind::Delete
+            },
+            scale_m: [0.015, 0.03, 0.04],
+            color_rgba: [0.9, 0.1, 0.9, 1.0],
+            arrow_in_world_m: [center.coords.into(), tip.coords.into()],
+            ..base.clone()
+        };
+        markers.push(base);
+        markers.push(arrow);
+    }
+    MarkersRecord {
+        stamp_ns: result.stamp_ns,
+        markers,
+    }
+}
+
+/// The `/sim/ground_truth` record of a sample.
+pub fn ground_truth(stamp_ns: u64, s: &GroundTruthSample) -> Record {
+    Record::GroundTruth(GroundTruthRecord {
+        stamp_ns,
+        human_m: s.human_m,
+        ball_m: s.ball_m,
+        table_m: s.table_m.unwrap_or(f64::NAN),
+        floor_m: s.floor_m.unwrap_or(f64::NAN),
+        collision: s.obstacle_m.is_some_and(|d| d <= 0.0),
+    })
+}

@@ -1,0 +1,265 @@
+//! A session: builds every stage from the config, runs the chosen driver (lockstep or
+//! realtime), finishes the recording and assembles the summary.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use ca_depth::Camera;
+use ca_kin::Chain;
+use ca_record::{RecordSender, Recorder, RecorderConfig};
+use ca_sim::GroundTruthSample;
+use nalgebra::Isometry3;
+
+use crate::config::{ClockMode, Config};
+use crate::controller::Controller;
+use crate::core::{ControlCore, FaultEvent};
+use crate::perception::Perception;
+use crate::summary::{Histogram, Summary};
+
+/// Frame id of the depth camera in recordings.
+pub const CAMERA_FRAME: &str = "camera_depth_optical_frame";
+
+/// Everything a driver needs, built once.
+#[derive(Debug)]
+pub struct Setup {
+    /// The validated config.
+    pub config: Config,
+    /// The arm.
+    pub chain: Chain,
+    /// The depth camera.
+    pub camera: Camera,
+    /// Camera pose in the world.
+    pub world_from_camera: Isometry3<f64>,
+    /// Control period, ns.
+    pub period_ns: u64,
+    /// Camera frame period, ns.
+    pub frame_period_ns: u64,
+    /// Number of control cycles to run.
+    pub cycles: u64,
+}
+
+impl Setup {
+    /// Loads the URDF and derives the camera and timing from the config.
+    pub fn new(config: Config) -> Result<Self> {
+        let chain = Chain::from_urdf_path(&config.robot.urdf)
+            .with_context(|| format!("key `robot.urdf` ({})", config.robot.urdf.display()))?;
+        let camera = Camera::new(config.camera.intrinsics()).context("key `camera`")?;
+        let world_from_camera = config.camera.world_from_camera().context("key `camera`")?;
+        let period_ns = (1e9 / config.session.control_rate_hz).round() as u64;
+        let cycles = (config.session.duration_s * 1e9 / period_ns as f64).round() as u64;
+        Ok(Self {
+            frame_period_ns: config.camera.frame_period_ns(),
+            config,
+            chain,
+            camera,
+            world_from_camera,
+            period_ns,
+            cycles,
+        })
+    }
+
+    /// The perception stage.
+    pub fn perception(&self) -> Result<Perception> {
+        Perception::new(
+            &self.config.perception,
+            self.chain.clone(),
+            &self.camera,
+            self.world_from_camera,
+        )
+    }
+
+    /// The control core.
+    pub fn core(
+        &self,
+        recorder: Option<RecordSender>,
+        events: crossbeam_channel::Sender<FaultEvent>,
+        measure_overrun: bool,
+    ) -> Result<ControlCore> {
+        let controller = Controller::new(&self.config, self.chain.clone(), self.period_ns)?;
+        Ok(ControlCore::new(
+            &self.config,
+            controller,
+            recorder,
+            events,
+            measure_overrun,
+        ))
+    }
+
+    /// Starts a recorder at `path` with this session's names.
+    pub fn recorder(&self, path: &Path, point_names: Vec<String>) -> Result<Recorder> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        let mut rc = RecorderConfig::new(path);
+        rc.queue_capacity = self.config.record.queue_capacity;
+        rc.camera_frame = CAMERA_FRAME.into();
+        rc.joint_names = self.chain.joint_names().clone();
+        rc.control_point_names = point_names;
+        Recorder::start(rc).with_context(|| format!("cannot record to {}", path.display()))
+    }
+}
+
+/// Options of one run from the command line.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Where to record; `None` = do not record.
+    pub record_path: Option<PathBuf>,
+    /// Print progress while running.
+    pub progress: bool,
+}
+
+/// Ground-truth statistics over a session.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TruthStats {
+    /// Smallest robot–obstacle distance seen, metres.
+    pub min_distance_m: Option<f64>,
+    /// Rising edges of contact.
+    pub collisions: u64,
+    in_contact: bool,
+}
+
+impl TruthStats {
+    /// Adds one sample.
+    pub fn add(&mut self, s: &GroundTruthSample) {
+        let Some(d) = s.obstacle_m else {
+            self.in_contact = false;
+            return;
+        };
+        self.min_distance_m = Some(self.min_distance_m.map_or(d, |m| m.min(d)));
+        let contact = d <= 0.0;
+        if contact && !self.in_contact {
+            self.collisions += 1;
+        }
+        self.in_contact = contact;
+    }
+}
+
+/// What a driver measured, besides the core's statistics.
+#[derive(Debug, Default)]
+pub struct DriverReport {
+    /// Frames perceived.
+    pub frames: u64,
+    /// Realtime cycles that started more than half a period late.
+    pub deadline_misses: u64,
+    /// Time between cycle starts, µs.
+    pub loop_period: Histogram,
+    /// Perception time per frame, µs.
+    pub perception_time: Histogram,
+    /// Ground truth.
+    pub truth: TruthStats,
+    /// Session time reached, ns.
+    pub end_ns: u64,
+}
+
+/// What the control core ends a session with (the core itself stays on its thread: the
+/// Ruckig backend is not `Send`).
+#[derive(Debug, Clone, Copy)]
+pub struct CoreOutcome {
+    /// The core's statistics.
+    pub stats: crate::core::CoreStats,
+    /// Fault counts.
+    pub faults: crate::summary::FaultCounts,
+}
+
+impl CoreOutcome {
+    /// Takes the outcome of `core`.
+    pub fn of(core: &ControlCore) -> Self {
+        Self {
+            stats: *core.stats(),
+            faults: core.faults().counts(),
+        }
+    }
+}
+
+/// Set by Ctrl-C / SIGTERM; every driver polls it once per cycle.
+pub fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&flag))
+            .context("cannot install signal handler")?;
+    }
+    Ok(flag)
+}
+
+/// Runs a session to the end (or to Ctrl-C) and returns its summary.
+pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
+    let setup = Setup::new(config)?;
+    let perception = setup.perception()?;
+    let recorder = match &options.record_path {
+        Some(p) => Some(setup.recorder(p, perception.point_names())?),
+        None => None,
+    };
+    let sender = recorder.as_ref().map(Recorder::sender);
+    if let Some(rec) = &sender {
+        crate::records::send_static(
+            rec,
+            &setup.world_from_camera,
+            CAMERA_FRAME,
+            setup.camera.intrinsics(),
+        );
+    }
+    let stop = stop_flag()?;
+    let wall = Instant::now();
+    let (report, outcome) = match setup.config.session.clock {
+        ClockMode::Lockstep => {
+            crate::lockstep::run(&setup, perception, sender.clone(), &stop, options)?
+        }
+        ClockMode::Realtime => {
+            crate::realtime::run(&setup, perception, sender.clone(), &stop, options)?
+        }
+    };
+    let wall_s = wall.elapsed().as_secs_f64();
+    let mut dropped = sender.as_ref().map_or(0, RecordSender::dropped);
+    drop(sender);
+    if let Some(r) = recorder {
+        let stats = r.finish().context("recording did not finish cleanly")?;
+        dropped = dropped.max(stats.dropped);
+    }
+    if stop.load(Ordering::Relaxed) {
+        tracing::info!("stopped by signal; recording finished");
+    }
+    Ok(summarise(
+        &report,
+        &outcome,
+        wall_s,
+        dropped,
+        options.record_path.as_deref(),
+    ))
+}
+
+/// Assembles the summary from a driver's report and the core.
+pub fn summarise(
+    report: &DriverReport,
+    outcome: &CoreOutcome,
+    wall_s: f64,
+    records_dropped: u64,
+    recording: Option<&Path>,
+) -> Summary {
+    let stats = &outcome.stats;
+    let duration_s = report.end_ns as f64 * 1e-9;
+    Summary {
+        duration_s,
+        frames: report.frames,
+        cycles: stats.cycles,
+        deadline_misses: report.deadline_misses,
+        loop_period_us: report.loop_period.stats(),
+        perception_time_us: report.perception_time.stats(),
+        min_control_point_distance_m: stats.min_control_point_distance_m,
+        ground_truth_min_distance_m: report.truth.min_distance_m,
+        collisions: report.truth.collisions,
+        faults: outcome.faults,
+        records_dropped,
+        max_tool_displacement_m: stats.max_tool_displacement_m,
+        final_tool_position_error_m: stats.last_tool_displacement_m,
+        speed_factor: if wall_s > 0.0 {
+            duration_s / wall_s
+        } else {
+            0.0
+        },
+        recording: recording.map(|p| p.display().to_string()),
+    }
+}

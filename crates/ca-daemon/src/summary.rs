@@ -1,0 +1,221 @@
+//! End-of-session summary: latency histograms, the numbers of SPEC §7, a terminal table and
+//! the `--summary-json` document.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+/// Fixed-bin latency histogram (1 µs bins up to 100 ms, then one overflow bin). Recording a
+/// sample never allocates, so it can sit on the control loop's per-cycle path.
+#[derive(Debug, Clone)]
+pub struct Histogram {
+    bins: Vec<u64>,
+    count: u64,
+    max_us: f64,
+}
+
+const HISTOGRAM_BINS: usize = 100_000;
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Self {
+            bins: vec![0; HISTOGRAM_BINS + 1],
+            count: 0,
+            max_us: 0.0,
+        }
+    }
+}
+
+impl Histogram {
+    /// Adds one sample in microseconds (negative and NaN count as 0).
+    pub fn record_us(&mut self, us: f64) {
+        let us = if us.is_finite() { us.max(0.0) } else { 0.0 };
+        // Truncation to the bin index is intended; the value is clamped to the bin range.
+        let bin = (us as usize).min(HISTOGRAM_BINS);
+        self.bins[bin] += 1;
+        self.count += 1;
+        self.max_us = self.max_us.max(us);
+    }
+
+    /// Number of samples.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The q-quantile (0..=1) in µs, to the bin's upper edge; 0 with no samples.
+    pub fn quantile_us(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (i, n) in self.bins.iter().enumerate() {
+            seen += n;
+            if seen >= rank {
+                return if i == HISTOGRAM_BINS {
+                    self.max_us
+                } else {
+                    ((i + 1) as f64).min(self.max_us)
+                };
+            }
+        }
+        self.max_us
+    }
+
+    /// p50/p99/max.
+    pub fn stats(&self) -> Percentiles {
+        Percentiles {
+            p50: self.quantile_us(0.5),
+            p99: self.quantile_us(0.99),
+            max: self.max_us,
+        }
+    }
+}
+
+/// Latency percentiles in microseconds.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Percentiles {
+    /// Median, µs.
+    pub p50: f64,
+    /// 99th percentile, µs.
+    pub p99: f64,
+    /// Largest sample, µs.
+    pub max: f64,
+}
+
+/// The session summary (keys of `--summary-json`, all always present).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Session time covered, seconds.
+    pub duration_s: f64,
+    /// Depth frames processed by perception.
+    pub frames: u64,
+    /// Control cycles run.
+    pub cycles: u64,
+    /// Cycles that started later than one period after the previous one (realtime only).
+    pub deadline_misses: u64,
+    /// Time between successive cycle starts, µs.
+    pub loop_period_us: Percentiles,
+    /// Time of one frame's perception (self-filter, kernel, repulsion), µs.
+    pub perception_time_us: Percentiles,
+    /// Smallest perceived control-point distance, metres (null: nothing within ρ).
+    pub min_control_point_distance_m: Option<f64>,
+    /// Smallest ground-truth robot–obstacle (human, ball) distance, metres (null: none).
+    pub ground_truth_min_distance_m: Option<f64>,
+    /// Control cycles that began a ground-truth contact (rising edges).
+    pub collisions: u64,
+    /// Faults raised, by kind.
+    pub faults: FaultCounts,
+    /// Records the recorder dropped because its queue was full.
+    pub records_dropped: u64,
+    /// Largest tool-point distance from its held pose, metres.
+    pub max_tool_displacement_m: f64,
+    /// Tool-point distance from its held pose at the end, metres.
+    pub final_tool_position_error_m: f64,
+    /// Simulated seconds per wall second.
+    pub speed_factor: f64,
+    /// Where the session was recorded, if it was.
+    pub recording: Option<String>,
+}
+
+/// Fault counts by kind.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct FaultCounts {
+    /// No fresh depth result within the staleness bound.
+    pub stale_sensor: u64,
+    /// Perception took longer than a frame period.
+    pub perception_overrun: u64,
+    /// A NaN or infinite value in a frame result or the command.
+    pub nan: u64,
+    /// The robot backend rejected a command.
+    pub backend: u64,
+    /// Sum of all kinds.
+    pub total: u64,
+}
+
+impl Summary {
+    /// The human-readable table printed at the end of a session.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let opt = |v: Option<f64>| v.map_or("none".to_string(), |d| format!("{d:.3} m"));
+        let pct = |p: &Percentiles| format!("{:.0} / {:.0} / {:.0} µs", p.p50, p.p99, p.max);
+        let rows: [(&str, String); 14] = [
+            ("duration", format!("{:.2} s", self.duration_s)),
+            ("speed", format!("{:.1}× real time", self.speed_factor)),
+            ("frames", self.frames.to_string()),
+            ("cycles", self.cycles.to_string()),
+            ("deadline misses", self.deadline_misses.to_string()),
+            ("loop period p50/p99/max", pct(&self.loop_period_us)),
+            ("perception p50/p99/max", pct(&self.perception_time_us)),
+            (
+                "min control-point distance",
+                opt(self.min_control_point_distance_m),
+            ),
+            (
+                "ground-truth min distance",
+                opt(self.ground_truth_min_distance_m),
+            ),
+            ("collisions", self.collisions.to_string()),
+            (
+                "faults (stale/overrun/nan/backend)",
+                format!(
+                    "{} ({}/{}/{}/{})",
+                    self.faults.total,
+                    self.faults.stale_sensor,
+                    self.faults.perception_overrun,
+                    self.faults.nan,
+                    self.faults.backend
+                ),
+            ),
+            ("records dropped", self.records_dropped.to_string()),
+            (
+                "max tool displacement",
+                format!("{:.4} m", self.max_tool_displacement_m),
+            ),
+            (
+                "final tool error",
+                format!("{:.4} m", self.final_tool_position_error_m),
+            ),
+        ];
+        let _ = writeln!(
+            s,
+            "── session summary ─────────────────────────────────────"
+        );
+        for (k, v) in rows {
+            let _ = writeln!(s, "  {k:<36} {v}");
+        }
+        if let Some(path) = &self.recording {
+            let _ = writeln!(s, "  {:<36} {path}", "recording");
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn quantiles_match_a_sorted_reference() {
+        let mut h = Histogram::default();
+        let mut samples: Vec<f64> = (0..1000)
+            .map(|i| ((i * 7919) % 1000) as f64 + 0.5)
+            .collect();
+        for s in &samples {
+            h.record_us(*s);
+        }
+        samples.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        // Reference: nearest-rank quantile, rounded up to the 1 µs bin edge.
+        let p50 = samples[499].floor() + 1.0;
+        let p99 = samples[989].floor() + 1.0;
+        assert_eq!(h.quantile_us(0.5), p50);
+        assert_eq!(h.quantile_us(0.99), p99);
+        assert_eq!(h.stats().max, 999.5);
+    }
+
+    #[test]
+    fn empty_histogram_is_zero() {
+        assert_eq!(Histogram::default().stats().p99, 0.0);
+    }
+}
