@@ -1,10 +1,154 @@
-//! `ca-daemon render` (not implemented yet).
+//! `ca-daemon render CONFIG --time-s T --out FRAME.png [--no-noise] [--info-json INFO.json]`:
+//! the simulated Kinect frame of a session config at scene time T, with the robot held at its
+//! configured start pose (the human's pursuit aims at that pose's tool point). Writes a 16-bit
+//! PNG in millimetres (0 = invalid) and optionally the camera's intrinsics and
+//! `world_from_camera` (4×4, row-major, metres) as JSON; prints one JSON line on stdout.
+//!
+//! The noise stream is frame k = floor(T · rate_hz) of the session, so a render at T gives
+//! the same bytes as the session's frame captured at that time.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use ca_depth::{Camera, DepthFrame, Primitive, Sphere};
+use ca_kin::{Chain, LinkPoses};
+use ca_sim::{
+    BallConfig, DepthRenderer, HumanConfig, KinectConfig, KinectNoise, SceneConfig, World,
+};
+use nalgebra::{Isometry3, Point3};
+use serde::Deserialize;
 
 use crate::cli;
 
+/// The sections of a session config that the renderer needs; other top-level tables are
+/// ignored here.
+// TODO(lead): use crate::config
+#[derive(Debug, Default, Deserialize)]
+#[serde(default)]
+struct RenderConfig {
+    robot: RobotSection,
+    camera: KinectConfig,
+    scene: SceneConfig,
+    human: HumanConfig,
+    ball: BallConfig,
+}
+
+/// `[robot]`: only the keys the renderer uses (others belong to the daemon).
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+struct RobotSection {
+    /// URDF of the arm, relative to the working directory.
+    urdf: PathBuf,
+    /// Start pose, rad.
+    start_q_rad: [f64; 7],
+}
+
+impl Default for RobotSection {
+    fn default() -> Self {
+        Self {
+            urdf: PathBuf::from("models/lwr4.urdf"),
+            start_q_rad: [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0],
+        }
+    }
+}
+
+fn load_config(path: &Path) -> Result<RenderConfig> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("config {}", path.display()))
+}
+
+/// The robot's collision primitives (world frame) and tool point at `q`.
+fn robot_at(urdf: &Path, q: &[f64; 7]) -> Result<(Vec<Primitive>, Point3<f64>)> {
+    let chain =
+        Chain::from_urdf_path(urdf).with_context(|| format!("robot.urdf {}", urdf.display()))?;
+    if q.iter().any(|v| !v.is_finite()) {
+        bail!("robot.start_q_rad must be finite");
+    }
+    let mut poses = LinkPoses::new(&chain);
+    chain.forward(q, &mut poses);
+    let placeholder = Primitive::Sphere(Sphere {
+        center: Point3::origin(),
+        radius_m: 0.0,
+    });
+    let mut prims = vec![placeholder; chain.num_primitives()];
+    let written = chain.collision_primitives(&poses, &Isometry3::identity(), &mut prims);
+    prims.truncate(written);
+    let tool = Point3::from(poses.world_from_tool().translation.vector);
+    Ok((prims, tool))
+}
+
 /// Runs the subcommand.
-pub fn run(_args: &cli::RenderArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("render is not implemented yet")
+pub fn run(args: &cli::RenderArgs) -> Result<ExitCode> {
+    if !(args.time_s.is_finite() && args.time_s >= 0.0) {
+        bail!("--time-s must be a finite time >= 0, got {}", args.time_s);
+    }
+    let mut cfg = load_config(&args.config)?;
+    if args.no_noise {
+        cfg.camera.noise = false;
+    }
+    cfg.camera.validate()?;
+    let (robot, tool) = robot_at(&cfg.robot.urdf, &cfg.robot.start_q_rad)?;
+    let mut world = World::new(&cfg.scene, &cfg.human, &cfg.ball)?;
+    let t_ns = (args.time_s * 1e9).round() as u64;
+    world.step(t_ns, &tool);
+
+    let world_from_camera = cfg.camera.world_from_camera()?;
+    let camera = Camera::new(cfg.camera.intrinsics())?;
+    let mut renderer = DepthRenderer::new(&camera, &world_from_camera);
+    let mut noise = KinectNoise::new(&cfg.camera)?;
+    let mut frame = DepthFrame::new(camera.width(), camera.height());
+    renderer.render(&world, &robot, &mut frame)?;
+    let frame_index = (args.time_s * cfg.camera.rate_hz).floor() as u64;
+    noise.apply(&mut frame, frame_index)?;
+    frame
+        .save_png_mm(&args.out)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+
+    if let Some(path) = &args.info_json {
+        let info = info_json(&cfg.camera, &world_from_camera, args.time_s, frame_index);
+        let text = serde_json::to_string_pretty(&info)?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    let valid = frame.depth_m().iter().filter(|&&d| d > 0.0).count();
+    let summary = serde_json::json!({
+        "out": args.out.display().to_string(),
+        "time_s": args.time_s,
+        "frame_index": frame_index,
+        "noise": cfg.camera.noise,
+        "width": camera.width(),
+        "height": camera.height(),
+        "valid_pixels": valid,
+    });
+    println!("{summary}");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// INFO.json: intrinsics, `world_from_camera` as 4×4 row-major rows (metres; REP 103
+/// optical frame: +x right, +y down, +z forward), the scene time and frame index.
+fn info_json(
+    camera: &KinectConfig,
+    world_from_camera: &Isometry3<f64>,
+    time_s: f64,
+    frame_index: u64,
+) -> serde_json::Value {
+    let m = world_from_camera.to_homogeneous();
+    let rows: Vec<Vec<f64>> = (0..4)
+        .map(|r| (0..4).map(|c| m[(r, c)]).collect())
+        .collect();
+    serde_json::json!({
+        "width": camera.width,
+        "height": camera.height,
+        "fx": camera.fx,
+        "fy": camera.fy,
+        "cx": camera.cx,
+        "cy": camera.cy,
+        "depth_unit": "mm, planar z, 0 = invalid",
+        "world_from_camera": rows,
+        "time_s": time_s,
+        "frame_index": frame_index,
+        "noise": camera.noise,
+    })
 }
