@@ -188,3 +188,26 @@ fn bad_config_and_unwritable_path_are_errors() {
     c.queue_capacity = 0;
     assert!(Recorder::start(c).is_err());
 }
+
+/// `fixtures/bags/ca_sample.mcap` is `sample_records()` through the recorder. Regenerating
+/// it must give the same bytes on any machine and run (no wall clock, no thread-timing
+/// effects). If an intended format change breaks this, the test writes the new file next
+/// to the old one with a `.new` suffix: review it and move it over.
+#[test]
+fn committed_ca_fixture_is_reproduced_byte_for_byte() {
+    let fixture = repo_root().join("fixtures/bags/ca_sample.mcap");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.mcap");
+    record(&path, &sample_records(), config(&path));
+    let fresh = std::fs::read(&path).unwrap();
+    let committed = std::fs::read(&fixture).unwrap_or_default();
+    if fresh != committed {
+        let new = fixture.with_extension("mcap.new");
+        std::fs::write(&new, &fresh).unwrap();
+        panic!(
+            "{} differs from a fresh recording; new file at {}",
+            fixture.display(),
+            new.display()
+        );
+    }
+}
