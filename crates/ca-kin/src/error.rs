@@ -9,11 +9,11 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum KinError {
     /// The URDF file could not be read.
-    #[error("cannot read URDF {path}: {source}")]
+    #[error("cannot read URDF {path}")]
     Read {
         /// The file that was asked for.
         path: PathBuf,
-        /// The I/O error.
+        /// The I/O error (the error source; `{:#}` in anyhow prints it).
         source: std::io::Error,
     },
     /// The text is not a valid URDF document.
