@@ -130,7 +130,12 @@ impl BrakeProfile {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    #![allow(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::needless_range_loop
+    )]
     use super::*;
 
     /// Brute force oracle: the profile integrated with fine explicit steps.

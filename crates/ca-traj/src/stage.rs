@@ -347,3 +347,90 @@ pub fn stop_time_bound_s(limits: &JointLimits, from: &JointSample) -> f64 {
         })
         .fold(0.0, f64::max)
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::needless_range_loop
+    )]
+    use super::*;
+
+    fn limits() -> JointLimits {
+        JointLimits {
+            max_velocity_rad_s: [1.5; DOF],
+            max_acceleration_rad_s2: [4.0; DOF],
+            max_jerk_rad_s3: [40.0; DOF],
+            position_min_rad: [-3.0; DOF],
+            position_max_rad: [3.0; DOF],
+        }
+    }
+
+    #[test]
+    fn backend_error_falls_back_to_our_own_stop_then_resumes() {
+        let l = limits();
+        let mut stage = TrajectoryStage::new(l, 1_000_000, &JointSample::default()).unwrap();
+        let mut out = JointSample::default();
+        let target = [1.0; DOF];
+        for _ in 0..300 {
+            stage.update(&target, &mut out);
+        }
+        let (v_before, a_before) = (out.velocity_rad_s[0], out.acceleration_rad_s2[0]);
+        assert!(v_before > 0.5);
+        let bound_s = stop_time_bound_s(&l, &out);
+        stage.backend.fail_next = true;
+        let mut prev = out;
+        let mut cycles = 0;
+        loop {
+            let status = stage.update(&target, &mut out);
+            cycles += 1;
+            let Status::SafeStop {
+                cause: SafeStopCause::Backend { code: -1 },
+                at_rest,
+            } = status
+            else {
+                panic!("{status:?}");
+            };
+            // Jerk-limited (finite differences at the period).
+            for i in 0..DOF {
+                let jerk = (out.acceleration_rad_s2[i] - prev.acceleration_rad_s2[i]) / 1e-3;
+                assert!(jerk.abs() <= 40.0 * (1.0 + 1e-9), "{jerk}");
+                assert!(out.acceleration_rad_s2[i].abs() <= 4.0 + 1e-9);
+            }
+            prev = out;
+            if at_rest {
+                break;
+            }
+            assert!(cycles < 5000);
+        }
+        assert!(
+            cycles as f64 * 1e-3 <= bound_s + 1e-3 + 1e-9,
+            "{cycles} vs {bound_s}"
+        );
+        assert!(v_before > 0.0 && a_before.is_finite());
+        // Resumes with the backend.
+        assert_eq!(stage.update(&target, &mut out), Status::Working);
+    }
+
+    #[test]
+    fn a_joint_outside_its_range_may_move_back_in_but_not_further_out() {
+        let l = limits();
+        let mut start = JointSample::default();
+        start.position_rad[0] = 3.2; // beyond position_max_rad
+        let mut stage = TrajectoryStage::new(l, 1_000_000, &start).unwrap();
+        let mut out = JointSample::default();
+        let mut target = [0.0; DOF];
+        target[0] = 1.0;
+        for _ in 0..100 {
+            stage.update(&target, &mut out);
+            assert!(out.position_rad[0] <= 3.2);
+        }
+        target[0] = -1.0;
+        for _ in 0..1000 {
+            stage.update(&target, &mut out);
+        }
+        assert!(out.position_rad[0] < 3.0);
+    }
+}

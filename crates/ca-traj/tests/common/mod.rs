@@ -1,5 +1,5 @@
 //! Shared helpers for the integration tests (included with `mod common;`).
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use ca_traj::{JointLimits, JointSample, DOF};
 
