@@ -5,7 +5,7 @@
 //! each pixel's result is a minimum over solids, so it does not depend on thread count.
 
 use ca_depth::{Camera, DepthFrame, PixelWindow, Primitive};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Vector3};
 use rayon::prelude::*;
 
 use crate::error::SimError;
@@ -23,6 +23,22 @@ const ROBOT_PRIMITIVES_RESERVED: usize = 64;
 struct Item {
     shape: SceneShape,
     window: PixelWindow,
+    /// No point of the solid is nearer than this planar depth, m (0 for half-spaces).
+    z_min: f64,
+}
+
+/// A lower bound of the planar depth of a camera-frame solid, m.
+fn nearest_depth_m(shape: &SceneShape) -> f64 {
+    match shape {
+        SceneShape::HalfSpace(_) => 0.0,
+        SceneShape::Box(b) => b
+            .corners()
+            .iter()
+            .map(|c| c.z)
+            .fold(f64::INFINITY, f64::min),
+        SceneShape::Primitive(Primitive::Sphere(s)) => s.center.z - s.radius_m,
+        SceneShape::Primitive(Primitive::Capsule(c)) => c.a.z.min(c.b.z) - c.radius_m,
+    }
 }
 
 /// Renders ideal depth frames (no sensor effects; see [`crate::KinectNoise`]).
@@ -88,9 +104,22 @@ impl DepthRenderer {
             .map(|p| SceneShape::Primitive(p.transformed(&camera_from_world)));
         for shape in statics.chain(dynamic) {
             if let Some(window) = shape.image_window(cam, NEAR_M) {
-                self.items.push(Item { shape, window });
+                let z_min = nearest_depth_m(&shape);
+                self.items.push(Item {
+                    shape,
+                    window,
+                    z_min,
+                });
             }
         }
+        // Front to back (half-spaces last): a pixel already nearer than a solid's nearest
+        // point skips that solid's ray test. The result is a per-pixel minimum either way.
+        let key = |i: &Item| match i.shape {
+            SceneShape::HalfSpace(_) => f64::INFINITY,
+            _ => i.z_min,
+        };
+        self.items
+            .sort_unstable_by(|a, b| key(a).total_cmp(&key(b)));
         let width = cam.width() as usize;
         let (items, ray_x, ray_y) = (&self.items, &self.ray_x, &self.ray_y);
         out.depth_m_mut()
@@ -107,11 +136,7 @@ impl DepthRenderer {
                     let (u0, u1) = (w.u_min as usize, w.u_max as usize);
                     let cells = &mut row[u0..=u1];
                     let xs = &ray_x[u0..=u1];
-                    match &item.shape {
-                        SceneShape::HalfSpace(h) => raster(cells, xs, |xf| h.ray_hit_depth(xf, yf)),
-                        SceneShape::Box(b) => raster(cells, xs, |xf| b.ray_hit_depth(xf, yf)),
-                        SceneShape::Primitive(p) => raster(cells, xs, |xf| p.ray_hit_depth(xf, yf)),
-                    }
+                    rasterise_item(item, cells, xs, yf);
                 }
                 for d in row.iter_mut() {
                     if !d.is_finite() {
@@ -123,10 +148,33 @@ impl DepthRenderer {
     }
 }
 
-/// Keeps the nearest hit per pixel of one solid over a row span.
+/// One solid over one row span (`xs`: the span's column ray factors, `yf`: the row's).
+fn rasterise_item(item: &Item, cells: &mut [f32], xs: &[f64], yf: f64) {
+    let z_min = item.z_min as f32;
+    match &item.shape {
+        SceneShape::HalfSpace(h) => raster(cells, xs, z_min, |xf| h.ray_hit_depth(xf, yf)),
+        SceneShape::Box(b) => {
+            // The ray in box coordinates is affine in xf: set it up once per row.
+            let rot = &b.frame_from_box.rotation;
+            let origin = rot.inverse_transform_vector(&-b.frame_from_box.translation.vector);
+            let dir_x = rot.inverse_transform_vector(&Vector3::x());
+            let dir_row = rot.inverse_transform_vector(&Vector3::new(0.0, yf, 1.0));
+            raster(cells, xs, z_min, |xf| {
+                b.slab_hit(&origin, &(dir_row + dir_x * xf))
+            })
+        }
+        SceneShape::Primitive(p) => raster(cells, xs, z_min, |xf| p.ray_hit_depth(xf, yf)),
+    }
+}
+
+/// Keeps the nearest hit per pixel of one solid over a row span; pixels already nearer
+/// than the solid's nearest depth `z_min` skip the test.
 #[inline]
-fn raster(cells: &mut [f32], xs: &[f64], hit: impl Fn(f64) -> Option<f64>) {
+fn raster(cells: &mut [f32], xs: &[f64], z_min: f32, hit: impl Fn(f64) -> Option<f64>) {
     for (cell, &xf) in cells.iter_mut().zip(xs) {
+        if *cell <= z_min {
+            continue;
+        }
         if let Some(z) = hit(xf) {
             let z = z as f32;
             if z < *cell {

@@ -95,6 +95,12 @@ impl OrientedBox {
         let rot = &self.frame_from_box.rotation;
         let origin = rot.inverse_transform_vector(&-self.frame_from_box.translation.vector);
         let dir = rot.inverse_transform_vector(&Vector3::new(xf, yf, 1.0));
+        self.slab_hit(&origin, &dir)
+    }
+
+    /// Slab test in box coordinates: ray origin + t·dir (both in the box frame), first
+    /// surface hit t > 0 (the exit if the origin is inside).
+    pub(crate) fn slab_hit(&self, origin: &Vector3<f64>, dir: &Vector3<f64>) -> Option<f64> {
         let mut t_near = f64::NEG_INFINITY;
         let mut t_far = f64::INFINITY;
         for k in 0..3 {
