@@ -20,6 +20,11 @@
 //! The stage is not `Send` (the bindings' C++ objects are not): build it on the thread that
 //! runs the control loop.
 //!
+//! ```compile_fail
+//! fn needs_send<T: Send>() {}
+//! needs_send::<ca_traj::TrajectoryStage>();
+//! ```
+//!
 //! ```
 //! use ca_traj::{JointLimits, JointSample, Status, TrajectoryStage};
 //!
