@@ -113,7 +113,8 @@ pub struct MarkerRecord {
     pub scale_m: [f64; 3],
     /// Colour RGBA in 0..1.
     pub color_rgba: [f32; 4],
-    /// Arrow start and end, world frame, m (used when `kind` is `Arrow`).
+    /// Arrow start and end, world frame, m (used when `kind` is `Arrow`). Viewers apply
+    /// the pose to these points, so keep the pose at identity for arrows.
     pub arrow_in_world_m: [[f64; 3]; 2],
     /// Lifetime, ns (0 = forever).
     pub lifetime_ns: u64,

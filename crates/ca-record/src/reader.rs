@@ -358,15 +358,63 @@ fn scan(path: &Path) -> Result<Scan, RecordError> {
     Ok((channels, messages, None))
 }
 
+type Channels = BTreeMap<u16, ChannelInfo>;
+
+fn of_type<'a>(
+    channels: &'a Channels,
+    type_name: &'static str,
+) -> impl Iterator<Item = (&'a u16, &'a ChannelInfo)> {
+    channels
+        .iter()
+        .filter(move |(_, c)| c.type_name == type_name)
+}
+
+/// The first channel for which `prefer` holds, else the first channel.
+fn first_preferring<'a>(
+    candidates: impl Iterator<Item = (&'a u16, &'a ChannelInfo)>,
+    prefer: impl Fn(&ChannelInfo) -> bool,
+) -> Option<u16> {
+    let all: Vec<_> = candidates.collect();
+    all.iter()
+        .find(|(_, c)| prefer(c))
+        .or(all.first())
+        .map(|(&id, _)| id)
+}
+
+fn guess_depth(channels: &Channels) -> Option<u16> {
+    let depth_encoded = |c: &&ChannelInfo| {
+        c.topic != schema::TOPIC_MASK
+            && c.first_image_encoding
+                .as_deref()
+                .and_then(decode::DepthEncoding::from_ros)
+                .is_some()
+    };
+    first_preferring(
+        of_type(channels, schema::IMAGE).filter(|(_, c)| depth_encoded(c)),
+        |c| c.topic.contains("depth"),
+    )
+}
+
+fn guess_camera_info(channels: &Channels, depth: Option<u16>) -> Option<u16> {
+    let depth_ns = depth
+        .and_then(|id| channels.get(&id))
+        .map(|c| parent(&c.topic));
+    let all = || of_type(channels, schema::CAMERA_INFO);
+    all()
+        .find(|(_, c)| Some(parent(&c.topic)) == depth_ns)
+        .map(|(&id, _)| id)
+        .or_else(|| first_preferring(all(), |c| c.topic.contains("depth")))
+}
+
 fn resolve(
     path: &Path,
-    channels: &BTreeMap<u16, ChannelInfo>,
+    channels: &Channels,
     sel: &TopicSelection,
 ) -> Result<(BTreeMap<u16, Role>, ResolvedTopics), RecordError> {
-    let of_type = |t: &'static str| channels.iter().filter(move |(_, c)| c.type_name == t);
+    // A topic named in the selection must exist with the right type.
     let named = |topic: &Option<String>, t: &'static str| -> Result<Option<u16>, RecordError> {
         let Some(topic) = topic else { return Ok(None) };
-        of_type(t)
+        of_type(channels, t)
             .find(|(_, c)| &c.topic == topic)
             .map(|(&id, _)| Some(id))
             .ok_or_else(|| RecordError::MissingTopic {
@@ -375,63 +423,24 @@ fn resolve(
                 expected_type: t,
             })
     };
-    let depth = match named(&sel.depth, schema::IMAGE)? {
-        Some(id) => Some(id),
-        None => {
-            let candidates: Vec<(&u16, &ChannelInfo)> = of_type(schema::IMAGE)
-                .filter(|(_, c)| c.topic != schema::TOPIC_MASK)
-                .filter(|(_, c)| {
-                    c.first_image_encoding
-                        .as_deref()
-                        .and_then(decode::DepthEncoding::from_ros)
-                        .is_some()
-                })
-                .collect();
-            candidates
-                .iter()
-                .find(|(_, c)| c.topic.contains("depth"))
-                .or(candidates.first())
-                .map(|(&id, _)| id)
-        }
-    };
-    let depth_ns = depth
-        .and_then(|id| channels.get(&id))
-        .map(|c| parent(&c.topic).to_string());
-    let camera_info = match named(&sel.camera_info, schema::CAMERA_INFO)? {
-        Some(id) => Some(id),
-        None => {
-            let all: Vec<_> = of_type(schema::CAMERA_INFO).collect();
-            all.iter()
-                .find(|(_, c)| Some(parent(&c.topic)) == depth_ns.as_deref())
-                .or(all.iter().find(|(_, c)| c.topic.contains("depth")))
-                .or(all.first())
-                .map(|(&id, _)| id)
-        }
-    };
-    let command = match named(&sel.joint_command, schema::JOINT_STATE)? {
-        Some(id) => Some(id),
-        None => of_type(schema::JOINT_STATE)
+    let depth = named(&sel.depth, schema::IMAGE)?.or_else(|| guess_depth(channels));
+    let camera_info = named(&sel.camera_info, schema::CAMERA_INFO)?
+        .or_else(|| guess_camera_info(channels, depth));
+    let command = named(&sel.joint_command, schema::JOINT_STATE)?.or_else(|| {
+        of_type(channels, schema::JOINT_STATE)
             .find(|(_, c)| c.topic == schema::TOPIC_JOINT_COMMAND)
-            .map(|(&id, _)| id),
-    };
-    let measured = match named(&sel.joint_states, schema::JOINT_STATE)? {
-        Some(id) => Some(id),
-        None => {
-            let all: Vec<_> = of_type(schema::JOINT_STATE)
-                .filter(|(&id, _)| Some(id) != command)
-                .collect();
-            all.iter()
-                .find(|(_, c)| c.topic == schema::TOPIC_JOINT_STATES)
-                .or(all.first())
-                .map(|(&id, _)| id)
-        }
-    };
-    let distances = match named(&sel.distances, schema::DISTANCES)? {
-        Some(id) => Some(id),
-        None => of_type(schema::DISTANCES).next().map(|(&id, _)| id),
-    };
+            .map(|(&id, _)| id)
+    });
+    let measured = named(&sel.joint_states, schema::JOINT_STATE)?.or_else(|| {
+        let others = of_type(channels, schema::JOINT_STATE).filter(|(&id, _)| Some(id) != command);
+        first_preferring(others, |c| c.topic == schema::TOPIC_JOINT_STATES)
+    });
+    let distances = named(&sel.distances, schema::DISTANCES)?.or_else(|| {
+        of_type(channels, schema::DISTANCES)
+            .next()
+            .map(|(&id, _)| id)
+    });
     let mut roles = BTreeMap::new();
-    let topic = |id: Option<u16>| id.and_then(|id| channels.get(&id)).map(|c| c.topic.clone());
     for (id, role) in [
         (depth, Role::Depth),
         (camera_info, Role::CameraInfo),
@@ -443,6 +452,7 @@ fn resolve(
             roles.insert(id, role);
         }
     }
+    let topic = |id: Option<u16>| id.and_then(|id| channels.get(&id)).map(|c| c.topic.clone());
     let topics = TopicSelection {
         depth: topic(depth),
         camera_info: topic(camera_info),

@@ -37,176 +37,53 @@ fn same(a: f64, b: f64) -> bool {
     a == b || (a.is_nan() && b.is_nan())
 }
 
+fn topic_of(record: &Record) -> &'static str {
+    match record {
+        Record::DepthImage(_) => ca_record::TOPIC_DEPTH,
+        Record::Mask(_) => ca_record::TOPIC_MASK,
+        Record::CameraInfo(_) => ca_record::TOPIC_CAMERA_INFO,
+        Record::JointState(j) if j.topic == JointTopic::Measured => ca_record::TOPIC_JOINT_STATES,
+        Record::JointState(_) => ca_record::TOPIC_JOINT_COMMAND,
+        Record::Tf(t) if t.is_static => ca_record::TOPIC_TF_STATIC,
+        Record::Tf(_) => ca_record::TOPIC_TF,
+        Record::Markers(_) => ca_record::TOPIC_MARKERS,
+        Record::Distances(_) => ca_record::TOPIC_DISTANCES,
+        Record::GroundTruth(_) => ca_record::TOPIC_GROUND_TRUTH,
+        Record::Fault(_) => ca_record::TOPIC_FAULTS,
+        _ => panic!("record kind not covered by the interop test"),
+    }
+}
+
 /// Checks one reader's decoded topics against the records we wrote.
 fn check_decoded(reader: &str, topics: &Value, records: &[Record]) {
     let mut next: BTreeMap<&str, usize> = BTreeMap::new();
-    let mut take = |topic: &'static str| -> Value {
+    for record in records {
+        let topic = topic_of(record);
         let i = next.entry(topic).or_insert(0);
         let list = topics[topic]
             .as_array()
             .unwrap_or_else(|| panic!("{reader}: no {topic}"));
-        let m = list
+        let e = list
             .get(*i)
-            .unwrap_or_else(|| panic!("{reader}: too few on {topic}"))
-            .clone();
+            .unwrap_or_else(|| panic!("{reader}: too few on {topic}"));
         *i += 1;
-        m
-    };
-    for record in records {
+        assert_eq!(
+            e["log_time"].as_u64(),
+            Some(record.stamp_ns()),
+            "{reader}: {topic}"
+        );
+        let m = &e["msg"];
         match record {
-            Record::DepthImage(r) => {
-                let e = take(ca_record::TOPIC_DEPTH);
-                let m = &e["msg"];
-                assert_eq!(e["log_time"].as_u64(), Some(r.stamp_ns), "{reader}");
-                assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
-                assert_eq!(m["header"]["frame_id"], "camera_depth_optical_frame");
-                assert_eq!(m["encoding"], "16UC1", "{reader}");
-                assert_eq!(m["step"].as_u64(), Some(u64::from(r.width) * 2), "{reader}");
-                assert_eq!(
-                    (m["width"].as_u64(), m["height"].as_u64()),
-                    (Some(64), Some(48))
-                );
-                assert_eq!(m["is_bigendian"].as_u64(), Some(0));
-                let bytes: Vec<u8> = r.mm.iter().flat_map(|v| v.to_le_bytes()).collect();
-                let got: Vec<u8> = serde_json::from_value(m["data"].clone()).unwrap();
-                assert_eq!(got, bytes, "{reader}: depth image bytes");
-            }
-            Record::Mask(r) => {
-                let m = take(ca_record::TOPIC_MASK)["msg"].clone();
-                assert_eq!(m["encoding"], "mono8");
-                assert_eq!(m["step"].as_u64(), Some(u64::from(r.width)));
-                let want: Vec<u8> = r
-                    .data
-                    .iter()
-                    .map(|&b| if b != 0 { 255 } else { 0 })
-                    .collect();
-                let got: Vec<u8> = serde_json::from_value(m["data"].clone()).unwrap();
-                assert_eq!(got, want, "{reader}: mask bytes");
-            }
-            Record::CameraInfo(r) => {
-                let m = take(ca_record::TOPIC_CAMERA_INFO)["msg"].clone();
-                assert_eq!(m["width"].as_u64(), Some(u64::from(r.width)));
-                assert_eq!(m["height"].as_u64(), Some(u64::from(r.height)));
-                assert_eq!(
-                    f64s(&m["k"]),
-                    [r.fx, 0.0, r.cx, 0.0, r.fy, r.cy, 0.0, 0.0, 1.0]
-                );
-                assert_eq!(
-                    f64s(&m["p"]),
-                    [r.fx, 0.0, r.cx, 0.0, 0.0, r.fy, r.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
-                );
-                assert_eq!(m["distortion_model"], "plumb_bob");
-            }
-            Record::JointState(r) => {
-                let topic = match r.topic {
-                    JointTopic::Measured => ca_record::TOPIC_JOINT_STATES,
-                    JointTopic::Command => ca_record::TOPIC_JOINT_COMMAND,
-                };
-                let m = take(topic)["msg"].clone();
-                assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
-                let names: Vec<String> = serde_json::from_value(m["name"].clone()).unwrap();
-                assert_eq!(names[0], "lwr_joint_1");
-                assert_eq!(names.len(), 7);
-                assert_eq!(
-                    f64s(&m["position"]),
-                    r.position_rad,
-                    "{reader}: joint positions"
-                );
-                assert_eq!(f64s(&m["velocity"]), r.velocity_rad_s);
-                assert_eq!(
-                    f64s(&m["effort"]),
-                    r.effort_nm.map(Vec::from).unwrap_or_default()
-                );
-            }
-            Record::Tf(r) => {
-                let topic = if r.is_static {
-                    ca_record::TOPIC_TF_STATIC
-                } else {
-                    ca_record::TOPIC_TF
-                };
-                let m = take(topic)["msg"].clone();
-                let t = &m["transforms"][0];
-                assert_eq!(
-                    t["header"]["frame_id"],
-                    r.transforms[0].parent_frame.as_ref()
-                );
-                assert_eq!(t["child_frame_id"], r.transforms[0].child_frame.as_ref());
-                assert_eq!(
-                    xyz(&t["transform"]["translation"]),
-                    r.transforms[0].translation_m
-                );
-                assert_eq!(
-                    f(&t["transform"]["rotation"]["w"]),
-                    r.transforms[0].rotation_xyzw[3]
-                );
-            }
-            Record::Markers(r) => {
-                let m = take(ca_record::TOPIC_MARKERS)["msg"].clone();
-                for (got, want) in m["markers"].as_array().unwrap().iter().zip(&r.markers) {
-                    assert_eq!(got["ns"], want.ns.as_ref());
-                    assert_eq!(got["id"].as_i64(), Some(i64::from(want.id)));
-                    assert_eq!(
-                        xyz(&got["pose"]["position"]),
-                        want.position_in_world_m,
-                        "{reader}"
-                    );
-                    assert_eq!(
-                        f(&got["pose"]["orientation"]["w"]),
-                        want.orientation_xyzw[3]
-                    );
-                    assert_eq!(xyz(&got["scale"]), want.scale_m);
-                    assert_eq!(f(&got["color"]["a"]), f64::from(want.color_rgba[3]));
-                    let points = got["points"].as_array().unwrap();
-                    if want.kind == ca_record::MarkerKind::Arrow {
-                        assert_eq!(got["type"].as_i64(), Some(0));
-                        assert_eq!(xyz(&points[0]), want.arrow_in_world_m[0]);
-                        assert_eq!(xyz(&points[1]), want.arrow_in_world_m[1]);
-                    } else {
-                        assert_eq!(got["type"].as_i64(), Some(2));
-                        assert!(points.is_empty());
-                    }
-                }
-            }
-            Record::Distances(r) => {
-                let m = take(ca_record::TOPIC_DISTANCES)["msg"].clone();
-                assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
-                let points = m["points"].as_array().unwrap();
-                assert_eq!(points.len(), r.points.len());
-                for ((got, want), name) in points.iter().zip(&r.points).zip(control_point_names()) {
-                    assert_eq!(got["name"], name.as_str());
-                    assert!(same(
-                        f(&got["min_distance_m"]),
-                        want.min_distance_m.unwrap_or(f64::NAN)
-                    ));
-                    assert_eq!(
-                        xyz(&got["closest_point_in_world"]),
-                        want.closest_point_in_world_m
-                    );
-                    assert_eq!(xyz(&got["repulsive_in_world"]), want.repulsive_in_world_m_s);
-                    assert_eq!(
-                        xyz(&got["obstacle_velocity_in_world"]),
-                        want.obstacle_velocity_in_world_m_s
-                    );
-                    assert_eq!(
-                        got["pixels_in_range"].as_u64(),
-                        Some(u64::from(want.pixels_in_range))
-                    );
-                }
-            }
-            Record::GroundTruth(r) => {
-                let m = take(ca_record::TOPIC_GROUND_TRUTH)["msg"].clone();
-                assert!(same(f(&m["human_m"]), r.human_m.unwrap_or(f64::NAN)));
-                assert!(f(&m["ball_m"]).is_nan());
-                assert_eq!((f(&m["table_m"]), f(&m["floor_m"])), (r.table_m, r.floor_m));
-                assert_eq!(m["collision"].as_bool(), Some(r.collision));
-            }
-            Record::Fault(r) => {
-                let m = take(ca_record::TOPIC_FAULTS)["msg"].clone();
-                assert_eq!(m["kind"], r.kind.as_ref());
-                assert_eq!(m["message"], r.message.as_ref());
-                assert_eq!(m["active"].as_bool(), Some(r.active));
-            }
-            _ => panic!("record kind not covered by the interop test"),
+            Record::DepthImage(r) => check_depth_image(reader, m, r),
+            Record::Mask(r) => check_mask(reader, m, r),
+            Record::CameraInfo(r) => check_camera_info(reader, m, r),
+            Record::JointState(r) => check_joint_state(reader, m, r),
+            Record::Tf(r) => check_tf(reader, m, r),
+            Record::Markers(r) => check_markers(reader, m, r),
+            Record::Distances(r) => check_distances(reader, m, r),
+            Record::GroundTruth(r) => check_ground_truth(reader, m, r),
+            Record::Fault(r) => check_fault(reader, m, r),
+            _ => unreachable!(),
         }
     }
     for (topic, n) in next {
@@ -216,6 +93,147 @@ fn check_decoded(reader: &str, topics: &Value, records: &[Record]) {
             "{reader}: extra on {topic}"
         );
     }
+}
+
+fn check_depth_image(reader: &str, m: &Value, r: &ca_record::DepthImageRecord) {
+    assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
+    assert_eq!(m["header"]["frame_id"], "camera_depth_optical_frame");
+    assert_eq!(m["encoding"], "16UC1", "{reader}");
+    assert_eq!(m["step"].as_u64(), Some(u64::from(r.width) * 2), "{reader}");
+    assert_eq!(
+        (m["width"].as_u64(), m["height"].as_u64()),
+        (Some(64), Some(48))
+    );
+    assert_eq!(m["is_bigendian"].as_u64(), Some(0));
+    let bytes: Vec<u8> = r.mm.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let got: Vec<u8> = serde_json::from_value(m["data"].clone()).unwrap();
+    assert_eq!(got, bytes, "{reader}: depth image bytes");
+}
+
+fn check_mask(reader: &str, m: &Value, r: &ca_record::MaskRecord) {
+    assert_eq!(m["encoding"], "mono8");
+    assert_eq!(m["step"].as_u64(), Some(u64::from(r.width)));
+    let want: Vec<u8> = r
+        .data
+        .iter()
+        .map(|&b| if b != 0 { 255 } else { 0 })
+        .collect();
+    let got: Vec<u8> = serde_json::from_value(m["data"].clone()).unwrap();
+    assert_eq!(got, want, "{reader}: mask bytes");
+}
+
+fn check_camera_info(_reader: &str, m: &Value, r: &ca_record::CameraInfoRecord) {
+    assert_eq!(m["width"].as_u64(), Some(u64::from(r.width)));
+    assert_eq!(m["height"].as_u64(), Some(u64::from(r.height)));
+    assert_eq!(
+        f64s(&m["k"]),
+        [r.fx, 0.0, r.cx, 0.0, r.fy, r.cy, 0.0, 0.0, 1.0]
+    );
+    assert_eq!(
+        f64s(&m["p"]),
+        [r.fx, 0.0, r.cx, 0.0, 0.0, r.fy, r.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    );
+    assert_eq!(m["distortion_model"], "plumb_bob");
+}
+
+fn check_joint_state(reader: &str, m: &Value, r: &ca_record::JointStateRecord) {
+    assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
+    let names: Vec<String> = serde_json::from_value(m["name"].clone()).unwrap();
+    assert_eq!(names[0], "lwr_joint_1");
+    assert_eq!(names.len(), 7);
+    assert_eq!(
+        f64s(&m["position"]),
+        r.position_rad,
+        "{reader}: joint positions"
+    );
+    assert_eq!(f64s(&m["velocity"]), r.velocity_rad_s);
+    assert_eq!(
+        f64s(&m["effort"]),
+        r.effort_nm.map(Vec::from).unwrap_or_default()
+    );
+}
+
+fn check_tf(_reader: &str, m: &Value, r: &ca_record::TfRecord) {
+    let t = &m["transforms"][0];
+    assert_eq!(
+        t["header"]["frame_id"],
+        r.transforms[0].parent_frame.as_ref()
+    );
+    assert_eq!(t["child_frame_id"], r.transforms[0].child_frame.as_ref());
+    assert_eq!(
+        xyz(&t["transform"]["translation"]),
+        r.transforms[0].translation_m
+    );
+    assert_eq!(
+        f(&t["transform"]["rotation"]["w"]),
+        r.transforms[0].rotation_xyzw[3]
+    );
+}
+
+fn check_markers(reader: &str, m: &Value, r: &ca_record::MarkersRecord) {
+    for (got, want) in m["markers"].as_array().unwrap().iter().zip(&r.markers) {
+        assert_eq!(got["ns"], want.ns.as_ref());
+        assert_eq!(got["id"].as_i64(), Some(i64::from(want.id)));
+        assert_eq!(
+            xyz(&got["pose"]["position"]),
+            want.position_in_world_m,
+            "{reader}"
+        );
+        assert_eq!(
+            f(&got["pose"]["orientation"]["w"]),
+            want.orientation_xyzw[3]
+        );
+        assert_eq!(xyz(&got["scale"]), want.scale_m);
+        assert_eq!(f(&got["color"]["a"]), f64::from(want.color_rgba[3]));
+        let points = got["points"].as_array().unwrap();
+        if want.kind == ca_record::MarkerKind::Arrow {
+            assert_eq!(got["type"].as_i64(), Some(0));
+            assert_eq!(xyz(&points[0]), want.arrow_in_world_m[0]);
+            assert_eq!(xyz(&points[1]), want.arrow_in_world_m[1]);
+        } else {
+            assert_eq!(got["type"].as_i64(), Some(2));
+            assert!(points.is_empty());
+        }
+    }
+}
+
+fn check_distances(_reader: &str, m: &Value, r: &ca_record::DistancesRecord) {
+    assert_eq!(stamp_ns(&m["header"]), r.stamp_ns);
+    let points = m["points"].as_array().unwrap();
+    assert_eq!(points.len(), r.points.len());
+    for ((got, want), name) in points.iter().zip(&r.points).zip(control_point_names()) {
+        assert_eq!(got["name"], name.as_str());
+        assert!(same(
+            f(&got["min_distance_m"]),
+            want.min_distance_m.unwrap_or(f64::NAN)
+        ));
+        assert_eq!(
+            xyz(&got["closest_point_in_world"]),
+            want.closest_point_in_world_m
+        );
+        assert_eq!(xyz(&got["repulsive_in_world"]), want.repulsive_in_world_m_s);
+        assert_eq!(
+            xyz(&got["obstacle_velocity_in_world"]),
+            want.obstacle_velocity_in_world_m_s
+        );
+        assert_eq!(
+            got["pixels_in_range"].as_u64(),
+            Some(u64::from(want.pixels_in_range))
+        );
+    }
+}
+
+fn check_ground_truth(_reader: &str, m: &Value, r: &ca_record::GroundTruthRecord) {
+    assert!(same(f(&m["human_m"]), r.human_m.unwrap_or(f64::NAN)));
+    assert!(f(&m["ball_m"]).is_nan());
+    assert_eq!((f(&m["table_m"]), f(&m["floor_m"])), (r.table_m, r.floor_m));
+    assert_eq!(m["collision"].as_bool(), Some(r.collision));
+}
+
+fn check_fault(_reader: &str, m: &Value, r: &ca_record::FaultRecord) {
+    assert_eq!(m["kind"], r.kind.as_ref());
+    assert_eq!(m["message"], r.message.as_ref());
+    assert_eq!(m["active"].as_bool(), Some(r.active));
 }
 
 #[test]
