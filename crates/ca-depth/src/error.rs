@@ -2,7 +2,8 @@
 
 use std::path::PathBuf;
 
-/// Everything that can go wrong in `ca-depth`.
+/// Everything that can go wrong in `ca-depth`. I/O and codec variants carry the cause as
+/// their `source()` (print the chain, e.g. anyhow's `{:#}`), not in their own message.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum DepthError {
@@ -49,7 +50,7 @@ pub enum DepthError {
         camera_height: u32,
     },
     /// A file could not be opened, read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("cannot access {}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -57,7 +58,7 @@ pub enum DepthError {
         source: std::io::Error,
     },
     /// A PNG file could not be decoded.
-    #[error("{}: cannot decode PNG: {source}", path.display())]
+    #[error("{}: cannot decode PNG", path.display())]
     PngDecode {
         /// The file.
         path: PathBuf,
@@ -65,7 +66,7 @@ pub enum DepthError {
         source: png::DecodingError,
     },
     /// A PNG file could not be encoded.
-    #[error("{}: cannot encode PNG: {source}", path.display())]
+    #[error("{}: cannot encode PNG", path.display())]
     PngEncode {
         /// The file.
         path: PathBuf,

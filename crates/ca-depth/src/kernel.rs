@@ -375,18 +375,21 @@ impl LaneAcc {
     }
 }
 
-/// 2^t for t in [−126, 126] (clamped), relative error < 2e-7; branch-free and vectorisable.
+/// 2^t for t in [−126, 126] (clamped), relative error < 5e-6; branch-free and vectorisable.
 #[inline(always)]
 fn exp2_approx(t: f32) -> f32 {
     let t = fmax(-126.0, if t < 126.0 { t } else { 126.0 });
-    // (t + 126.5) > 0, so the truncating cast is floor: n = round(t).
-    let n = (t + 126.5) as i32 - 126;
-    let f = (t - n as f32) * std::f32::consts::LN_2; // |f| ≤ ln2/2
-    let p = 1.0
-        + f * (1.0
-            + f * (0.5
-                + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f * (1.0 / 720.0))))));
-    p * f32::from_bits(((n + 127) as u32) << 23)
+    // Round to nearest with the 1.5·2²³ trick: the integer lands in the low mantissa bits,
+    // so no (scalar, saturating) float-to-int cast is needed.
+    const MAGIC: f32 = 12_582_912.0;
+    let y = t + MAGIC;
+    let n = y - MAGIC; // round(t), exactly
+    let n_bits = y.to_bits().wrapping_sub(MAGIC.to_bits()); // round(t) as two's complement
+    let f = (t - n) * std::f32::consts::LN_2; // |f| ≤ ln2/2
+                                              // Taylor series of e^f to degree 5: relative error < 5e-6 (only weights of the
+                                              // direction sum use it; the magnitude uses `f32::exp`).
+    let p = 1.0 + f * (1.0 + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0)))));
+    p * f32::from_bits(n_bits.wrapping_add(127) << 23)
 }
 
 /// Scans one row span: `row` and `xs` are the depths and x ray factors of consecutive
@@ -448,9 +451,10 @@ fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k:
         let d2 = if inr { d2m[l] } else { 1.0 };
         let n = d2.sqrt();
         let dist = fmax(n - k.r, 0.0);
-        let w = 1.0 / (1.0 + exp2_approx(dist * k.e_slope + k.e_offset));
-        // Unit direction −D/‖D‖ weighted by v(dist)/v_max; zero if D = 0 or out of range.
-        let wn = if inr & (n > 0.0) { w / n } else { 0.0 };
+        // Unit direction −D/‖D‖ weighted by v(dist)/v_max = 1/(1 + e^…), one division;
+        // zero if D = 0 or out of range.
+        let denom = (1.0 + exp2_approx(dist * k.e_slope + k.e_offset)) * n;
+        let wn = if inr & (n > 0.0) { 1.0 / denom } else { 0.0 };
         acc.sx[l] -= wn * dx[l];
         acc.sy[l] -= wn * dy[l];
         acc.sz[l] -= wn * dz[l];
@@ -510,7 +514,7 @@ mod tests {
             let t = i as f32 * 0.01;
             let want = f64::from(t).exp2();
             let got = f64::from(exp2_approx(t));
-            assert!(((got - want) / want).abs() < 5e-7, "2^{t}: {got} vs {want}");
+            assert!(((got - want) / want).abs() < 5e-6, "2^{t}: {got} vs {want}");
         }
         assert!(exp2_approx(1e9).is_finite() && exp2_approx(-1e9) > 0.0);
     }

@@ -1,0 +1,157 @@
+//! Distance kernel bench (SPEC §9): the depth-space kernel against the classical Cartesian
+//! route and a memory floor, on the same committed VGA frame.
+//!
+//! Frame: `fixtures/depth_frames/lab_person_vga.png` (lab scene, arm left in the image, a
+//! person beside the table with a hand ≈ 0.1 m from the end effector; see
+//! `crates/ca-depth/examples/make_fixture.rs`). Query: `lab_person_vga_query.json`, nine
+//! control spheres along the whole arm, ρ = 0.4 m, α = 6.
+//!
+//! - `distance/depth_space`: `DistanceKernel::compute` for all control points.
+//! - `distance/cartesian_kdtree`: back-project every valid pixel to a point cloud, build a
+//!   kiddo KD-tree (built every frame, as the classical route must), one nearest-neighbour
+//!   query per control point. It does less than the kernel (no occlusion rule, no repulsion
+//!   sum), so the ratio is conservative.
+//! - `distance/memory_floor`: one pass reading and summing every pixel (8 accumulators so the
+//!   compiler vectorises it).
+//!
+//! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
+//! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use std::hint::black_box;
+use std::path::Path;
+
+use ca_depth::{
+    Camera, CameraIntrinsics, ControlSphere, DepthFrame, DistanceKernel, PointDistance, Primitive,
+    RepulsionParams, Sphere,
+};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use nalgebra::Point3;
+
+struct Fixture {
+    camera: Camera,
+    frame: DepthFrame,
+    spheres: Vec<ControlSphere>,
+    params: RepulsionParams,
+}
+
+fn load_fixture() -> Fixture {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/depth_frames");
+    let frame = DepthFrame::load_png_mm(&dir.join("lab_person_vga.png")).unwrap();
+    let text = std::fs::read_to_string(dir.join("lab_person_vga_query.json")).unwrap();
+    let q: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let intrinsics: CameraIntrinsics = serde_json::from_value(q["camera"].clone()).unwrap();
+    let f = |v: &serde_json::Value| v.as_f64().unwrap() as f32;
+    let spheres = q["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let c = p["center_in_camera_m"].as_array().unwrap();
+            ControlSphere {
+                center_in_camera_m: [f(&c[0]), f(&c[1]), f(&c[2])],
+                radius_m: f(&p["radius_m"]),
+            }
+        })
+        .collect();
+    Fixture {
+        camera: Camera::new(intrinsics).unwrap(),
+        frame,
+        spheres,
+        params: RepulsionParams {
+            rho_m: f(&q["rho_m"]),
+            alpha: f(&q["alpha"]),
+            v_max_m_s: f(&q["v_max_m_s"]),
+        },
+    }
+}
+
+/// The classical route: point cloud, KD-tree, nearest neighbour per control point.
+fn cartesian(fx: &Fixture, cloud: &mut Vec<[f32; 3]>, out: &mut [f32]) {
+    let (xs, ys) = fx.camera.ray_factors();
+    let w = fx.camera.width() as usize;
+    cloud.clear();
+    for (i, &d) in fx.frame.depth_m().iter().enumerate() {
+        if d > 0.0 {
+            cloud.push([xs[i % w] * d, ys[i / w] * d, d]);
+        }
+    }
+    let tree: ImmutableKdTree<f32, 3> = ImmutableKdTree::new_from_slice(cloud);
+    for (s, o) in fx.spheres.iter().zip(out.iter_mut()) {
+        let nn = tree.nearest_one::<SquaredEuclidean>(&s.center_in_camera_m);
+        *o = nn.distance.sqrt() - s.radius_m;
+    }
+}
+
+fn memory_floor(depth: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let mut chunks = depth.chunks_exact(8);
+    for c in &mut chunks {
+        for l in 0..8 {
+            acc[l] += c[l];
+        }
+    }
+    acc.iter().sum::<f32>() + chunks.remainder().iter().sum::<f32>()
+}
+
+fn bench(c: &mut Criterion) {
+    let fx = load_fixture();
+    let pixels = fx.frame.depth_m().len() as u64;
+    let mut kernel = DistanceKernel::new(&fx.camera, fx.params, fx.spheres.len()).unwrap();
+    let mut out = vec![PointDistance::default(); fx.spheres.len()];
+    kernel.compute(&fx.frame, &fx.spheres, &mut out).unwrap();
+
+    // Context for the report: scanned area (upper bound: the balls' bounding boxes).
+    let windows: usize = fx
+        .spheres
+        .iter()
+        .filter_map(|s| {
+            let c = s.center_in_camera_m.map(f64::from);
+            let ball = Primitive::Sphere(Sphere {
+                center: Point3::from(c),
+                radius_m: f64::from(s.radius_m + fx.params.rho_m),
+            });
+            ball.image_window(&fx.camera, 0.05).map(|w| w.area())
+        })
+        .sum();
+    let mut cloud = Vec::with_capacity(pixels as usize);
+    let mut cart = vec![0.0f32; fx.spheres.len()];
+    cartesian(&fx, &mut cloud, &mut cart);
+    eprintln!(
+        "distance bench: {} control points, windows ≤ {windows} px ({:.2} frames), cloud {} points",
+        fx.spheres.len(),
+        windows as f64 / pixels as f64,
+        cloud.len()
+    );
+    for (o, k) in out.iter().zip(&cart) {
+        eprintln!(
+            "  depth-space min {:?} m, {} px in range; cartesian nearest {k:.3} m",
+            o.min_distance_m, o.pixels_in_range
+        );
+    }
+
+    let mut g = c.benchmark_group("distance");
+    g.throughput(Throughput::Elements(pixels));
+    g.bench_function("depth_space", |b| {
+        b.iter(|| {
+            kernel
+                .compute(black_box(&fx.frame), black_box(&fx.spheres), &mut out)
+                .unwrap();
+            black_box(&out);
+        })
+    });
+    g.bench_function("cartesian_kdtree", |b| {
+        b.iter(|| {
+            cartesian(black_box(&fx), &mut cloud, &mut cart);
+            black_box(&cart);
+        })
+    });
+    g.bench_function("memory_floor", |b| {
+        b.iter(|| black_box(memory_floor(black_box(fx.frame.depth_m()))))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,70 @@
+//! Quick timing of the kernel on the bench fixture (for profiling; the real numbers come
+//! from `cargo bench --bench distance`):
+//! `cargo run --release -p ca-depth --example kernel_timing`
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+use std::time::Instant;
+
+use ca_depth::{
+    Camera, CameraIntrinsics, ControlSphere, DepthFrame, DistanceKernel, PointDistance,
+    RepulsionParams,
+};
+
+fn main() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/depth_frames");
+    let frame = DepthFrame::load_png_mm(&dir.join("lab_person_vga.png")).unwrap();
+    let q: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("lab_person_vga_query.json")).unwrap(),
+    )
+    .unwrap();
+    let cam = Camera::new(serde_json::from_value::<CameraIntrinsics>(q["camera"].clone()).unwrap())
+        .unwrap();
+    let spheres: Vec<ControlSphere> = q["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let c: Vec<f32> = serde_json::from_value(p["center_in_camera_m"].clone()).unwrap();
+            ControlSphere {
+                center_in_camera_m: [c[0], c[1], c[2]],
+                radius_m: p["radius_m"].as_f64().unwrap() as f32,
+            }
+        })
+        .collect();
+    let mut kernel = DistanceKernel::new(&cam, RepulsionParams::default(), spheres.len()).unwrap();
+    let mut out = vec![PointDistance::default(); spheres.len()];
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut times = Vec::new();
+        for _ in 0..200 {
+            let t = Instant::now();
+            pool.install(|| kernel.compute(&frame, &spheres, &mut out))
+                .unwrap();
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        times.sort_by(f64::total_cmp);
+        println!(
+            "{threads} thread(s): median {:.1} us",
+            times[times.len() / 2]
+        );
+    }
+    let t = Instant::now();
+    let mut s = 0.0f32;
+    for _ in 0..200 {
+        let mut acc = [0.0f32; 8];
+        for c in frame.depth_m().chunks_exact(8) {
+            for l in 0..8 {
+                acc[l] += c[l];
+            }
+        }
+        s += std::hint::black_box(acc.iter().sum::<f32>());
+    }
+    println!(
+        "floor {:.1} us ({s})",
+        t.elapsed().as_secs_f64() * 1e6 / 200.0
+    );
+}
