@@ -1,0 +1,70 @@
+//! The 1 kHz control loop's sends (joint states, ground truth) do not allocate.
+//! A counting global allocator is the oracle; `unsafe` is needed only to implement it.
+#![allow(clippy::unwrap_used, clippy::expect_used, unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use ca_record::{
+    GroundTruthRecord, JointStateRecord, JointTopic, Record, Recorder, RecorderConfig, SendStatus,
+};
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+struct Counting;
+
+// SAFETY: forwards to the system allocator; only counts (thread-local, no allocation).
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn control_loop_sends_do_not_allocate_even_when_the_queue_is_full() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = RecorderConfig::new(dir.path().join("s.mcap"));
+    config.queue_capacity = 64;
+    let recorder = Recorder::start(config).unwrap();
+    let tx = recorder.sender();
+    let before = ALLOCATIONS.with(Cell::get);
+    let mut dropped = 0;
+    for k in 0..2000u64 {
+        let joint = Record::JointState(JointStateRecord {
+            topic: JointTopic::Command,
+            stamp_ns: k * 1_000_000,
+            position_rad: [0.1; 7],
+            velocity_rad_s: [0.0; 7],
+            effort_nm: None,
+        });
+        let truth = Record::GroundTruth(GroundTruthRecord {
+            stamp_ns: k * 1_000_000,
+            human_m: Some(0.5),
+            ball_m: None,
+            table_m: 0.1,
+            floor_m: 1.0,
+            collision: false,
+        });
+        for r in [joint, truth] {
+            if tx.try_send(r) == SendStatus::Dropped {
+                dropped += 1;
+            }
+        }
+    }
+    let after = ALLOCATIONS.with(Cell::get);
+    assert_eq!(after - before, 0, "allocations on the producer thread");
+    let stats = recorder.finish().unwrap();
+    assert_eq!(stats.dropped, dropped);
+    assert_eq!(stats.messages_written + dropped, 4000);
+}
