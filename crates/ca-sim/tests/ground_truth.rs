@@ -1,5 +1,5 @@
 //! The ground-truth monitor against brute-force sampling, and the human model's bounds.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use ca_depth::{Capsule, Primitive, Sphere};
 use ca_sim::{
@@ -219,4 +219,60 @@ fn pursuit_hand_respects_its_speed_and_acceleration_bounds_and_reaches_the_tool(
     let mut fresh = World::new(&SceneConfig::default(), &human, &BallConfig::default()).unwrap();
     fresh.step(8_000_000_000, &tool);
     assert_eq!(again, fresh.hand_in_world().unwrap());
+}
+
+#[test]
+fn scripted_hand_and_ball_follow_their_paths_and_exist_only_while_active() {
+    let keys = vec![
+        ca_sim::Keyframe {
+            t_s: 5.0,
+            xyz_m: [-0.5, -0.3, 0.3],
+        },
+        ca_sim::Keyframe {
+            t_s: 6.0,
+            xyz_m: [-0.5, -0.1, 0.5],
+        },
+    ];
+    let human = HumanConfig {
+        hand: HandScript::Keyframes { keyframes: keys },
+        ..HumanConfig::default()
+    };
+    let ball = BallConfig {
+        enabled: true,
+        radius_m: 0.1,
+        path: PathScript::Pass {
+            from_m: [-0.6, -1.0, 0.45],
+            to_m: [-0.6, 1.0, 0.45],
+            speed_m_s: 2.0,
+            start_s: 5.0,
+            count: 1,
+        },
+    };
+    let mut world = World::new(&SceneConfig::default(), &human, &ball).unwrap();
+    let any = Point3::origin();
+    world.step(4_900_000_000, &any);
+    assert!(world.ball().is_none());
+    let rest = world.hand_in_world().unwrap();
+    world.step(5_500_000_000, &any);
+    let hand = world.hand_in_world().unwrap();
+    assert!((hand - Point3::new(-0.5, -0.2, 0.4)).norm() < 1e-12);
+    // The forearm ends at the hand, the hand sphere is centred on it.
+    match (world.human_primitives()[6], world.human_primitives()[7]) {
+        (Primitive::Capsule(forearm), Primitive::Sphere(s)) => {
+            assert_eq!(forearm.b, hand);
+            assert_eq!(s.center, hand);
+        }
+        other => panic!("unexpected primitives {other:?}"),
+    }
+    // Ball at 0.5 s into a 2 m/s pass: 1 m along it.
+    match world.ball() {
+        Some(Primitive::Sphere(s)) => {
+            assert!((s.center - Point3::new(-0.6, 0.0, 0.45)).norm() < 1e-12)
+        }
+        other => panic!("ball missing: {other:?}"),
+    }
+    world.step(6_100_000_000, &any);
+    assert!(world.ball().is_none());
+    // After the keyframes the hand is back at rest (same body position as before).
+    assert!((world.hand_in_world().unwrap() - rest).norm() < 1e-9);
 }
