@@ -105,6 +105,11 @@ pub struct PerceptionConfig {
     pub v_max_m_s: f64,
     /// Inflation of the robot's primitives for the self-filter, metres.
     pub self_filter_margin_m: f64,
+    /// Remove pixels on or below the support plane (the table top, handled by the null-space
+    /// table avoidance instead, paper §V).
+    pub support_filter: bool,
+    /// Height of the support plane's filter in the world frame (table top + noise margin), m.
+    pub support_plane_z_m: f64,
     /// Rotate the repulsive direction away from the obstacle's velocity (paper §IV).
     pub velocity_rotation: bool,
     /// Robot speed v_robot_max at which the rotation is complete (s = ‖v_O‖ / this), m/s.
@@ -126,6 +131,8 @@ impl Default for PerceptionConfig {
             alpha: 6.0,
             v_max_m_s: 0.5,
             self_filter_margin_m: 0.04,
+            support_filter: true,
+            support_plane_z_m: 0.03,
             velocity_rotation: true,
             robot_max_speed_m_s: 0.5,
             velocity_filter_time_constant_s: 0.1,

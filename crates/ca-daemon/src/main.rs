@@ -20,9 +20,11 @@ mod progress;
 mod realtime;
 mod records;
 mod render_cmd;
+mod report;
 mod sensor;
 mod session;
 mod summary;
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -38,7 +40,7 @@ fn main() -> ExitCode {
         Some(cli::Command::Fk(args)) => fk_cmd::run(&args),
         Some(cli::Command::Render(args)) => render_cmd::run(&args),
         Some(cli::Command::Replay(_)) => Err(anyhow::anyhow!("replay is not implemented yet")),
-        Some(cli::Command::Report(_)) => Err(anyhow::anyhow!("report is not implemented yet")),
+        Some(cli::Command::Report(args)) => report::run(&args),
         None => run_session(cli.config.as_deref(), &cli.run),
     };
     match result {

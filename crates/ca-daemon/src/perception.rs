@@ -13,6 +13,7 @@ use ca_kin::{Chain, ControlPoints, LinkPoses};
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::config::PerceptionConfig;
+use crate::support::SupportFilter;
 
 /// Largest number of control points a session may configure.
 pub const MAX_POINTS: usize = 32;
@@ -82,6 +83,7 @@ pub struct Perception {
     world_from_camera: Isometry3<f64>,
     camera_from_world: Isometry3<f64>,
     self_filter: SelfFilter,
+    support: SupportFilter,
     kernel: DistanceKernel,
     primitives: Vec<Primitive>,
     filtered: DepthFrame,
@@ -143,6 +145,12 @@ impl Perception {
             camera_from_world: world_from_camera.inverse(),
             self_filter: SelfFilter::new(camera, config.self_filter_margin_m)
                 .context("key `perception.self_filter_margin_m`")?,
+            support: SupportFilter::new(
+                camera,
+                &world_from_camera,
+                config.support_plane_z_m,
+                config.support_filter,
+            ),
             kernel,
             filtered: DepthFrame::new(intr.width, intr.height),
             mask: vec![0; (intr.width * intr.height) as usize],
@@ -166,7 +174,7 @@ impl Perception {
         self.points.names().to_vec()
     }
 
-    /// The self-filter mask of the last processed frame (1 = robot), row-major.
+    /// The mask of the last processed frame (1 = robot, 2 = support surface), row-major.
     pub fn mask(&self) -> &[u8] {
         &self.mask
     }
@@ -211,6 +219,7 @@ impl Perception {
                 return;
             }
         }
+        self.support.apply(&mut self.filtered, &mut self.mask);
         self.points
             .positions_in_world(&self.poses, &mut self.centers_in_world);
         for (i, (sphere, c)) in self

@@ -1,0 +1,120 @@
+//! Support-surface filter: removes the pixels that lie on or below the table top the robot
+//! stands on.
+//!
+//! The paper handles the table as a known fixed obstacle in the null space (elbow/table
+//! avoidance, §V) and lets only unknown obstacles repel the end effector; without this
+//! filter the table itself would push a tool held within ρ of it. A pixel (u, v) with
+//! planar depth d back-projects to world height z(d) = c_z + (R·r)_z·d, where c is the
+//! camera centre, R = world_from_camera's rotation and r = ((u − c_x)/f_x, (v − c_y)/f_y, 1)
+//! the pixel's ray. For a descending ray ((R·r)_z < 0) the pixel is at or below the plane
+//! z = h exactly when d ≥ d*(u, v) = (h − c_z)/(R·r)_z, so the filter is one precomputed
+//! threshold per pixel and one comparison per pixel per frame.
+
+use ca_depth::{Camera, DepthFrame};
+use nalgebra::{Isometry3, Vector3};
+
+/// Per-pixel depth thresholds of the plane z = `height_m` (world).
+#[derive(Debug, Clone)]
+pub struct SupportFilter {
+    threshold_m: Vec<f32>,
+}
+
+impl SupportFilter {
+    /// A filter for the plane at world height `height_m` (table top plus a margin). With
+    /// `enabled == false` (or a camera below the plane) it removes nothing.
+    pub fn new(
+        camera: &Camera,
+        world_from_camera: &Isometry3<f64>,
+        height_m: f64,
+        enabled: bool,
+    ) -> Self {
+        let k = camera.intrinsics();
+        let c_z = world_from_camera.translation.vector.z;
+        let mut threshold_m = vec![f32::INFINITY; (k.width * k.height) as usize];
+        if enabled && c_z > height_m {
+            for v in 0..k.height {
+                for u in 0..k.width {
+                    let r = Vector3::new(
+                        (f64::from(u) - k.cx) / k.fx,
+                        (f64::from(v) - k.cy) / k.fy,
+                        1.0,
+                    );
+                    let down = (world_from_camera.rotation * r).z;
+                    if down < 0.0 {
+                        threshold_m[(v * k.width + u) as usize] = ((height_m - c_z) / down) as f32;
+                    }
+                }
+            }
+        }
+        Self { threshold_m }
+    }
+
+    /// Invalidates support pixels of `frame` in place and marks them `2` in `mask`; returns
+    /// how many were removed. Frames of another size are left alone (returns 0).
+    pub fn apply(&self, frame: &mut DepthFrame, mask: &mut [u8]) -> usize {
+        let depth = frame.depth_m_mut();
+        if depth.len() != self.threshold_m.len() || mask.len() != depth.len() {
+            return 0;
+        }
+        let mut removed = 0;
+        for ((d, t), m) in depth.iter_mut().zip(&self.threshold_m).zip(mask.iter_mut()) {
+            if *d >= *t {
+                *d = 0.0;
+                *m = 2;
+                removed += 1;
+            }
+        }
+        removed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use ca_depth::CameraIntrinsics;
+    use nalgebra::{Point3, Translation3, UnitQuaternion};
+
+    /// Oracle: back-project each pixel explicitly into the world and compare heights.
+    #[test]
+    fn removes_exactly_the_pixels_below_the_plane() {
+        let camera = Camera::new(CameraIntrinsics {
+            width: 64,
+            height: 48,
+            fx: 57.5,
+            fy: 57.5,
+            cx: 31.5,
+            cy: 23.5,
+        })
+        .unwrap();
+        // Camera 1.2 m up, pitched 30° down about its x axis (optical +z forward).
+        let pitch = UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2 - 0.5, 0.0, 0.0);
+        let world_from_camera = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.2), pitch);
+        let filter = SupportFilter::new(&camera, &world_from_camera, 0.0, true);
+        let mut frame = DepthFrame::new(64, 48);
+        for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
+            *d = 0.5 + (i % 37) as f32 * 0.1;
+        }
+        let original = frame.clone();
+        let mut mask = vec![0u8; 64 * 48];
+        filter.apply(&mut frame, &mut mask);
+        let mut checked = 0;
+        for v in 0..48u32 {
+            for u in 0..64u32 {
+                let i = (v * 64 + u) as usize;
+                let d = f64::from(original.depth_m()[i]);
+                let p = world_from_camera * camera.back_project(f64::from(u), f64::from(v), d);
+                let below = p.z <= 0.0;
+                // Skip pixels within float rounding of the plane.
+                if p.z.abs() < 1e-4 {
+                    continue;
+                }
+                checked += 1;
+                assert_eq!(frame.depth_m()[i] == 0.0, below, "pixel ({u}, {v}) z = {}", p.z);
+                assert_eq!(mask[i] == 2, below);
+            }
+        }
+        assert!(checked > 3000);
+        let _ = Point3::<f64>::origin();
+    }
+}
