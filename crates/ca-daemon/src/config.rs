@@ -110,6 +110,8 @@ pub struct PerceptionConfig {
     pub support_filter: bool,
     /// Height of the support plane's filter in the world frame (table top + noise margin), m.
     pub support_plane_z_m: f64,
+    /// A frame with fewer valid pixels than this fraction is a blind sensor: NaN fault, 0..1.
+    pub min_valid_fraction: f64,
     /// Rotate the repulsive direction away from the obstacle's velocity (paper §IV).
     pub velocity_rotation: bool,
     /// Robot speed v_robot_max at which the rotation is complete (s = ‖v_O‖ / this), m/s.
@@ -129,12 +131,13 @@ impl Default for PerceptionConfig {
         Self {
             rho_m: 0.4,
             alpha: 6.0,
-            v_max_m_s: 0.5,
+            v_max_m_s: 1.0,
             self_filter_margin_m: 0.04,
             support_filter: true,
+            min_valid_fraction: 0.1,
             support_plane_z_m: 0.03,
             velocity_rotation: true,
-            robot_max_speed_m_s: 0.5,
+            robot_max_speed_m_s: 1.0,
             velocity_filter_time_constant_s: 0.1,
             velocity_jump_gate_m: 0.25,
             lockstep_latency_ms: 10.0,

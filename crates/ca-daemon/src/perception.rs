@@ -94,6 +94,7 @@ pub struct Perception {
     estimators: Vec<ObstacleVelocityEstimator>,
     velocity_rotation: bool,
     robot_max_speed_m_s: f64,
+    min_valid_pixels: usize,
 }
 
 impl Perception {
@@ -164,6 +165,8 @@ impl Perception {
             ],
             distances: vec![PointDistance::default(); n],
             estimators: vec![estimator; n],
+            min_valid_pixels: (config.min_valid_fraction.clamp(0.0, 1.0)
+                * f64::from(intr.width * intr.height)) as usize,
             velocity_rotation: config.velocity_rotation,
             robot_max_speed_m_s: config.robot_max_speed_m_s,
         })
@@ -205,6 +208,13 @@ impl Perception {
         out.stamp_ns = stamp_ns;
         out.count = self.points.len();
         out.invalid = false;
+        // A blind sensor (covered, saturated, all NaN) shows no obstacle at all: that is a
+        // fault, not a free workspace.
+        let valid = frame.depth_m().iter().filter(|d| **d > 0.0).count();
+        if valid < self.min_valid_pixels {
+            out.invalid = true;
+            return;
+        }
         self.chain.forward(q_at_capture_rad, &mut self.poses);
         self.chain
             .collision_primitives(&self.poses, &self.camera_from_world, &mut self.primitives);
