@@ -276,3 +276,37 @@ fn scripted_hand_and_ball_follow_their_paths_and_exist_only_while_active() {
     // After the keyframes the hand is back at rest (same body position as before).
     assert!((world.hand_in_world().unwrap() - rest).norm() < 1e-9);
 }
+
+#[test]
+fn lab_start_pose_is_collision_free_until_the_hand_arrives() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
+    let chain = ca_kin::Chain::from_urdf_path(std::path::Path::new(urdf)).unwrap();
+    let mut poses = ca_kin::LinkPoses::new(&chain);
+    chain.forward(&[0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0], &mut poses);
+    let mut robot = vec![
+        Primitive::Sphere(Sphere {
+            center: Point3::origin(),
+            radius_m: 0.0
+        });
+        chain.num_primitives()
+    ];
+    chain.collision_primitives(&poses, &Isometry3::identity(), &mut robot);
+    let mounted = (0..chain.num_primitives())
+        .take_while(|&i| chain.primitive_link(i).is_some_and(|l| l <= 1))
+        .count();
+    let tool = Point3::from(poses.world_from_tool().translation.vector);
+    let mut world = World::new(
+        &SceneConfig::default(),
+        &HumanConfig::default(),
+        &BallConfig::default(),
+    )
+    .unwrap();
+    world.step(0, &tool);
+    let start = ground_truth(&robot, mounted, &world);
+    assert!(!start.collision, "{start:?}");
+    assert!(start.table_m.unwrap() > 0.05 && start.human_m.unwrap() > 2.0);
+    // The default script's hand (radius 5 cm) reaches the held tool: contact.
+    world.step(9_000_000_000, &tool);
+    let reach = ground_truth(&robot, mounted, &world);
+    assert!(reach.collision && reach.human_m.unwrap() < 0.0, "{reach:?}");
+}
