@@ -88,52 +88,7 @@ impl Human {
                 format!("must be at or after the arrival at {arrive_s:.3} s"),
             ));
         }
-        let mode = match &cfg.hand {
-            HandScript::Rest => HandMode::Rest,
-            HandScript::Keyframes { keyframes } => {
-                HandMode::Path(Path::keyframes("human.hand.keyframes", keyframes)?)
-            }
-            HandScript::Pass {
-                from_m,
-                to_m,
-                speed_m_s,
-                start_s,
-                count,
-            } => HandMode::Path(Path::pass(
-                "human.hand",
-                from_m,
-                to_m,
-                *speed_m_s,
-                *start_s,
-                *count,
-            )?),
-            HandScript::Pursuit {
-                start_s,
-                end_s,
-                max_speed_m_s,
-                max_accel_m_s2,
-                target_offset_m,
-            } => {
-                check_positive("human.hand.max_speed_m_s", *max_speed_m_s)?;
-                check_positive("human.hand.max_accel_m_s2", *max_accel_m_s2)?;
-                if !(start_s.is_finite()
-                    && end_s.is_finite()
-                    && target_offset_m.iter().all(|v| v.is_finite()))
-                {
-                    return Err(SimError::config(
-                        "human.hand",
-                        "times and offset must be finite",
-                    ));
-                }
-                HandMode::Pursuit {
-                    start_s: *start_s,
-                    end_s: *end_s,
-                    max_speed_m_s: *max_speed_m_s,
-                    max_accel_m_s2: *max_accel_m_s2,
-                    offset: Vector3::from(*target_offset_m),
-                }
-            }
-        };
+        let mode = hand_mode(&cfg.hand)?;
         let mut human = Self {
             cfg: cfg.clone(),
             mode,
@@ -341,6 +296,56 @@ impl Human {
             }));
         }
     }
+}
+
+/// Validates the hand script.
+fn hand_mode(hand: &HandScript) -> Result<HandMode, SimError> {
+    Ok(match hand {
+        HandScript::Rest => HandMode::Rest,
+        HandScript::Keyframes { keyframes } => {
+            HandMode::Path(Path::keyframes("human.hand.keyframes", keyframes)?)
+        }
+        HandScript::Pass {
+            from_m,
+            to_m,
+            speed_m_s,
+            start_s,
+            count,
+        } => HandMode::Path(Path::pass(
+            "human.hand",
+            from_m,
+            to_m,
+            *speed_m_s,
+            *start_s,
+            *count,
+        )?),
+        HandScript::Pursuit {
+            start_s,
+            end_s,
+            max_speed_m_s,
+            max_accel_m_s2,
+            target_offset_m,
+        } => {
+            check_positive("human.hand.max_speed_m_s", *max_speed_m_s)?;
+            check_positive("human.hand.max_accel_m_s2", *max_accel_m_s2)?;
+            if !(start_s.is_finite()
+                && end_s.is_finite()
+                && target_offset_m.iter().all(|v| v.is_finite()))
+            {
+                return Err(SimError::config(
+                    "human.hand",
+                    "times and offset must be finite",
+                ));
+            }
+            HandMode::Pursuit {
+                start_s: *start_s,
+                end_s: *end_s,
+                max_speed_m_s: *max_speed_m_s,
+                max_accel_m_s2: *max_accel_m_s2,
+                offset: Vector3::from(*target_offset_m),
+            }
+        }
+    })
 }
 
 /// Elbow of a two-link arm (lengths l1, l2) from shoulder to hand, bent toward `pole`. Beyond
