@@ -469,8 +469,8 @@ impl Default for HumanConfig {
             hand: HandScript::Pursuit {
                 start_s: 5.0,
                 end_s: 11.0,
-                max_speed_m_s: 0.7,
-                max_accel_m_s2: 1.5,
+                max_speed_m_s: 0.5,
+                max_accel_m_s2: 1.0,
                 target_offset_m: [0.0; 3],
             },
             body: BodyConfig::default(),
