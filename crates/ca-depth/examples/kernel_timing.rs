@@ -34,6 +34,21 @@ fn main() {
         .collect();
     let mut kernel = DistanceKernel::new(&cam, RepulsionParams::default(), spheres.len()).unwrap();
     let mut out = vec![PointDistance::default(); spheres.len()];
+    // `KT_RUNS=n` runs n single-threaded kernel calls only (for `perf stat`).
+    if let Some(n) = std::env::var("KT_RUNS")
+        .ok()
+        .and_then(|s| s.parse::<u32>().ok())
+    {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        for _ in 0..n {
+            pool.install(|| kernel.compute(&frame, &spheres, &mut out))
+                .unwrap();
+        }
+        return;
+    }
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -48,8 +63,8 @@ fn main() {
         }
         times.sort_by(f64::total_cmp);
         println!(
-            "{threads} thread(s): median {:.1} us",
-            times[times.len() / 2]
+            "{threads} thread(s): min {:.1} us, median {:.1} us",
+            times[0], times[100]
         );
     }
     let t = Instant::now();

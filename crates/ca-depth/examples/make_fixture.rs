@@ -61,7 +61,7 @@ fn main() {
             .unwrap_or_else(|| "fixtures/depth_frames".into()),
     );
     let intr = CameraIntrinsics::kinect_vga();
-    let cam = Camera::new(intr).unwrap();
+    Camera::new(intr).unwrap(); // validates the intrinsics
     let world_from_camera = look_at(Point3::new(2.0, 0.0, 1.2), Point3::origin());
     let camera_from_world = world_from_camera.inverse();
 

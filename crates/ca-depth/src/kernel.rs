@@ -9,7 +9,10 @@
 //!
 //! Inner loop: contiguous `f32` rows processed in lanes of [`LANES`] pixels with selects
 //! instead of branches, so the compiler emits SIMD code; a lane block whose pixels are all
-//! out of range skips the weight computation (one well-predicted branch per block).
+//! out of range skips the weight computation (one well-predicted branch per block). Before
+//! the per-sphere pass, one parallel pass over the frame stores the nearest depth of every
+//! aligned block of `LANES` pixels; a sphere skips, without reading them, the blocks lying
+//! wholly behind its ball (nearest depth > d_P + r + ρ), typically the walls and floor.
 
 use rayon::prelude::*;
 
@@ -108,6 +111,10 @@ pub struct DistanceKernel {
     camera: Camera,
     params: RepulsionParams,
     max_points: usize,
+    /// Per row, per aligned block of `LANES` pixels: the smallest valid depth, metres
+    /// (`FAR_M` if none). Rebuilt from each frame; lets a sphere skip blocks lying wholly
+    /// behind its ball (d > d_P + r + ρ ⇒ out of range) without reading their pixels.
+    block_min_m: Vec<f32>,
 }
 
 impl DistanceKernel {
@@ -118,10 +125,12 @@ impl DistanceKernel {
         max_points: usize,
     ) -> Result<DistanceKernel, DepthError> {
         params.validate()?;
+        let blocks = (camera.width() as usize).div_ceil(LANES) * camera.height() as usize;
         Ok(DistanceKernel {
             camera: camera.clone(),
             params,
             max_points,
+            block_min_m: vec![FAR_M; blocks],
         })
     }
 
@@ -139,7 +148,8 @@ impl DistanceKernel {
     ///
     /// Errors (nothing is written): the frame size differs from the camera's, more spheres
     /// than `max_points` or than `out` holds, a sphere with a non-finite centre or a negative
-    /// radius, or a centre at or behind the camera plane (z ≤ 0). No allocation.
+    /// radius, or a centre at or behind the camera plane (z ≤ 0) or absurdly far
+    /// (z + r + ρ ≥ 5·10⁵ m). No allocation.
     pub fn compute(
         &mut self,
         frame: &DepthFrame,
@@ -173,9 +183,27 @@ impl DistanceKernel {
             if c[2] <= 0.0 {
                 return Err(DepthError::PointBehindCamera { index, z_m: c[2] });
             }
+            if c[2] + s.radius_m + self.params.rho_m >= 0.5 * FAR_M {
+                return Err(DepthError::InvalidPoint {
+                    index,
+                    radius_m: s.radius_m,
+                });
+            }
         }
-        let this = &*self;
         let depth = frame.depth_m();
+        let w = w as usize;
+        let per_row = w.div_ceil(LANES);
+        self.block_min_m
+            .par_chunks_mut(per_row)
+            .zip(depth.par_chunks(w))
+            .for_each(|(mins, row)| {
+                for (m, block) in mins.iter_mut().zip(row.chunks(LANES)) {
+                    *m = block.iter().fold(FAR_M, |acc, &d| {
+                        fmin(acc, fmin(if d > 0.0 { d } else { FAR_M }, FAR_M))
+                    });
+                }
+            });
+        let this = &*self;
         out[..spheres.len()]
             .par_iter_mut()
             .zip(spheres.par_iter())
@@ -199,10 +227,15 @@ impl DistanceKernel {
             let Some((u0, u1)) = row_span(&self.camera, p64, reach + SPAN_PAD_M, v) else {
                 continue;
             };
+            // Start on the block grid (the extra pixels are outside the span, hence out of
+            // range: harmless).
+            let u0 = u0 - u0 % LANES;
             let base = v * width;
             let row = &depth[base + u0..=base + u1];
             let xs = &ray_x[u0..=u1];
-            scan_row(&mut acc, row, xs, yf, (base + u0) as u32, &consts);
+            let per_row = width.div_ceil(LANES);
+            let mins = &self.block_min_m[v * per_row + u0 / LANES..];
+            scan_row(&mut acc, row, xs, mins, yf, (base + u0) as u32, &consts);
         }
         self.finish(depth, s, &acc)
     }
@@ -263,6 +296,20 @@ fn norm3(a: [f32; 3]) -> f32 {
 
 fn scale3(a: [f32; 3], k: f32) -> [f32; 3] {
     [a[0] * k, a[1] * k, a[2] * k]
+}
+
+/// Depth, metres, given to invalid pixels inside the kernel: farther than any valid depth
+/// (u16 millimetres top out at 65.5 m) and than any sphere the kernel can see in range.
+const FAR_M: f32 = 1.0e6;
+
+/// min without NaN handling (compiles to one SIMD instruction).
+#[inline(always)]
+fn fmin(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
 }
 
 /// max without NaN handling (compiles to one SIMD instruction).
@@ -334,6 +381,8 @@ struct Consts {
     /// e = dist·e_slope + e_offset is the exponent (2·dist/ρ − 1)·α, pre-multiplied by log2 e.
     e_slope: f32,
     e_offset: f32,
+    /// d_P + r + ρ, metres: blocks whose nearest depth exceeds it are skipped.
+    far_cull_m: f32,
 }
 
 impl Consts {
@@ -347,6 +396,7 @@ impl Consts {
             reach2: reach * reach,
             e_slope: 2.0 * alpha / rho * std::f32::consts::LOG2_E,
             e_offset: -alpha * std::f32::consts::LOG2_E,
+            far_cull_m: p[2] + reach,
         }
     }
 }
@@ -395,12 +445,23 @@ fn exp2_approx(t: f32) -> f32 {
 /// Scans one row span: `row` and `xs` are the depths and x ray factors of consecutive
 /// pixels, the first at linear index `first_idx`; `yf` is the row's y ray factor.
 #[inline(always)]
-fn scan_row(acc: &mut LaneAcc, row: &[f32], xs: &[f32], yf: f32, first_idx: u32, k: &Consts) {
+fn scan_row(
+    acc: &mut LaneAcc,
+    row: &[f32],
+    xs: &[f32],
+    block_mins: &[f32],
+    yf: f32,
+    first_idx: u32,
+    k: &Consts,
+) {
     let mut idx = first_idx;
     let mut rows = row.chunks_exact(LANES);
     let mut xcs = xs.chunks_exact(LANES);
-    for (dch, xch) in (&mut rows).zip(&mut xcs) {
-        scan_block(acc, dch, xch, yf, idx, k);
+    for ((dch, xch), &bmin) in (&mut rows).zip(&mut xcs).zip(block_mins) {
+        // The whole block lies behind the ball: no pixel can be in range.
+        if bmin <= k.far_cull_m {
+            scan_block(acc, dch, xch, yf, idx, k);
+        }
         idx += LANES as u32;
     }
     let (dr, xr) = (rows.remainder(), xcs.remainder());
@@ -421,29 +482,26 @@ fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k:
     let mut dy = [0.0f32; LANES];
     let mut dz = [0.0f32; LANES];
     let mut d2m = [f32::INFINITY; LANES];
-    let mut block_min = f32::INFINITY;
+    // Selects rather than branches, so this loop vectorises. Invalid pixels (0, negative,
+    // NaN, ±inf) are moved to a finite far depth, where they are out of range for any
+    // sphere the kernel accepts, so no separate validity mask is needed.
     for l in 0..LANES {
         let d = dch[l];
-        // False for NaN, ±inf, 0 and negative depths.
-        let valid = d > 0.0 && d < f32::INFINITY;
-        let d = if valid { d } else { 0.0 };
+        let d = fmin(if d > 0.0 { d } else { FAR_M }, FAR_M);
         let de = fmax(d, k.pz); // the occlusion rule
         dx[l] = xch[l] * de - k.px;
         dy[l] = yf * de - k.py;
         dz[l] = de - k.pz;
         let d2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
-        d2m[l] = if valid & (d2 < k.reach2) {
-            d2
-        } else {
-            f32::INFINITY
-        };
-        block_min = if d2m[l] < block_min {
-            d2m[l]
-        } else {
-            block_min
-        };
+        d2m[l] = if d2 < k.reach2 { d2 } else { f32::INFINITY };
     }
-    if !(block_min < f32::INFINITY) {
+    // Tree reduction (halves, then quarters): a few SIMD mins instead of a serial chain.
+    let mut half = [0.0f32; LANES / 2];
+    for i in 0..LANES / 2 {
+        half[i] = fmin(d2m[i], d2m[i + LANES / 2]);
+    }
+    let block_min = half.iter().fold(f32::INFINITY, |m, &x| fmin(m, x));
+    if block_min == f32::INFINITY {
         return;
     }
     for l in 0..LANES {
