@@ -39,7 +39,7 @@ fn main() -> ExitCode {
         Some(cli::Command::Distance(args)) => distance_cmd::run(&args),
         Some(cli::Command::Fk(args)) => fk_cmd::run(&args),
         Some(cli::Command::Render(args)) => render_cmd::run(&args),
-        Some(cli::Command::Replay(_)) => Err(anyhow::anyhow!("replay is not implemented yet")),
+        Some(cli::Command::Replay(_)) => Err(anyhow::anyhow!("replay is not wired yet")),
         Some(cli::Command::Report(args)) => report::run(&args),
         None => run_session(cli.config.as_deref(), &cli.run),
     };

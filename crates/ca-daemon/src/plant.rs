@@ -10,6 +10,21 @@ use nalgebra::{Isometry3, Point3};
 
 use crate::config::Config;
 
+/// The simulated LWR at rest at `robot.start_q_rad`, with the URDF's limits.
+pub fn backend(config: &Config, chain: &Chain) -> Result<SimLwr> {
+    let limits = LwrLimits {
+        position_min_rad: chain.position_min_rad(),
+        position_max_rad: chain.position_max_rad(),
+        max_velocity_rad_s: chain.max_velocity_rad_s(),
+    };
+    SimLwr::new(
+        &limits,
+        config.robot.start_q_rad,
+        config.robot.backend_delay_cycles,
+    )
+    .context("cannot build the simulated LWR")
+}
+
 /// The simulated arm and its surroundings.
 #[derive(Debug)]
 pub struct Plant {
@@ -24,17 +39,7 @@ pub struct Plant {
 impl Plant {
     /// Builds the plant at session time 0 with the arm at rest at `robot.start_q_rad`.
     pub fn new(config: &Config, chain: Chain) -> Result<Self> {
-        let limits = LwrLimits {
-            position_min_rad: chain.position_min_rad(),
-            position_max_rad: chain.position_max_rad(),
-            max_velocity_rad_s: chain.max_velocity_rad_s(),
-        };
-        let lwr = SimLwr::new(
-            &limits,
-            config.robot.start_q_rad,
-            config.robot.backend_delay_cycles,
-        )
-        .context("cannot build the simulated LWR")?;
+        let lwr = backend(config, &chain)?;
         let world = World::new(&config.scene, &config.human, &config.ball)
             .context("cannot build the simulated scene")?;
         let mounted_primitives = (0..chain.num_primitives())

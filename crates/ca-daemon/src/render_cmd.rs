@@ -7,57 +7,16 @@
 //! The noise stream is frame k = floor(T · rate_hz) of the session, so a render at T gives
 //! the same bytes as the session's frame captured at that time.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use ca_depth::{Camera, DepthFrame, Primitive, Sphere};
 use ca_kin::{Chain, LinkPoses};
-use ca_sim::{
-    BallConfig, DepthRenderer, HumanConfig, KinectConfig, KinectNoise, SceneConfig, World,
-};
+use ca_sim::{DepthRenderer, KinectConfig, KinectNoise, World};
 use nalgebra::{Isometry3, Point3};
-use serde::Deserialize;
 
 use crate::cli;
-
-/// The sections of a session config that the renderer needs; other top-level tables are
-/// ignored here.
-// TODO(lead): use crate::config
-#[derive(Debug, Default, Deserialize)]
-#[serde(default)]
-struct RenderConfig {
-    robot: RobotSection,
-    camera: KinectConfig,
-    scene: SceneConfig,
-    human: HumanConfig,
-    ball: BallConfig,
-}
-
-/// `[robot]`: only the keys the renderer uses (others belong to the daemon).
-#[derive(Debug, Deserialize)]
-#[serde(default)]
-struct RobotSection {
-    /// URDF of the arm, relative to the working directory.
-    urdf: PathBuf,
-    /// Start pose, rad.
-    start_q_rad: [f64; 7],
-}
-
-impl Default for RobotSection {
-    fn default() -> Self {
-        Self {
-            urdf: PathBuf::from("models/lwr4.urdf"),
-            start_q_rad: [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0],
-        }
-    }
-}
-
-fn load_config(path: &Path) -> Result<RenderConfig> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read config {}", path.display()))?;
-    toml::from_str(&text).with_context(|| format!("config {}", path.display()))
-}
 
 /// The robot's collision primitives (world frame) and tool point at `q`.
 fn robot_at(urdf: &Path, q: &[f64; 7]) -> Result<(Vec<Primitive>, Point3<f64>)> {
@@ -84,7 +43,7 @@ pub fn run(args: &cli::RenderArgs) -> Result<ExitCode> {
     if !(args.time_s.is_finite() && args.time_s >= 0.0) {
         bail!("--time-s must be a finite time >= 0, got {}", args.time_s);
     }
-    let mut cfg = load_config(&args.config)?;
+    let mut cfg = crate::config::load(&args.config, &[])?;
     if args.no_noise {
         cfg.camera.noise = false;
     }

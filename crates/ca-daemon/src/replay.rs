@@ -1,0 +1,408 @@
+//! `ca-daemon replay FILE.mcap`: re-runs perception and control on recorded depth frames and
+//! joint states, in lockstep (never paced by the wall clock).
+//!
+//! Messages are grouped by log time; each group is one instant, handled in the order the
+//! live loop used: measured joints → capture/perceive the group's frames → apply the result
+//! the recorded cycle used (`/ca/control_state`'s `frame_stamp`; without it, a result is
+//! applied `perception.lockstep_latency_ms` after capture) → the control cycle. With
+//! `--check`, every recomputed distance and command is compared with the recorded one.
+//!
+//! Our recordings carry one measured joint state per control cycle: each becomes a cycle.
+//! Third-party bags (depth + camera info, joint states optional) get cycles at the control
+//! rate from the first frame on; without joint states the simulated arm executes the
+//! commands, with them the recorded arm is followed (the commands are computed, not executed).
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use ca_depth::DepthFrame;
+use ca_record::{
+    ControlPointDistance, DistancesInput, InputMessage, JointStateInput, JointTopic, Recorder,
+    RecordSender, SessionReader, TopicSelection,
+};
+
+use crate::cli::ReplayArgs;
+use crate::config::{self, Config};
+use crate::core::ControlCore;
+use crate::history::JointHistory;
+use crate::perception::{Perception, PerceptionResult};
+use crate::session::{self, CoreOutcome, DriverReport, Setup};
+
+/// Tolerance of the command comparison, rad and rad/s (distances compare exactly).
+const COMMAND_TOLERANCE: f64 = 1e-9;
+
+/// Runs the subcommand.
+pub fn run(args: &ReplayArgs) -> Result<ExitCode> {
+    let config = replay_config(args)?;
+    let selection = TopicSelection {
+        depth: args.depth_topic.clone(),
+        camera_info: args.camera_info_topic.clone(),
+        joint_states: args.joint_topic.clone(),
+        ..TopicSelection::default()
+    };
+    let reader = SessionReader::open(&args.file, &selection)
+        .with_context(|| format!("cannot replay {}", args.file.display()))?;
+    let mut replay = Replay::new(config, args, reader.topics())?;
+    let wall = Instant::now();
+    let mut group: Vec<InputMessage> = Vec::new();
+    for item in reader {
+        let message = match item {
+            Ok(m) => m,
+            Err(e) if matches!(e, ca_record::RecordError::Corrupt { .. }) => {
+                tracing::warn!("{e}; replaying the readable prefix");
+                break;
+            }
+            Err(e) => {
+                tracing::warn!("skipping a message: {e}");
+                continue;
+            }
+        };
+        if group.first().is_some_and(|g| g.log_time_ns() != message.log_time_ns()) {
+            if let Err(mismatch) = replay.instant(&mut group) {
+                eprintln!("ca-daemon: replay --check: {mismatch}");
+                return Ok(ExitCode::from(1));
+            }
+        }
+        group.push(message);
+    }
+    if !group.is_empty() {
+        if let Err(mismatch) = replay.instant(&mut group) {
+            eprintln!("ca-daemon: replay --check: {mismatch}");
+            return Ok(ExitCode::from(1));
+        }
+    }
+    replay.finish(args, wall.elapsed().as_secs_f64())
+}
+
+/// The config: `--config`, else the one embedded in our recordings, else config/lab.toml.
+fn replay_config(args: &ReplayArgs) -> Result<Config> {
+    if let Some(path) = &args.config {
+        return config::load(path, &[]);
+    }
+    if let Ok(entries) = ca_record::read_metadata(&args.file) {
+        if let Some((_, map)) = entries.iter().find(|(name, _)| name == "ca_config") {
+            if let Some(text) = map.get("toml") {
+                return config::parse_str(text, "config embedded in the recording");
+            }
+        }
+    }
+    config::load(Path::new("config/lab.toml"), &[])
+}
+
+/// Replay state.
+struct Replay {
+    setup: Option<Setup>,
+    config: Config,
+    check: bool,
+    record_path: Option<PathBuf>,
+    own_recording: bool,
+    perception: Option<Perception>,
+    core: Option<ControlCore>,
+    recorder: Option<Recorder>,
+    sender: Option<RecordSender>,
+    history: JointHistory,
+    frames: VecDeque<(u64, DepthFrame)>,
+    results: VecDeque<PerceptionResult>,
+    recorded_distances: VecDeque<DistancesInput>,
+    report: DriverReport,
+    joint_names: Option<[String; 7]>,
+    plant: Option<ca_sim::SimLwr>,
+    next_cycle_ns: Option<u64>,
+    checked: u64,
+}
+
+impl Replay {
+    fn new(config: Config, args: &ReplayArgs, topics: &TopicSelection) -> Result<Self> {
+        Ok(Self {
+            setup: None,
+            check: args.check,
+            record_path: args.record.clone(),
+            own_recording: topics.joint_command.is_some(),
+            config,
+            perception: None,
+            core: None,
+            recorder: None,
+            sender: None,
+            history: JointHistory::new(8192),
+            frames: VecDeque::new(),
+            results: VecDeque::new(),
+            recorded_distances: VecDeque::new(),
+            report: DriverReport::default(),
+            joint_names: None,
+            plant: None,
+            next_cycle_ns: None,
+            checked: 0,
+        })
+    }
+
+    /// Builds the stages on the first frame (camera intrinsics come from camera info).
+    fn ensure_setup(&mut self, width: u32, height: u32) -> Result<()> {
+        if self.setup.is_some() {
+            return Ok(());
+        }
+        let (w, h) = (self.config.camera.width, self.config.camera.height);
+        if (w, h) != (width, height) {
+            bail!("depth frames are {width}×{height} but the camera is {w}×{h}: pass --config");
+        }
+        let setup = Setup::new(self.config.clone())?;
+        let perception = setup.perception()?;
+        if let Some(path) = &self.record_path {
+            let rec = setup.recorder(path, perception.point_names())?;
+            self.sender = Some(rec.sender());
+            self.recorder = Some(rec);
+        }
+        let (events, _) = crossbeam_channel::bounded(1024);
+        self.core = Some(setup.core(self.sender.clone(), events, false)?);
+        self.joint_names = Some(setup.chain.joint_names().clone());
+        if !self.own_recording {
+            self.plant = Some(crate::plant::backend(&setup.config, &setup.chain)?);
+        }
+        self.perception = Some(perception);
+        self.setup = Some(setup);
+        Ok(())
+    }
+
+    /// Handles all messages of one log time.
+    fn instant(&mut self, group: &mut Vec<InputMessage>) -> Result<(), String> {
+        let messages = std::mem::take(group);
+        let mut measured: Option<(u64, [f64; 7])> = None;
+        let mut command: Option<JointStateInput> = None;
+        let mut frame_stamp: Option<u64> = None;
+        for m in messages {
+            match m {
+                InputMessage::CameraInfo(ci) if self.setup.is_none() => {
+                    let c = &mut self.config.camera;
+                    (c.width, c.height, c.fx, c.fy, c.cx, c.cy) =
+                        (ci.width, ci.height, ci.fx, ci.fy, ci.cx, ci.cy);
+                }
+                InputMessage::Depth(d) => {
+                    self.ensure_setup(d.width, d.height).map_err(|e| format!("{e:#}"))?;
+                    let frame = DepthFrame::from_m_f32(d.width, d.height, &d.depth_m)
+                        .map_err(|e| e.to_string())?;
+                    self.frames.push_back((d.stamp_ns, frame));
+                }
+                InputMessage::JointState(j) => match j.role {
+                    JointTopic::Measured => {
+                        let names = self.joint_names.clone();
+                        let q = names
+                            .as_ref()
+                            .and_then(|n| j.positions_for(n))
+                            .or_else(|| j.position_rad.get(..7).and_then(|s| s.try_into().ok()));
+                        if let Some(q) = q {
+                            measured = Some((j.log_time_ns, q));
+                        }
+                    }
+                    JointTopic::Command => command = Some(j),
+                },
+                InputMessage::Distances(d) => self.recorded_distances.push_back(d),
+                InputMessage::ControlState(c) => frame_stamp = Some(c.frame_stamp_ns),
+                _ => {}
+            }
+        }
+        if self.setup.is_none() {
+            return Ok(());
+        }
+        if self.own_recording {
+            if let Some((t, q)) = measured {
+                self.cycle(t, q, frame_stamp, command.as_ref())?;
+            }
+        } else {
+            self.synthesized_cycles(measured)?;
+        }
+        Ok(())
+    }
+
+    /// Cycles at the control rate up to the newest frame (third-party bags).
+    fn synthesized_cycles(&mut self, measured: Option<(u64, [f64; 7])>) -> Result<(), String> {
+        if let Some((t, q)) = measured {
+            self.history.push(t, &q);
+        }
+        let Some(newest) = self.frames.back().map(|f| f.0) else {
+            return Ok(());
+        };
+        let period = self.setup.as_ref().map_or(1_000_000, |s| s.period_ns);
+        let mut t = *self.next_cycle_ns.get_or_insert(newest);
+        while t <= newest {
+            let q = match &self.plant {
+                Some(p) => p.measured_rad(),
+                None => self.history.at(t).unwrap_or(self.config.robot.start_q_rad),
+            };
+            self.cycle(t, q, None, None)?;
+            t += period;
+        }
+        self.next_cycle_ns = Some(t);
+        Ok(())
+    }
+
+    /// One control cycle at `t` with the measured joints `q`.
+    fn cycle(
+        &mut self,
+        t: u64,
+        q: [f64; 7],
+        frame_stamp: Option<u64>,
+        command: Option<&JointStateInput>,
+    ) -> Result<(), String> {
+        let (Some(setup), Some(perception), Some(core)) =
+            (&self.setup, self.perception.as_mut(), self.core.as_mut())
+        else {
+            return Ok(());
+        };
+        self.history.push(t, &q);
+        while self.frames.front().is_some_and(|f| f.0 <= t) {
+            let Some((stamp, frame)) = self.frames.pop_front() else {
+                break;
+            };
+            let q_capture = self.history.at(stamp).unwrap_or(q);
+            let mut result = PerceptionResult::default();
+            let started = Instant::now();
+            perception.process(&frame, stamp, &q_capture, &mut result);
+            self.report
+                .perception_time
+                .record_us(started.elapsed().as_secs_f64() * 1e6);
+            self.report.frames += 1;
+            if let Some(rec) = &self.sender {
+                let mut mm = Vec::new();
+                frame.write_mm_u16(&mut mm);
+                crate::records::send_frame(
+                    rec,
+                    setup.camera.intrinsics(),
+                    &mm,
+                    perception.mask(),
+                    &result,
+                    perception.spheres_in_world(),
+                );
+            }
+            if self.check {
+                check_distances(&mut self.recorded_distances, &result, &perception.point_names())?;
+            }
+            self.results.push_back(result);
+        }
+        let latency_ns = (setup.config.perception.lockstep_latency_ms * 1e6) as u64;
+        while let Some(r) = self.results.front() {
+            let due = match frame_stamp {
+                Some(f) => r.stamp_ns <= f,
+                None => r.stamp_ns + latency_ns <= t,
+            };
+            if !due {
+                break;
+            }
+            if let Some(r) = self.results.pop_front() {
+                core.apply_result(&r, t);
+            }
+        }
+        let (out, _) = core.cycle(t, &q);
+        let cmd = out.command;
+        if let Some(plant) = self.plant.as_mut() {
+            let _ = plant.command(&cmd.position_rad, setup.period_ns);
+        }
+        self.report.end_ns = t + setup.period_ns;
+        if let (true, Some(rec)) = (self.check, command) {
+            self.checked += 1;
+            compare_command(t, &cmd.position_rad, &cmd.velocity_rad_s, rec)?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, args: &ReplayArgs, wall_s: f64) -> Result<ExitCode> {
+        let Some(core) = self.core.take() else {
+            bail!("{}: no depth frames to replay", args.file.display());
+        };
+        if self.check && self.own_recording && !self.recorded_distances.is_empty() {
+            eprintln!(
+                "ca-daemon: replay --check: {} recorded distance messages were never recomputed",
+                self.recorded_distances.len()
+            );
+            return Ok(ExitCode::from(1));
+        }
+        let outcome = CoreOutcome::of(&core);
+        drop(core);
+        let dropped = self.sender.take().map_or(0, |s| s.dropped());
+        if let Some(r) = self.recorder.take() {
+            r.finish().context("recording did not finish cleanly")?;
+        }
+        let summary = session::summarise(
+            &self.report,
+            &outcome,
+            wall_s,
+            dropped,
+            self.record_path.as_deref(),
+        );
+        print!("{}", summary.table());
+        if self.check {
+            println!(
+                "replay --check: {} frames and {} commands match the recording",
+                self.report.frames, self.checked
+            );
+        }
+        if let Some(p) = &args.summary_json {
+            let json = serde_json::to_string_pretty(&summary)?;
+            std::fs::write(p, json + "\n").with_context(|| format!("cannot write {}", p.display()))?;
+        }
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+fn check_distances(
+    recorded: &mut VecDeque<DistancesInput>,
+    result: &PerceptionResult,
+    names: &[String],
+) -> Result<(), String> {
+    while recorded.front().is_some_and(|d| d.stamp_ns < result.stamp_ns) {
+        recorded.pop_front();
+    }
+    let Some(rec) = recorded.front() else {
+        return Ok(()); // not recorded (third-party bag): nothing to compare
+    };
+    if rec.stamp_ns != result.stamp_ns {
+        return Ok(());
+    }
+    let now = crate::records::distances(result);
+    for (i, (a, b)) in rec.points.iter().zip(&now.points).enumerate() {
+        if !same_distance(a, b) {
+            let name = names.get(i).map_or("?", String::as_str);
+            return Err(format!(
+                "frame at t = {:.3} s, control point '{name}': recorded {a:?}, recomputed {b:?}",
+                result.stamp_ns as f64 * 1e-9
+            ));
+        }
+    }
+    if rec.points.len() != now.points.len() {
+        return Err(format!(
+            "frame at t = {:.3} s: {} recorded control points, {} recomputed",
+            result.stamp_ns as f64 * 1e-9,
+            rec.points.len(),
+            now.points.len()
+        ));
+    }
+    recorded.pop_front();
+    Ok(())
+}
+
+fn same_distance(a: &ControlPointDistance, b: &ControlPointDistance) -> bool {
+    a == b
+}
+
+fn compare_command(
+    t: u64,
+    position: &[f64; 7],
+    velocity: &[f64; 7],
+    recorded: &JointStateInput,
+) -> Result<(), String> {
+    let close = |a: &[f64], b: &[f64]| {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= COMMAND_TOLERANCE)
+    };
+    if !close(position, &recorded.position_rad) || !close(velocity, &recorded.velocity_rad_s) {
+        return Err(format!(
+            "command at t = {:.3} s: recorded q {:?} q̇ {:?}, recomputed q {:?} q̇ {:?}",
+            t as f64 * 1e-9,
+            recorded.position_rad,
+            recorded.velocity_rad_s,
+            position,
+            velocity
+        ));
+    }
+    Ok(())
+}
