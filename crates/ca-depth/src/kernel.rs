@@ -115,6 +115,8 @@ pub struct DistanceKernel {
     /// (`FAR_M` if none). Rebuilt from each frame; lets a sphere skip blocks lying wholly
     /// behind its ball (d > d_P + r + ρ ⇒ out of range) without reading their pixels.
     block_min_m: Vec<f32>,
+    /// Accumulators of the parallel tasks: `BANDS` row bands per sphere.
+    band_acc: Vec<LaneAcc>,
 }
 
 impl DistanceKernel {
@@ -131,6 +133,7 @@ impl DistanceKernel {
             params,
             max_points,
             block_min_m: vec![FAR_M; blocks],
+            band_acc: vec![LaneAcc::new(); max_points * BANDS],
         })
     }
 
@@ -203,41 +206,32 @@ impl DistanceKernel {
                     });
                 }
             });
-        let this = &*self;
-        out[..spheres.len()]
+        // Parallel tasks: each sphere's rows split into `BANDS` bands, so a few spheres with
+        // unequal windows still keep every core busy; the bands are merged in a fixed order,
+        // so the result does not depend on the thread count.
+        let n = spheres.len();
+        let (camera, params, mins) = (&self.camera, &self.params, &self.block_min_m);
+        self.band_acc[..n * BANDS]
             .par_iter_mut()
-            .zip(spheres.par_iter())
-            .for_each(|(o, s)| *o = this.distance_sphere_frame(depth, s));
-        Ok(())
-    }
-
-    /// The kernel for one sphere (validated) on a frame of the camera's size.
-    fn distance_sphere_frame(&self, depth: &[f32], s: &ControlSphere) -> PointDistance {
-        let (ray_x, ray_y) = self.camera.ray_factors();
-        let width = self.camera.width() as usize;
-        let p = s.center_in_camera_m;
-        let reach = f64::from(s.radius_m) + f64::from(self.params.rho_m);
-        let consts = Consts::new(p, s.radius_m, self.params.rho_m, self.params.alpha);
-        let mut acc = LaneAcc::new();
-        let p64 = [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
-        let Some((v0, v1)) = row_range(&self.camera, p64, reach + SPAN_PAD_M) else {
-            return PointDistance::default();
-        };
-        for (v, &yf) in ray_y.iter().enumerate().take(v1 + 1).skip(v0) {
-            let Some((u0, u1)) = row_span(&self.camera, p64, reach + SPAN_PAD_M, v) else {
-                continue;
-            };
-            // Start on the block grid (the extra pixels are outside the span, hence out of
-            // range: harmless).
-            let u0 = u0 - u0 % LANES;
-            let base = v * width;
-            let row = &depth[base + u0..=base + u1];
-            let xs = &ray_x[u0..=u1];
-            let per_row = width.div_ceil(LANES);
-            let mins = &self.block_min_m[v * per_row + u0 / LANES..];
-            scan_row(&mut acc, row, xs, mins, yf, (base + u0) as u32, &consts);
+            .enumerate()
+            .for_each(|(task, acc)| {
+                *acc = scan_band(
+                    camera,
+                    params,
+                    mins,
+                    depth,
+                    &spheres[task / BANDS],
+                    task % BANDS,
+                );
+            });
+        for (i, (s, o)) in spheres.iter().zip(out.iter_mut()).enumerate() {
+            let mut acc = self.band_acc[i * BANDS];
+            for band in &self.band_acc[i * BANDS + 1..(i + 1) * BANDS] {
+                acc.merge(band);
+            }
+            *o = self.finish(depth, s, &acc);
         }
-        self.finish(depth, s, &acc)
+        Ok(())
     }
 
     /// Reduces the lane accumulators to the result.
@@ -289,6 +283,47 @@ impl DistanceKernel {
 }
 
 use crate::frame::DepthFrame;
+
+/// Parallel tasks per sphere (row bands).
+const BANDS: usize = 4;
+
+/// Scans row band `band` (of `BANDS`) of one validated sphere's window.
+fn scan_band(
+    camera: &Camera,
+    params: &RepulsionParams,
+    block_min_m: &[f32],
+    depth: &[f32],
+    s: &ControlSphere,
+    band: usize,
+) -> LaneAcc {
+    let (ray_x, ray_y) = camera.ray_factors();
+    let width = camera.width() as usize;
+    let per_row = width.div_ceil(LANES);
+    let p = s.center_in_camera_m;
+    let reach = f64::from(s.radius_m) + f64::from(params.rho_m);
+    let consts = Consts::new(p, s.radius_m, params.rho_m, params.alpha);
+    let mut acc = LaneAcc::new();
+    let p64 = [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
+    let Some((v0, v1)) = row_range(camera, p64, reach + SPAN_PAD_M) else {
+        return acc;
+    };
+    let rows = v1 + 1 - v0;
+    let (b0, b1) = (v0 + rows * band / BANDS, v0 + rows * (band + 1) / BANDS);
+    for (v, &yf) in ray_y.iter().enumerate().take(b1).skip(b0) {
+        let Some((u0, u1)) = row_span(camera, p64, reach + SPAN_PAD_M, v) else {
+            continue;
+        };
+        // Start on the block grid (the extra pixels are outside the span, hence out of
+        // range: harmless).
+        let u0 = u0 - u0 % LANES;
+        let base = v * width;
+        let row = &depth[base + u0..=base + u1];
+        let xs = &ray_x[u0..=u1];
+        let mins = &block_min_m[v * per_row + u0 / LANES..];
+        scan_row(&mut acc, row, xs, mins, yf, (base + u0) as u32, &consts);
+    }
+    acc
+}
 
 fn norm3(a: [f32; 3]) -> f32 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
@@ -421,6 +456,21 @@ impl LaneAcc {
             sy: [0.0; LANES],
             sz: [0.0; LANES],
             count: [0; LANES],
+        }
+    }
+
+    /// Folds `other` in, lane by lane (minimum with the lower index on ties, sums).
+    fn merge(&mut self, other: &LaneAcc) {
+        for l in 0..LANES {
+            let (d, i) = (other.min_d2[l], other.min_idx[l]);
+            if d < self.min_d2[l] || (d == self.min_d2[l] && i < self.min_idx[l]) {
+                self.min_d2[l] = d;
+                self.min_idx[l] = i;
+            }
+            self.sx[l] += other.sx[l];
+            self.sy[l] += other.sy[l];
+            self.sz[l] += other.sz[l];
+            self.count[l] += other.count[l];
         }
     }
 }
