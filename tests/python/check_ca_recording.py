@@ -7,7 +7,8 @@ Usage: python3 tests/python/check_ca_recording.py FILE.mcap
    and, per message, rosbags' CDR serializer applied to the decoded message must give back
    the exact bytes in the file (our encoder checked byte for byte against a real one).
 
-Prints one JSON object: header/profile, schemas, channels, and per topic the list of
+Prints one JSON object: header/profile, schemas, channels, metadata records (name and
+map, in file order, as the `mcap` reader sees them), and per topic the list of
 messages decoded by each reader. Exits non-zero on any reader error.
 """
 import sys
@@ -39,6 +40,8 @@ def read_with_mcap(path):
                 "schema": summary.schemas[ch.schema_id].name,
                 "metadata": dict(ch.metadata),
             }
+        out["metadata"] = [{"name": m.name, "metadata": dict(m.metadata)}
+                           for m in reader.iter_metadata()]
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             entry = {"log_time": message.log_time, "publish_time": message.publish_time,
                      "msg": plain(decoded)}

@@ -1,7 +1,7 @@
 //! Decoding of the message types the reader delivers.
 
 use crate::cdr::{CdrFault, CdrReader};
-use crate::msgs::{ControlPointDistance, JointTopic};
+use crate::msgs::{ControlPointDistance, ControlStateRecord, GroundTruthRecord, JointTopic};
 
 /// Depth encoding of an input image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -129,6 +129,111 @@ pub struct DistancesInput {
     pub points: Vec<ControlPointDistance>,
 }
 
+/// A decoded `ca_msgs/GroundTruth` (`/sim/ground_truth`), metres, negative = penetration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundTruthInput {
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// Header stamp (control cycle time), ns.
+    pub stamp_ns: u64,
+    /// Robot ↔ human, m (NaN on the wire → `None`: no human).
+    pub human_m: Option<f64>,
+    /// Robot ↔ ball, m (NaN on the wire → `None`: no ball).
+    pub ball_m: Option<f64>,
+    /// Robot ↔ table top, m.
+    pub table_m: f64,
+    /// Robot ↔ floor, m.
+    pub floor_m: f64,
+    /// Any penetration this cycle.
+    pub collision: bool,
+}
+
+impl GroundTruthInput {
+    /// The record that would write this message again.
+    pub fn to_record(&self) -> GroundTruthRecord {
+        GroundTruthRecord {
+            stamp_ns: self.stamp_ns,
+            human_m: self.human_m,
+            ball_m: self.ball_m,
+            table_m: self.table_m,
+            floor_m: self.floor_m,
+            collision: self.collision,
+        }
+    }
+}
+
+/// A decoded `ca_msgs/Fault` (`/ca/faults`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultInput {
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// Header stamp, ns.
+    pub stamp_ns: u64,
+    /// Short machine-readable kind (e.g. `stale_depth`).
+    pub kind: String,
+    /// Human-readable detail.
+    pub message: String,
+    /// `true` when raised, `false` when cleared.
+    pub active: bool,
+}
+
+/// A decoded `ca_msgs/ControlState` (`/ca/control_state`); fields as in
+/// [`ControlStateRecord`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlStateInput {
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// Header stamp (control cycle time), ns.
+    pub stamp_ns: u64,
+    /// Capture time of the depth frame whose result the cycle used, ns; 0 = none yet.
+    pub frame_stamp_ns: u64,
+    /// Arm stopping or held because of a fault.
+    pub hold: bool,
+    /// Active faults, bits `ControlStateRecord::FAULT_*`.
+    pub fault_bits: u32,
+    /// Repulsive velocity at the end effector, world frame, m/s.
+    pub repulsive_ee_in_world_m_s: [f64; 3],
+    /// Tool point, world frame, m.
+    pub tool_in_world_m: [f64; 3],
+    /// Tool distance from its held position, m.
+    pub tool_displacement_m: f64,
+    /// Joint velocities the control law asked for, rad/s.
+    pub desired_velocity_rad_s: [f64; 7],
+}
+
+impl ControlStateInput {
+    /// The record that would write this message again.
+    pub fn to_record(&self) -> ControlStateRecord {
+        ControlStateRecord {
+            stamp_ns: self.stamp_ns,
+            frame_stamp_ns: self.frame_stamp_ns,
+            hold: self.hold,
+            fault_bits: self.fault_bits,
+            repulsive_ee_in_world_m_s: self.repulsive_ee_in_world_m_s,
+            tool_in_world_m: self.tool_in_world_m,
+            tool_displacement_m: self.tool_displacement_m,
+            desired_velocity_rad_s: self.desired_velocity_rad_s,
+        }
+    }
+}
+
+/// A decoded `mono8` self-filter mask (`/ca/self_filter/mask`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MaskInput {
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// Header stamp (capture time of the frame), ns.
+    pub stamp_ns: u64,
+    /// Header frame id (camera optical frame).
+    pub frame_id: String,
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `width × height` bytes, row-major (step removed); nonzero (255 in ours) = robot pixel.
+    pub data: Vec<u8>,
+}
+
 /// One message delivered by [`crate::SessionReader`], in log-time order.
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
@@ -141,6 +246,14 @@ pub enum InputMessage {
     JointState(JointStateInput),
     /// Recorded control-point distances (for replay `--check`).
     Distances(DistancesInput),
+    /// Simulator ground truth (one per control cycle).
+    GroundTruth(GroundTruthInput),
+    /// A fault becoming active or clearing.
+    Fault(FaultInput),
+    /// The controller's per-cycle state.
+    ControlState(ControlStateInput),
+    /// A self-filter mask.
+    Mask(MaskInput),
 }
 
 impl InputMessage {
@@ -151,6 +264,10 @@ impl InputMessage {
             InputMessage::CameraInfo(m) => m.log_time_ns,
             InputMessage::JointState(m) => m.log_time_ns,
             InputMessage::Distances(m) => m.log_time_ns,
+            InputMessage::GroundTruth(m) => m.log_time_ns,
+            InputMessage::Fault(m) => m.log_time_ns,
+            InputMessage::ControlState(m) => m.log_time_ns,
+            InputMessage::Mask(m) => m.log_time_ns,
         }
     }
 }
@@ -311,5 +428,85 @@ pub(crate) fn distances(data: &[u8], log_time_ns: u64) -> Result<DistancesInput,
         stamp_ns,
         names,
         points,
+    })
+}
+
+fn none_if_nan(v: f64) -> Option<f64> {
+    (!v.is_nan()).then_some(v)
+}
+
+pub(crate) fn ground_truth(data: &[u8], log_time_ns: u64) -> Result<GroundTruthInput, CdrFault> {
+    let mut r = CdrReader::new(data)?;
+    let (stamp_ns, _) = r.header()?;
+    Ok(GroundTruthInput {
+        log_time_ns,
+        stamp_ns,
+        human_m: none_if_nan(r.f64()?),
+        ball_m: none_if_nan(r.f64()?),
+        table_m: r.f64()?,
+        floor_m: r.f64()?,
+        collision: r.u8()? != 0,
+    })
+}
+
+pub(crate) fn fault(data: &[u8], log_time_ns: u64) -> Result<FaultInput, CdrFault> {
+    let mut r = CdrReader::new(data)?;
+    let (stamp_ns, _) = r.header()?;
+    Ok(FaultInput {
+        log_time_ns,
+        stamp_ns,
+        kind: r.string()?,
+        message: r.string()?,
+        active: r.u8()? != 0,
+    })
+}
+
+pub(crate) fn control_state(data: &[u8], log_time_ns: u64) -> Result<ControlStateInput, CdrFault> {
+    let mut r = CdrReader::new(data)?;
+    let (stamp_ns, _) = r.header()?;
+    Ok(ControlStateInput {
+        log_time_ns,
+        stamp_ns,
+        frame_stamp_ns: r.time()?,
+        hold: r.u8()? != 0,
+        fault_bits: r.u32()?,
+        repulsive_ee_in_world_m_s: r.f64_array()?,
+        tool_in_world_m: r.f64_array()?,
+        tool_displacement_m: r.f64()?,
+        desired_velocity_rad_s: r.f64_array()?,
+    })
+}
+
+pub(crate) fn mask(data: &[u8], log_time_ns: u64) -> Result<MaskInput, DecodeFault> {
+    let mut r = CdrReader::new(data)?;
+    let (stamp_ns, frame_id) = r.header()?;
+    let height = r.u32()?;
+    let width = r.u32()?;
+    let encoding = r.string()?;
+    let _big_endian = r.u8()?;
+    let step = r.u32()? as usize;
+    let pixels = r.bytes_seq()?;
+    if encoding != "mono8" && encoding != "8UC1" {
+        return Err(DecodeFault::Encoding(encoding));
+    }
+    let (w, h) = (width as usize, height as usize);
+    if step < w || pixels.len() < step.saturating_mul(h) {
+        return Err(CdrFault {
+            offset: data.len(),
+            what: "mask data of height × step bytes",
+        }
+        .into());
+    }
+    let mut out = Vec::with_capacity(w * h);
+    for row in pixels.chunks_exact(step.max(1)).take(h) {
+        out.extend_from_slice(&row[..w]);
+    }
+    Ok(MaskInput {
+        log_time_ns,
+        stamp_ns,
+        frame_id,
+        width,
+        height,
+        data: out,
     })
 }

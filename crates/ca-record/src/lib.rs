@@ -22,6 +22,11 @@
 //! | `/sim/ground_truth` | `ca_msgs/msg/GroundTruth` | [`Record::GroundTruth`] |
 //! | `/ca/faults` | `ca_msgs/msg/Fault` | [`Record::Fault`] |
 //! | `/ca/self_filter/mask` | `sensor_msgs/msg/Image` `mono8`, 255 = robot | [`Record::Mask`] |
+//! | `/ca/control_state` | `ca_msgs/msg/ControlState` (per control cycle) | [`Record::ControlState`] |
+//!
+//! Session metadata ([`RecorderConfig::metadata`]) goes into MCAP Metadata records right
+//! after the header (the daemon: name `ca_config`, key `toml` = its effective config);
+//! [`read_metadata`] reads them back, also from a truncated file.
 //!
 //! Our custom messages (the schema text in the file is the definition):
 //! ```text
@@ -47,18 +52,34 @@
 //! string kind
 //! string message
 //! bool active
+//! # ca_msgs/msg/ControlState (one control cycle; world = robot base frame)
+//! uint32 FAULT_STALE_SENSOR=1            # fault_bits bit 0 (ControlStateRecord::FAULT_*)
+//! uint32 FAULT_PERCEPTION_OVERRUN=2      # bit 1
+//! uint32 FAULT_NAN=4                     # bit 2
+//! uint32 FAULT_BACKEND=8                 # bit 3
+//! std_msgs/Header header                 # stamp = control cycle time, frame_id = world
+//! builtin_interfaces/Time frame_stamp    # capture time of the perception result used; 0 = none yet
+//! bool hold                              # arm stopping/held because of a fault
+//! uint32 fault_bits
+//! geometry_msgs/Vector3 repulsive_ee_in_world   # m/s
+//! geometry_msgs/Point tool_in_world              # m
+//! float64 tool_displacement_m            # tool distance from its held position, m
+//! float64[7] desired_velocity            # rad/s, the control law's joint velocities
 //! ```
 //!
 //! # Writing
 //! [`Recorder::start`] creates the file and spawns the thread `ca-recorder`; producers hold
 //! a [`RecordSender`] whose [`RecordSender::try_send`] never blocks: when the bounded queue
-//! is full the record is dropped and counted ([`Recorder::dropped`]). Joint states are
-//! `Copy` arrays (`[f64; 7]`), names are fixed in the config, so the 1 kHz loop sends
-//! without allocating; images and distances carry a `Vec` per frame.
+//! is full the record is dropped and counted ([`Recorder::dropped`]).
+//! [`RecordSender::send_blocking`] waits for room instead (lockstep runs: nothing dropped,
+//! byte-identical files). Joint states, ground truth and control states are `Copy` arrays
+//! (`[f64; 7]`), names are fixed in the config, so the 1 kHz loop sends without
+//! allocating; images and distances carry a `Vec` per frame.
 //!
 //! # Reading
-//! [`SessionReader`] delivers depth (as `f32` metres), camera info, joint states and
-//! distances in log-time order from our files or any ROS 2 MCAP bag. Errors: an empty
+//! [`SessionReader`] delivers depth (as `f32` metres), camera info, joint states,
+//! distances, ground truth, faults, control states and masks in log-time order from our
+//! files or any ROS 2 MCAP bag (topics not in the file are simply not delivered). Errors: an empty
 //! file, a non-MCAP file, a missing named topic → `Err` from `open`; a truncated or
 //! corrupt file → the readable prefix, then one [`RecordError::Corrupt`] naming the file
 //! and the byte offset; a message that does not decode → one `Err` item, reading goes on.
@@ -72,7 +93,10 @@
 //! # fn main() -> Result<(), ca_record::RecordError> {
 //! let dir = tempfile::tempdir().map_err(|e| ca_record::RecordError::Io { path: "tmp".into(), source: e })?;
 //! let path = dir.path().join("session.mcap");
-//! let recorder = Recorder::start(RecorderConfig::new(&path))?;
+//! let mut config = RecorderConfig::new(&path);
+//! let toml = [("toml".to_string(), "[perception]\nrho_m = 0.4\n".to_string())];
+//! config.metadata = vec![("ca_config".to_string(), toml.into_iter().collect())];
+//! let recorder = Recorder::start(config)?;
 //! let tx = recorder.sender();
 //! tx.try_send(Record::CameraInfo(CameraInfoRecord {
 //!     stamp_ns: 0, width: 2, height: 1, fx: 575.8, fy: 575.8, cx: 0.5, cy: 0.0,
@@ -90,6 +114,9 @@
 //!     }
 //! }
 //! assert_eq!(depth, vec![1500.0 * 1e-3, 0.0]); // f32 metres, 0 = invalid
+//! let metadata = ca_record::read_metadata(&path)?;
+//! assert_eq!(metadata[0].0, "ca_config");
+//! assert!(metadata[0].1["toml"].contains("rho_m"));
 //! # Ok(())
 //! # }
 //! ```
@@ -98,23 +125,27 @@
 mod cdr;
 mod decode;
 mod error;
+mod metadata;
 mod msgs;
 mod reader;
 mod schema;
 mod writer;
 
 pub use decode::{
-    CameraInfoInput, DepthEncoding, DepthInput, DistancesInput, InputMessage, JointStateInput,
+    CameraInfoInput, ControlStateInput, DepthEncoding, DepthInput, DistancesInput, FaultInput,
+    GroundTruthInput, InputMessage, JointStateInput, MaskInput,
 };
 pub use error::RecordError;
+pub use metadata::{read_metadata, SessionMetadata};
 pub use msgs::{
-    CameraInfoRecord, ControlPointDistance, DepthImageRecord, DistancesRecord, FaultRecord,
-    GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord, MarkersRecord,
-    MaskRecord, Record, TfRecord, TransformRecord,
+    CameraInfoRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
+    FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
+    MarkersRecord, MaskRecord, Record, TfRecord, TransformRecord,
 };
 pub use reader::{ResolvedTopics, SessionReader, TopicSelection};
 pub use schema::{
-    TOPIC_CAMERA_INFO, TOPIC_DEPTH, TOPIC_DISTANCES, TOPIC_FAULTS, TOPIC_GROUND_TRUTH,
-    TOPIC_JOINT_COMMAND, TOPIC_JOINT_STATES, TOPIC_MARKERS, TOPIC_MASK, TOPIC_TF, TOPIC_TF_STATIC,
+    TOPIC_CAMERA_INFO, TOPIC_CONTROL_STATE, TOPIC_DEPTH, TOPIC_DISTANCES, TOPIC_FAULTS,
+    TOPIC_GROUND_TRUTH, TOPIC_JOINT_COMMAND, TOPIC_JOINT_STATES, TOPIC_MARKERS, TOPIC_MASK,
+    TOPIC_TF, TOPIC_TF_STATIC,
 };
 pub use writer::{RecordSender, RecordStats, Recorder, RecorderConfig, SendStatus};

@@ -197,6 +197,39 @@ pub struct MaskRecord {
     pub data: Vec<u8>,
 }
 
+/// `ca_msgs/ControlState`: the controller's state in one control cycle (`/ca/control_state`).
+/// Fixed-size and `Copy`, so the 1 kHz loop sends it without allocating.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlStateRecord {
+    /// Control cycle time, ns (injected clock); also the MCAP log time.
+    pub stamp_ns: u64,
+    /// Capture time of the depth frame whose perception result this cycle used, ns; 0 = none yet.
+    pub frame_stamp_ns: u64,
+    /// `true` while the arm is stopping or held because of a fault.
+    pub hold: bool,
+    /// Active faults, bits [`ControlStateRecord::FAULT_STALE_SENSOR`] … [`ControlStateRecord::FAULT_BACKEND`].
+    pub fault_bits: u32,
+    /// Repulsive velocity applied at the end effector, world frame, m/s.
+    pub repulsive_ee_in_world_m_s: [f64; 3],
+    /// Tool point, world frame, m.
+    pub tool_in_world_m: [f64; 3],
+    /// Distance of the tool point from its held (task) position, m.
+    pub tool_displacement_m: f64,
+    /// Joint velocities the control law asked for (input of the trajectory stage), rad/s.
+    pub desired_velocity_rad_s: [f64; 7],
+}
+
+impl ControlStateRecord {
+    /// `fault_bits` bit 0: no fresh depth frame within the staleness bound.
+    pub const FAULT_STALE_SENSOR: u32 = 1 << 0;
+    /// `fault_bits` bit 1: perception overran its budget.
+    pub const FAULT_PERCEPTION_OVERRUN: u32 = 1 << 1;
+    /// `fault_bits` bit 2: a NaN somewhere in the loop.
+    pub const FAULT_NAN: u32 = 1 << 2;
+    /// `fault_bits` bit 3: the robot backend reported a fault.
+    pub const FAULT_BACKEND: u32 = 1 << 3;
+}
+
 /// Everything a producer can record; owned data, moved through the channel.
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
@@ -219,6 +252,8 @@ pub enum Record {
     Fault(FaultRecord),
     /// `/ca/self_filter/mask`.
     Mask(MaskRecord),
+    /// `/ca/control_state`.
+    ControlState(ControlStateRecord),
 }
 
 impl Record {
@@ -234,6 +269,7 @@ impl Record {
             Record::GroundTruth(r) => r.stamp_ns,
             Record::Fault(r) => r.stamp_ns,
             Record::Mask(r) => r.stamp_ns,
+            Record::ControlState(r) => r.stamp_ns,
         }
     }
 }
@@ -348,6 +384,16 @@ pub(crate) fn encode(record: &Record, names: &Names<'_>, buf: &mut Vec<u8>) {
             w.string(&r.kind);
             w.string(&r.message);
             w.bool(r.active);
+        }
+        Record::ControlState(r) => {
+            w.header(r.stamp_ns, names.world_frame);
+            w.time(r.frame_stamp_ns);
+            w.bool(r.hold);
+            w.u32(r.fault_bits);
+            w.f64_array(&r.repulsive_ee_in_world_m_s);
+            w.f64_array(&r.tool_in_world_m);
+            w.f64(r.tool_displacement_m);
+            w.f64_array(&r.desired_velocity_rad_s);
         }
     }
 }

@@ -31,6 +31,15 @@ pub struct TopicSelection {
     pub joint_command: Option<String>,
     /// `ca_msgs/msg/ControlPointDistances` topic.
     pub distances: Option<String>,
+    /// `ca_msgs/msg/GroundTruth` topic (default: the first channel of that type).
+    pub ground_truth: Option<String>,
+    /// `ca_msgs/msg/Fault` topic (default: the first channel of that type).
+    pub faults: Option<String>,
+    /// `ca_msgs/msg/ControlState` topic (default: the first channel of that type).
+    pub control_state: Option<String>,
+    /// `mono8` `sensor_msgs/msg/Image` self-filter mask topic (default:
+    /// `/ca/self_filter/mask`, else the first mono8 Image channel whose topic contains `mask`).
+    pub mask: Option<String>,
 }
 
 /// The topics actually read (after resolution by type); `None` = not in the file.
@@ -42,6 +51,10 @@ enum Role {
     CameraInfo,
     Joint(JointTopic),
     Distances,
+    GroundTruth,
+    Fault,
+    ControlState,
+    Mask,
 }
 
 #[derive(Debug)]
@@ -123,7 +136,8 @@ impl Feed {
     }
 }
 
-/// Iterates depth frames, camera info, joint states and distances in log-time order
+/// Iterates depth frames, camera info, joint states, distances, ground truth, faults,
+/// control states and masks in log-time order
 /// (ties in file order). See the crate docs for the error policy.
 pub struct SessionReader {
     path: PathBuf,
@@ -155,8 +169,10 @@ impl SessionReader {
     /// whose first message is 16UC1/mono16/32FC1 (a topic containing `depth` preferred, our
     /// mask topic excluded); camera info = a `CameraInfo` channel next to the depth topic,
     /// else the first; joint states = `/joint_states` or the first other `JointState`
-    /// channel; joint command = `/ca/joint_command`; distances = the first
-    /// `ca_msgs/msg/ControlPointDistances` channel.
+    /// channel; joint command = `/ca/joint_command`; distances, ground truth, faults and
+    /// control state = the first channel of their `ca_msgs` type; mask = `/ca/self_filter/mask`
+    /// (else a `mono8` Image topic containing `mask`). Topics absent from the file are
+    /// `None` in [`SessionReader::topics`] and simply not delivered.
     ///
     /// Errors: empty file, not MCAP, a named topic missing or of the wrong type, or a
     /// corrupt file with nothing readable. A file corrupt after some messages opens; the
@@ -230,6 +246,16 @@ impl SessionReader {
             Role::Distances => decode::distances(&m.data, t)
                 .map(InputMessage::Distances)
                 .map_err(DecodeFault::Cdr),
+            Role::GroundTruth => decode::ground_truth(&m.data, t)
+                .map(InputMessage::GroundTruth)
+                .map_err(DecodeFault::Cdr),
+            Role::Fault => decode::fault(&m.data, t)
+                .map(InputMessage::Fault)
+                .map_err(DecodeFault::Cdr),
+            Role::ControlState => decode::control_state(&m.data, t)
+                .map(InputMessage::ControlState)
+                .map_err(DecodeFault::Cdr),
+            Role::Mask => decode::mask(&m.data, t).map(InputMessage::Mask),
         };
         result.map_err(|fault| match fault {
             DecodeFault::Cdr(f) => RecordError::Decode {
@@ -330,6 +356,9 @@ fn scan(path: &Path) -> Result<Scan, RecordError> {
         schema::CAMERA_INFO,
         schema::JOINT_STATE,
         schema::DISTANCES,
+        schema::GROUND_TRUTH,
+        schema::FAULT,
+        schema::CONTROL_STATE,
     ];
     while let Some(next) = feed.next() {
         let m = match next {
@@ -395,6 +424,17 @@ fn guess_depth(channels: &Channels) -> Option<u16> {
     )
 }
 
+fn guess_mask(channels: &Channels) -> Option<u16> {
+    let mono8 = |c: &&ChannelInfo| {
+        c.topic == schema::TOPIC_MASK
+            || (c.topic.contains("mask") && c.first_image_encoding.as_deref() == Some("mono8"))
+    };
+    first_preferring(
+        of_type(channels, schema::IMAGE).filter(|(_, c)| mono8(c)),
+        |c| c.topic == schema::TOPIC_MASK,
+    )
+}
+
 fn guess_camera_info(channels: &Channels, depth: Option<u16>) -> Option<u16> {
     let depth_ns = depth
         .and_then(|id| channels.get(&id))
@@ -435,11 +475,16 @@ fn resolve(
         let others = of_type(channels, schema::JOINT_STATE).filter(|(&id, _)| Some(id) != command);
         first_preferring(others, |c| c.topic == schema::TOPIC_JOINT_STATES)
     });
-    let distances = named(&sel.distances, schema::DISTANCES)?.or_else(|| {
-        of_type(channels, schema::DISTANCES)
-            .next()
-            .map(|(&id, _)| id)
-    });
+    let first = |t: &'static str| of_type(channels, t).next().map(|(&id, _)| id);
+    let distances = named(&sel.distances, schema::DISTANCES)?.or_else(|| first(schema::DISTANCES));
+    let ground_truth =
+        named(&sel.ground_truth, schema::GROUND_TRUTH)?.or_else(|| first(schema::GROUND_TRUTH));
+    let faults = named(&sel.faults, schema::FAULT)?.or_else(|| first(schema::FAULT));
+    let control_state =
+        named(&sel.control_state, schema::CONTROL_STATE)?.or_else(|| first(schema::CONTROL_STATE));
+    let mask = named(&sel.mask, schema::IMAGE)?
+        .or_else(|| guess_mask(channels))
+        .filter(|&id| Some(id) != depth);
     let mut roles = BTreeMap::new();
     for (id, role) in [
         (depth, Role::Depth),
@@ -447,6 +492,10 @@ fn resolve(
         (measured, Role::Joint(JointTopic::Measured)),
         (command, Role::Joint(JointTopic::Command)),
         (distances, Role::Distances),
+        (ground_truth, Role::GroundTruth),
+        (faults, Role::Fault),
+        (control_state, Role::ControlState),
+        (mask, Role::Mask),
     ] {
         if let Some(id) = id {
             roles.insert(id, role);
@@ -459,6 +508,10 @@ fn resolve(
         joint_states: topic(measured),
         joint_command: topic(command),
         distances: topic(distances),
+        ground_truth: topic(ground_truth),
+        faults: topic(faults),
+        control_state: topic(control_state),
+        mask: topic(mask),
     };
     Ok((roles, topics))
 }

@@ -27,6 +27,8 @@ pub const TOPIC_GROUND_TRUTH: &str = "/sim/ground_truth";
 pub const TOPIC_FAULTS: &str = "/ca/faults";
 /// Self-filter mask, `sensor_msgs/msg/Image` `mono8`, 255 = robot pixel, 0 = other.
 pub const TOPIC_MASK: &str = "/ca/self_filter/mask";
+/// Per-control-cycle controller state, `ca_msgs/msg/ControlState`.
+pub const TOPIC_CONTROL_STATE: &str = "/ca/control_state";
 
 pub(crate) const IMAGE: &str = "sensor_msgs/msg/Image";
 pub(crate) const CAMERA_INFO: &str = "sensor_msgs/msg/CameraInfo";
@@ -36,6 +38,7 @@ pub(crate) const MARKER_ARRAY: &str = "visualization_msgs/msg/MarkerArray";
 pub(crate) const DISTANCES: &str = "ca_msgs/msg/ControlPointDistances";
 pub(crate) const GROUND_TRUTH: &str = "ca_msgs/msg/GroundTruth";
 pub(crate) const FAULT: &str = "ca_msgs/msg/Fault";
+pub(crate) const CONTROL_STATE: &str = "ca_msgs/msg/ControlState";
 
 const TIME: (&str, &str) = ("builtin_interfaces/Time", "int32 sec\nuint32 nanosec\n");
 const DURATION: (&str, &str) = ("builtin_interfaces/Duration", "int32 sec\nuint32 nanosec\n");
@@ -172,6 +175,30 @@ pub(crate) fn definition(type_name: &str) -> Option<String> {
             "# A fault becoming active or clearing (SPEC section 5, step 6).\n\
              std_msgs/Header header\nstring kind\nstring message\nbool active\n",
             &[HEADER, TIME],
+        ),
+        CONTROL_STATE => (
+            "# One control cycle of the daemon (SPEC section 5). World = robot base frame.\n\
+             # Bits of fault_bits (a cycle may have several):\n\
+             uint32 FAULT_STALE_SENSOR=1\n\
+             uint32 FAULT_PERCEPTION_OVERRUN=2\n\
+             uint32 FAULT_NAN=4\n\
+             uint32 FAULT_BACKEND=8\n\
+             # stamp = control cycle time, frame_id = world.\n\
+             std_msgs/Header header\n\
+             # Capture time of the depth frame whose perception result this cycle used; 0 = none yet.\n\
+             builtin_interfaces/Time frame_stamp\n\
+             # True while the arm is stopping or held because of a fault.\n\
+             bool hold\n\
+             uint32 fault_bits\n\
+             # Repulsive velocity applied at the end effector, world frame [m/s].\n\
+             geometry_msgs/Vector3 repulsive_ee_in_world\n\
+             # Tool point, world frame [m].\n\
+             geometry_msgs/Point tool_in_world\n\
+             # Distance of the tool point from its held (task) position [m].\n\
+             float64 tool_displacement_m\n\
+             # Joint velocities the control law asked for this cycle, before the trajectory stage [rad/s].\n\
+             float64[7] desired_velocity\n",
+            &[HEADER, TIME, VECTOR3, POINT],
         ),
         _ => return None,
     };

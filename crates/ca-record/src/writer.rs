@@ -37,6 +37,10 @@ pub struct RecorderConfig {
     pub joint_names: [String; 7],
     /// Names of the control points, index = position in [`crate::DistancesRecord::points`].
     pub control_point_names: Vec<String>,
+    /// Session metadata: (name, key → value) pairs written as MCAP Metadata records right
+    /// after the header, in this order (the daemon stores its effective config TOML as
+    /// name `ca_config`, key `toml`). Read back with [`crate::read_metadata`]. Default empty.
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
 }
 
 impl RecorderConfig {
@@ -52,6 +56,7 @@ impl RecorderConfig {
             camera_frame: "camera_depth_optical_frame".into(),
             joint_names: std::array::from_fn(|i| format!("lwr_joint_{}", i + 1)),
             control_point_names: Vec::new(),
+            metadata: Vec::new(),
         }
     }
 }
@@ -67,12 +72,13 @@ pub struct RecordStats {
     pub file_bytes: u64,
 }
 
-/// Result of [`RecordSender::try_send`]; a drop is already counted.
+/// Result of [`RecordSender::try_send`] / [`RecordSender::send_blocking`]; a drop is already counted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SendStatus {
     /// The record is queued for writing.
     Queued,
-    /// The queue was full (or the recorder has finished); the record was dropped and counted.
+    /// The queue was full (`try_send` only) or the recorder has finished; the record was
+    /// dropped and counted.
     Dropped,
 }
 
@@ -108,6 +114,19 @@ impl RecordSender {
         }
     }
 
+    /// Queues `record`, waiting while the queue is full (lockstep runs: nothing is dropped,
+    /// so recordings stay byte-identical). `Dropped` (counted) only when the recorder has
+    /// finished. Never use it on the real-time control thread.
+    pub fn send_blocking(&self, record: Record) -> SendStatus {
+        match self.tx.send(Envelope::Record(record)) {
+            Ok(()) => SendStatus::Queued,
+            Err(_) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                SendStatus::Dropped
+            }
+        }
+    }
+
     /// Records dropped so far by all senders of this recorder.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
@@ -130,7 +149,7 @@ impl std::fmt::Debug for Recorder {
 }
 
 /// Channel slots, in the fixed order they are registered (deterministic channel ids).
-const CHANNELS: [(&str, &str, bool); 11] = [
+const CHANNELS: [(&str, &str, bool); 12] = [
     (schema::TOPIC_DEPTH, schema::IMAGE, false),
     (schema::TOPIC_CAMERA_INFO, schema::CAMERA_INFO, false),
     (schema::TOPIC_JOINT_STATES, schema::JOINT_STATE, false),
@@ -142,6 +161,7 @@ const CHANNELS: [(&str, &str, bool); 11] = [
     (schema::TOPIC_GROUND_TRUTH, schema::GROUND_TRUTH, false),
     (schema::TOPIC_FAULTS, schema::FAULT, false),
     (schema::TOPIC_MASK, schema::IMAGE, false),
+    (schema::TOPIC_CONTROL_STATE, schema::CONTROL_STATE, false),
 ];
 
 fn slot(record: &Record) -> usize {
@@ -157,6 +177,7 @@ fn slot(record: &Record) -> usize {
         Record::GroundTruth(_) => 8,
         Record::Fault(_) => 9,
         Record::Mask(_) => 10,
+        Record::ControlState(_) => 11,
     }
 }
 
@@ -191,6 +212,15 @@ impl Recorder {
             .chunk_size(Some(config.chunk_size_bytes))
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(write_err)?;
+        // Metadata first: schemas and channels open the first chunk, and a metadata record
+        // after them would close it early.
+        for (name, metadata) in &config.metadata {
+            mcap.write_metadata(&mcap::records::Metadata {
+                name: name.clone(),
+                metadata: metadata.clone(),
+            })
+            .map_err(write_err)?;
+        }
         let channel_ids = register_channels(&mut mcap).map_err(write_err)?;
         let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity);
         let dropped = Arc::new(AtomicU64::new(0));
@@ -321,6 +351,10 @@ fn writer_loop(
                 failure = Some(write_err(e));
             }
         }
+    }
+    // Records queued after the finish request are not written: count them.
+    while let Ok(Envelope::Record(_)) = rx.try_recv() {
+        dropped.fetch_add(1, Ordering::Relaxed);
     }
     if let Some(e) = failure {
         return Err(e);

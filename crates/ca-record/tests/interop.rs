@@ -50,6 +50,7 @@ fn topic_of(record: &Record) -> &'static str {
         Record::Distances(_) => ca_record::TOPIC_DISTANCES,
         Record::GroundTruth(_) => ca_record::TOPIC_GROUND_TRUTH,
         Record::Fault(_) => ca_record::TOPIC_FAULTS,
+        Record::ControlState(_) => ca_record::TOPIC_CONTROL_STATE,
         _ => panic!("record kind not covered by the interop test"),
     }
 }
@@ -83,6 +84,7 @@ fn check_decoded(reader: &str, topics: &Value, records: &[Record]) {
             Record::Distances(r) => check_distances(reader, m, r),
             Record::GroundTruth(r) => check_ground_truth(reader, m, r),
             Record::Fault(r) => check_fault(reader, m, r),
+            Record::ControlState(r) => check_control_state(reader, m, r),
             _ => unreachable!(),
         }
     }
@@ -236,6 +238,26 @@ fn check_fault(_reader: &str, m: &Value, r: &ca_record::FaultRecord) {
     assert_eq!(m["active"].as_bool(), Some(r.active));
 }
 
+fn check_control_state(reader: &str, m: &Value, r: &ca_record::ControlStateRecord) {
+    assert_eq!(stamp_ns(&m["header"]), r.stamp_ns, "{reader}");
+    assert_eq!(m["header"]["frame_id"], "world");
+    let frame = &m["frame_stamp"];
+    assert_eq!(
+        frame["sec"].as_u64().unwrap() * 1_000_000_000 + frame["nanosec"].as_u64().unwrap(),
+        r.frame_stamp_ns
+    );
+    assert_eq!(m["hold"].as_bool(), Some(r.hold), "{reader}");
+    assert_eq!(m["fault_bits"].as_u64(), Some(u64::from(r.fault_bits)));
+    assert_eq!(
+        xyz(&m["repulsive_ee_in_world"]),
+        r.repulsive_ee_in_world_m_s,
+        "{reader}"
+    );
+    assert_eq!(xyz(&m["tool_in_world"]), r.tool_in_world_m);
+    assert_eq!(f(&m["tool_displacement_m"]), r.tool_displacement_m);
+    assert_eq!(f64s(&m["desired_velocity"]), r.desired_velocity_rad_s);
+}
+
 #[test]
 fn our_recording_decodes_in_mcap_and_rosbags_with_the_values_written() {
     let dir = tempfile::tempdir().unwrap();
@@ -258,6 +280,16 @@ fn our_recording_decodes_in_mcap_and_rosbags_with_the_values_written() {
         let qos = ch["metadata"]["offered_qos_profiles"].as_str().unwrap();
         assert!(qos.contains("reliability: 1"), "{topic}: {qos}");
     }
+    let cs = m["schemas"]["ca_msgs/msg/ControlState"]["text"]
+        .as_str()
+        .unwrap();
+    assert!(cs.contains("uint32 FAULT_BACKEND=8\n"), "{cs}");
+    // Session metadata, in the order written, as the Python mcap reader sees it.
+    let want: Vec<Value> = sample_metadata()
+        .into_iter()
+        .map(|(name, map)| serde_json::json!({ "name": name, "metadata": map }))
+        .collect();
+    assert_eq!(m["metadata"], Value::Array(want));
     check_decoded("mcap+mcap_ros2", &m["topics"], &records);
     check_decoded("rosbags", &v["rosbags"]["topics"], &records);
 }
@@ -284,7 +316,7 @@ fn our_cdr_is_byte_identical_to_rosbags_serializer_for_every_type() {
     assert_eq!(identical, records.len() as u64);
     assert_eq!(
         r["cdr_identical"].as_object().unwrap().len(),
-        11,
+        12,
         "every topic/type covered"
     );
 }

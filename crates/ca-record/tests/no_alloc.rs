@@ -1,4 +1,4 @@
-//! The 1 kHz control loop's sends (joint states, ground truth) do not allocate.
+//! The 1 kHz control loop's sends (joint states, ground truth, control state) do not allocate.
 //! A counting global allocator is the oracle; `unsafe` is needed only to implement it.
 #![allow(clippy::unwrap_used, clippy::expect_used, unsafe_code)]
 
@@ -6,7 +6,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use ca_record::{
-    GroundTruthRecord, JointStateRecord, JointTopic, Record, Recorder, RecorderConfig, SendStatus,
+    ControlStateRecord, GroundTruthRecord, JointStateRecord, JointTopic, Record, Recorder,
+    RecorderConfig, SendStatus,
 };
 
 thread_local! {
@@ -56,7 +57,15 @@ fn control_loop_sends_do_not_allocate_even_when_the_queue_is_full() {
             floor_m: 1.0,
             collision: false,
         });
-        for r in [joint, truth] {
+        let state = Record::ControlState(ControlStateRecord {
+            stamp_ns: k * 1_000_000,
+            frame_stamp_ns: k * 1_000_000 / 33,
+            hold: k % 7 == 0,
+            fault_bits: ControlStateRecord::FAULT_NAN,
+            tool_displacement_m: 1e-3,
+            ..Default::default()
+        });
+        for r in [joint, truth, state] {
             if tx.try_send(r) == SendStatus::Dropped {
                 dropped += 1;
             }
@@ -66,5 +75,5 @@ fn control_loop_sends_do_not_allocate_even_when_the_queue_is_full() {
     assert_eq!(after - before, 0, "allocations on the producer thread");
     let stats = recorder.finish().unwrap();
     assert_eq!(stats.dropped, dropped);
-    assert_eq!(stats.messages_written + dropped, 4000);
+    assert_eq!(stats.messages_written + dropped, 6000);
 }

@@ -82,6 +82,11 @@ proptest! {
         prop_assert!(error.is_some(), "a truncated file must say so");
         let times: Vec<u64> = msgs.iter().map(InputMessage::log_time_ns).collect();
         prop_assert!(times.windows(2).all(|w| w[0] <= w[1]));
+        // Metadata: a prefix of what was written (all of it once past the first records).
+        if at >= 8 {
+            let meta = ca_record::read_metadata(&path).unwrap();
+            prop_assert!(sample_metadata().starts_with(&meta));
+        }
     }
 
     #[test]
@@ -94,6 +99,7 @@ proptest! {
         std::fs::write(&path, &bytes).unwrap();
         let (msgs, _error) = drain(&path);
         prop_assert!(msgs.len() <= full);
+        let _ = ca_record::read_metadata(&path); // any result, no panic
     }
 }
 

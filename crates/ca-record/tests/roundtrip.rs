@@ -4,8 +4,8 @@
 mod common;
 
 use ca_record::{
-    DepthImageRecord, InputMessage, JointStateRecord, JointTopic, Record, Recorder, RecorderConfig,
-    SendStatus, SessionReader, TopicSelection,
+    ControlStateRecord, DepthImageRecord, InputMessage, JointStateRecord, JointTopic, Record,
+    RecordError, Recorder, RecorderConfig, SendStatus, SessionReader, TopicSelection,
 };
 use common::*;
 
@@ -28,6 +28,21 @@ fn reader_returns_what_the_writer_wrote_in_log_time_order() {
         reader.topics().distances.as_deref(),
         Some(ca_record::TOPIC_DISTANCES)
     );
+    let t = reader.topics();
+    assert_eq!(
+        (
+            t.ground_truth.as_deref(),
+            t.faults.as_deref(),
+            t.control_state.as_deref(),
+            t.mask.as_deref()
+        ),
+        (
+            Some(ca_record::TOPIC_GROUND_TRUTH),
+            Some(ca_record::TOPIC_FAULTS),
+            Some(ca_record::TOPIC_CONTROL_STATE),
+            Some(ca_record::TOPIC_MASK)
+        )
+    );
     let msgs: Vec<InputMessage> = reader.map(|m| m.unwrap()).collect();
 
     // Oracle for the order: the records themselves, stably sorted by stamp.
@@ -40,6 +55,10 @@ fn reader_returns_what_the_writer_wrote_in_log_time_order() {
                     | Record::CameraInfo(_)
                     | Record::JointState(_)
                     | Record::Distances(_)
+                    | Record::GroundTruth(_)
+                    | Record::Fault(_)
+                    | Record::ControlState(_)
+                    | Record::Mask(_)
             )
         })
         .collect();
@@ -65,6 +84,33 @@ fn reader_returns_what_the_writer_wrote_in_log_time_order() {
             (InputMessage::Distances(g), Record::Distances(w)) => {
                 assert_eq!(g.points, w.points, "replay --check compares these exactly");
                 assert_eq!(g.names, control_point_names());
+            }
+            (InputMessage::GroundTruth(g), Record::GroundTruth(w)) => {
+                assert_eq!(&g.to_record(), w);
+            }
+            (InputMessage::Fault(g), Record::Fault(w)) => {
+                assert_eq!((g.stamp_ns, g.active), (w.stamp_ns, w.active));
+                assert_eq!(
+                    (g.kind.as_str(), g.message.as_str()),
+                    (&*w.kind, &*w.message)
+                );
+            }
+            (InputMessage::ControlState(g), Record::ControlState(w)) => {
+                assert_eq!(&g.to_record(), w);
+                assert_eq!(g.frame_stamp_ns, w.frame_stamp_ns);
+            }
+            (InputMessage::Mask(g), Record::Mask(w)) => {
+                let on: Vec<u8> = w
+                    .data
+                    .iter()
+                    .map(|&b| if b != 0 { 255 } else { 0 })
+                    .collect();
+                assert_eq!(g.data, on, "mask bytes, nonzero recorded as 255");
+                assert_eq!(
+                    (g.width, g.height, g.stamp_ns),
+                    (w.width, w.height, w.stamp_ns)
+                );
+                assert_eq!(g.frame_id, "camera_depth_optical_frame");
             }
             (g, w) => panic!("order differs: got {g:?}, want {w:?}"),
         }
@@ -210,4 +256,136 @@ fn committed_ca_fixture_is_reproduced_byte_for_byte() {
             new.display()
         );
     }
+}
+
+#[test]
+fn send_blocking_never_drops_even_through_a_one_slot_queue() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.mcap");
+    let mut c = config(&path);
+    c.queue_capacity = 1;
+    let recorder = Recorder::start(c).unwrap();
+    let tx = recorder.sender();
+    let sent = 3000u64;
+    for k in 0..sent {
+        let r = Record::ControlState(ControlStateRecord {
+            stamp_ns: k * 1_000_000,
+            tool_displacement_m: k as f64,
+            ..Default::default()
+        });
+        assert_eq!(tx.send_blocking(r), SendStatus::Queued);
+    }
+    let stats = recorder.finish().unwrap();
+    assert_eq!((stats.messages_written, stats.dropped), (sent, 0));
+    let got: Vec<f64> = SessionReader::open(&path, &TopicSelection::default())
+        .unwrap()
+        .filter_map(|m| match m.unwrap() {
+            InputMessage::ControlState(c) => Some(c.tool_displacement_m),
+            _ => None,
+        })
+        .collect();
+    let want: Vec<f64> = (0..sent).map(|k| k as f64).collect();
+    assert_eq!(got, want, "every record, in order");
+    // After finish there is nobody to wait for: dropped and counted, not blocked.
+    assert_eq!(tx.send_blocking(joint(0)), SendStatus::Dropped);
+    assert_eq!(tx.dropped(), 1);
+}
+
+#[test]
+fn blocking_sends_give_the_same_bytes_as_unhurried_try_sends() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    let records = sample_records();
+    record(&a, &records, config(&a));
+    let mut c = config(&b);
+    c.queue_capacity = 2;
+    let recorder = Recorder::start(c).unwrap();
+    let tx = recorder.sender();
+    for r in &records {
+        assert_eq!(tx.send_blocking(r.clone()), SendStatus::Queued);
+    }
+    recorder.finish().unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+#[test]
+fn metadata_reads_back_in_order_and_from_truncated_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.mcap");
+    record(&path, &sample_records(), config(&path));
+    assert_eq!(ca_record::read_metadata(&path).unwrap(), sample_metadata());
+    // Oracle for where the records are: the file's own metadata index (mcap crate).
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let index = &summary.metadata_indexes;
+    assert_eq!(index.len(), 2);
+    assert!(
+        index[1].offset < summary.chunk_indexes[0].chunk_start_offset,
+        "at the start"
+    );
+    let cut = dir.path().join("cut.mcap");
+    for (len, want) in [
+        (bytes.len() / 2, 2),
+        ((index[1].offset + index[1].length) as usize, 2),
+        ((index[1].offset + index[1].length) as usize - 1, 1),
+        (index[0].offset as usize + 3, 0),
+        (9, 0),
+    ] {
+        std::fs::write(&cut, &bytes[..len]).unwrap();
+        let got = ca_record::read_metadata(&cut).unwrap();
+        assert_eq!(got, sample_metadata()[..want], "cut at {len}");
+    }
+    // No metadata at all: an empty list.
+    let plain = dir.path().join("plain.mcap");
+    record(&plain, &sample_records()[..3], RecorderConfig::new(&plain));
+    assert!(ca_record::read_metadata(&plain).unwrap().is_empty());
+}
+
+#[test]
+fn metadata_of_empty_foreign_and_missing_files_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    assert!(matches!(
+        ca_record::read_metadata(&empty),
+        Err(RecordError::Empty { .. })
+    ));
+    let text = dir.path().join("text.mcap");
+    std::fs::write(&text, b"[perception]\nrho_m = 0.4\n").unwrap();
+    assert!(matches!(
+        ca_record::read_metadata(&text),
+        Err(RecordError::NotMcap { .. })
+    ));
+    let missing = dir.path().join("missing.mcap");
+    let err = ca_record::read_metadata(&missing).unwrap_err().to_string();
+    assert!(err.contains("missing.mcap"), "{err}");
+}
+
+#[test]
+fn a_named_new_topic_that_is_missing_is_an_error_and_absent_ones_are_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.mcap");
+    record(&path, &sample_records(), config(&path));
+    let sel = TopicSelection {
+        control_state: Some("/nope".into()),
+        ..Default::default()
+    };
+    let err = SessionReader::open(&path, &sel).unwrap_err();
+    assert!(matches!(err, RecordError::MissingTopic { .. }), "{err}");
+    // The mask topic is an Image, not a ControlState: refused by type.
+    let sel = TopicSelection {
+        control_state: Some(ca_record::TOPIC_MASK.into()),
+        ..Default::default()
+    };
+    assert!(SessionReader::open(&path, &sel).is_err());
+    // A file with only joint states: the new topics resolve to None.
+    let only = dir.path().join("only.mcap");
+    record(&only, &[joint(0), joint(1)], config(&only));
+    let reader = SessionReader::open(&only, &TopicSelection::default()).unwrap();
+    let t = reader.topics();
+    assert_eq!(
+        (&t.ground_truth, &t.faults, &t.control_state, &t.mask),
+        (&None, &None, &None, &None)
+    );
+    assert_eq!(reader.count(), 2);
 }

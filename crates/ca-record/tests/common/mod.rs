@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use ca_record::{
-    CameraInfoRecord, ControlPointDistance, DepthImageRecord, DistancesRecord, FaultRecord,
-    GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord, MarkersRecord,
-    MaskRecord, Record, Recorder, RecorderConfig, TfRecord, TransformRecord,
+    CameraInfoRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
+    FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
+    MarkersRecord, MaskRecord, Record, Recorder, RecorderConfig, TfRecord, TransformRecord,
 };
 
 pub const W: u32 = 64;
@@ -131,6 +131,9 @@ pub fn sample_records() -> Vec<Record> {
                 ],
             }));
         }
+        if k % 10 == 3 {
+            out.push(Record::ControlState(control_state(k)));
+        }
         out.push(Record::GroundTruth(GroundTruthRecord {
             stamp_ns,
             human_m: (k > 10).then_some(0.5 - 1e-3 * k as f64),
@@ -159,9 +162,53 @@ pub fn sample_records() -> Vec<Record> {
     out
 }
 
+/// A control state for cycle `k` (hold and fault bits vary, NaN-free values with fractions).
+pub fn control_state(k: u64) -> ControlStateRecord {
+    let x = k as f64;
+    ControlStateRecord {
+        stamp_ns: k * 1_000_000,
+        frame_stamp_ns: if k < 5 { 0 } else { 2_000_000 + k * 999 },
+        hold: k % 20 == 13,
+        fault_bits: if k % 20 == 13 {
+            ControlStateRecord::FAULT_STALE_SENSOR | ControlStateRecord::FAULT_BACKEND
+        } else {
+            0
+        },
+        repulsive_ee_in_world_m_s: [0.125 * x, -0.25, 1.0 / 3.0],
+        tool_in_world_m: [0.5, 0.1 + 1e-3 * x, 0.75],
+        tool_displacement_m: 1e-4 * x,
+        desired_velocity_rad_s: std::array::from_fn(|j| 0.01 * j as f64 - 1e-3 * x),
+    }
+}
+
+/// The session metadata the sample recording carries (like the daemon's `ca_config`).
+pub fn sample_metadata() -> Vec<(String, std::collections::BTreeMap<String, String>)> {
+    vec![
+        (
+            "ca_config".into(),
+            [(
+                "toml".to_string(),
+                "[perception]\nrho_m = 0.4 # m\n\n[camera]\nfx = 575.8\n".to_string(),
+            )]
+            .into_iter()
+            .collect(),
+        ),
+        (
+            "ca_session".into(),
+            [
+                ("seed".to_string(), "7".to_string()),
+                ("clock".to_string(), "lockstep".to_string()),
+            ]
+            .into_iter()
+            .collect(),
+        ),
+    ]
+}
+
 pub fn config(path: &Path) -> RecorderConfig {
     let mut c = RecorderConfig::new(path);
     c.control_point_names = control_point_names();
+    c.metadata = sample_metadata();
     c
 }
 
