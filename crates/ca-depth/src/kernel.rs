@@ -555,20 +555,18 @@ fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k:
         return;
     }
     for l in 0..LANES {
-        let inr = d2m[l] < f32::INFINITY;
-        let d2 = if inr { d2m[l] } else { 1.0 };
-        let n = d2.sqrt();
+        // Unit direction −D/‖D‖ weighted by v(dist)/v_max = 1/(1 + e^…), one division and
+        // no selects: out-of-range lanes carry d² = ∞, so n = ∞ and their weight is 1/∞ = 0
+        // (D is finite); D = 0 gives n = 1e-20 and contributes 0.
+        let n = fmax(d2m[l].sqrt(), 1e-20);
         let dist = fmax(n - k.r, 0.0);
-        // Unit direction −D/‖D‖ weighted by v(dist)/v_max = 1/(1 + e^…), one division;
-        // zero if D = 0 or out of range.
-        let denom = (1.0 + exp2_approx(dist * k.e_slope + k.e_offset)) * n;
-        let wn = if inr & (n > 0.0) { 1.0 / denom } else { 0.0 };
+        let wn = 1.0 / ((1.0 + exp2_approx(dist * k.e_slope + k.e_offset)) * n);
         acc.sx[l] -= wn * dx[l];
         acc.sy[l] -= wn * dy[l];
         acc.sz[l] -= wn * dz[l];
-        acc.count[l] += u32::from(inr);
+        acc.count[l] += u32::from(d2m[l] < f32::INFINITY);
         let better = d2m[l] < acc.min_d2[l];
-        acc.min_d2[l] = if better { d2m[l] } else { acc.min_d2[l] };
+        acc.min_d2[l] = fmin(d2m[l], acc.min_d2[l]);
         acc.min_idx[l] = if better {
             idx + l as u32
         } else {
