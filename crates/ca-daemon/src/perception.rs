@@ -89,6 +89,8 @@ pub struct Perception {
     filtered: DepthFrame,
     mask: Vec<u8>,
     centers_in_world: Vec<Point3<f64>>,
+    previous_centers: Vec<Point3<f64>>,
+    previous_stamp_ns: Option<u64>,
     spheres: Vec<ControlSphere>,
     distances: Vec<PointDistance>,
     estimators: Vec<ObstacleVelocityEstimator>,
@@ -156,6 +158,8 @@ impl Perception {
             filtered: DepthFrame::new(intr.width, intr.height),
             mask: vec![0; (intr.width * intr.height) as usize],
             centers_in_world: vec![Point3::origin(); n],
+            previous_centers: vec![Point3::origin(); n],
+            previous_stamp_ns: None,
             spheres: vec![
                 ControlSphere {
                     center_in_camera_m: [0.0; 3],
@@ -250,8 +254,16 @@ impl Perception {
             out.invalid = true;
             return;
         }
+        let dt_s = self
+            .previous_stamp_ns
+            .filter(|p| *p < stamp_ns)
+            .map(|p| (stamp_ns - p) as f64 * 1e-9);
         for i in 0..out.count {
-            out.points[i] = self.point_result(i, stamp_ns);
+            // The control point's own velocity (frame-to-frame), for the head-on rule.
+            let own_velocity = dt_s.map_or_else(Vector3::zeros, |dt| {
+                (self.centers_in_world[i] - self.previous_centers[i]) / dt
+            });
+            out.points[i] = self.point_result(i, stamp_ns, &own_velocity);
             let p = &out.points[i];
             if !(p.repulsive_in_world_m_s.iter().all(|v| v.is_finite())
                 && p.min_distance_m.is_none_or(f64::is_finite))
@@ -259,9 +271,17 @@ impl Perception {
                 out.invalid = true;
             }
         }
+        self.previous_centers
+            .copy_from_slice(&self.centers_in_world);
+        self.previous_stamp_ns = Some(stamp_ns);
     }
 
-    fn point_result(&mut self, i: usize, stamp_ns: u64) -> PointResult {
+    fn point_result(
+        &mut self,
+        i: usize,
+        stamp_ns: u64,
+        own_velocity: &Vector3<f64>,
+    ) -> PointResult {
         let d = &self.distances[i];
         let Some(min_distance) = d.min_distance_m else {
             self.estimators[i].update(stamp_ns, None);
@@ -281,7 +301,7 @@ impl Perception {
                 &repulsive,
                 &velocity,
                 self.robot_max_speed_m_s,
-                &Vector3::zeros(),
+                own_velocity,
             );
         }
         PointResult {

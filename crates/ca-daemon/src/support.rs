@@ -110,7 +110,12 @@ mod tests {
                     continue;
                 }
                 checked += 1;
-                assert_eq!(frame.depth_m()[i] == 0.0, below, "pixel ({u}, {v}) z = {}", p.z);
+                assert_eq!(
+                    frame.depth_m()[i] == 0.0,
+                    below,
+                    "pixel ({u}, {v}) z = {}",
+                    p.z
+                );
                 assert_eq!(mask[i] == 2, below);
             }
         }

@@ -30,7 +30,11 @@ fn summary(path: &Path) -> serde_json::Value {
 fn unknown_config_key_names_key_and_line_and_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("bad.toml");
-    std::fs::write(&cfg, "[session]\nduration_s = 1.0\n\n[perception]\nrho = 0.4\n").unwrap();
+    std::fs::write(
+        &cfg,
+        "[session]\nduration_s = 1.0\n\n[perception]\nrho = 0.4\n",
+    )
+    .unwrap();
     let out = daemon(&[cfg.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let err = stderr(&out);
@@ -50,7 +54,11 @@ fn wrong_type_in_set_override_is_rejected() {
 fn missing_config_file_is_a_clear_error() {
     let out = daemon(&["config/does-not-exist.toml"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("does-not-exist.toml"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("does-not-exist.toml"),
+        "{}",
+        stderr(&out)
+    );
 }
 
 #[test]
@@ -99,7 +107,12 @@ fn two_lockstep_runs_record_identical_bytes() {
     let (b, _) = lockstep(dir.path(), "b", &extra);
     let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     assert!(ba.len() > 10_000);
-    assert!(ba == bb, "lockstep recordings differ ({} vs {} bytes)", ba.len(), bb.len());
+    assert!(
+        ba == bb,
+        "lockstep recordings differ ({} vs {} bytes)",
+        ba.len(),
+        bb.len()
+    );
     assert_eq!(sa["records_dropped"], 0);
 }
 

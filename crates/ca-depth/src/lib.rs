@@ -45,5 +45,7 @@ pub use kernel::{
     repulsive_magnitude, ControlSphere, DistanceKernel, PointDistance, RepulsionParams,
     NEAR_LIMIT_M,
 };
-pub use moving::{rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams};
+pub use moving::{
+    rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_SIN,
+};
 pub use self_filter::SelfFilter;

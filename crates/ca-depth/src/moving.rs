@@ -102,12 +102,20 @@ impl ObstacleVelocityEstimator {
     }
 }
 
+/// Below this sine of the angle between r̂ and ô the approach counts as head-on: the part of
+/// r̂ orthogonal to ô is then shorter than 0.35 (about 20°) and its direction is set by
+/// pixel noise and the occlusion rule rather than by the geometry, so the deterministic
+/// head-on normal is used instead (a noisy residual would send the point in a random
+/// sideways direction, often too little out of the obstacle's path).
+pub const HEAD_ON_SIN: f64 = 0.35;
+
 /// Rotates the repulsive vector away from an approaching obstacle (paper §IV).
 ///
 /// With r̂ = repulsive/‖repulsive‖ and ô = v_O/‖v_O‖: if the obstacle approaches (ô·r̂ > 0),
 /// r̂ is turned in the plane of r̂ and ô towards n̂ = normalise(r̂ − (r̂·ô)ô) by the fraction
 /// s = min(‖v_O‖ / robot_max_speed_m_s, 1) of the angle between r̂ and n̂; at s = 1 the
-/// result is orthogonal to v_O. Head-on (r̂ ∥ ô), n̂ is, in order of preference: the part
+/// result is orthogonal to v_O. Head-on (‖r̂ − (r̂·ô)ô‖ < [`HEAD_ON_SIN`]), n̂ is, in order
+/// of preference: the part
 /// of `robot_point_velocity` orthogonal to ô, world up (+z) made orthogonal to ô, world +x
 /// or +y made orthogonal to ô. The magnitude is unchanged. A receding or zero or
 /// non-finite obstacle velocity, or a zero repulsive vector, returns `repulsive` unchanged.
@@ -131,8 +139,7 @@ pub fn rotate_repulsive(
     }
     let n_raw = r_hat - o_hat * c;
     let n_len = n_raw.norm();
-    const HEAD_ON_TOL: f64 = 1e-9;
-    let n_hat = if n_len > HEAD_ON_TOL {
+    let n_hat = if n_len > HEAD_ON_SIN {
         n_raw / n_len
     } else {
         head_on_normal(&o_hat, robot_point_velocity)

@@ -1,7 +1,7 @@
 //! Obstacle velocity and the rotation of the repulsive direction (SPEC §3, paper §IV).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use ca_depth::{rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams};
+use ca_depth::{rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_SIN};
 use nalgebra::{Point3, Vector3};
 use proptest::prelude::*;
 
@@ -27,15 +27,19 @@ proptest! {
         let out = rotate_repulsive(&r, &o, robot_max, &Vector3::zeros());
         prop_assert!(out.dot(&unit(o)).abs() < 1e-12 * out.norm().max(1.0));
         prop_assert!((out.norm() - r.norm()).abs() < 1e-12);
-        // It stays in the plane of r and o, on r's side.
-        prop_assert!(out.dot(&r.cross(&o)).abs() < 1e-9);
-        prop_assert!(out.dot(&r) > 0.0);
+        // Outside the head-on cone it stays in the plane of r and o, on r's side; inside it
+        // the deterministic head-on normal is used (tested below).
+        let n = unit(r) - unit(o) * unit(r).dot(&unit(o));
+        if n.norm() > HEAD_ON_SIN {
+            prop_assert!(out.dot(&r.cross(&o)).abs() < 1e-9);
+            prop_assert!(out.dot(&r) > 0.0);
+        }
     }
 
     #[test]
     fn rotation_turns_by_the_fraction_s_of_the_angle(r in vec3(), o in vec3(), s in 0.0..1.0f64) {
         prop_assume!(r.dot(&o) > 1e-2 * r.norm() * o.norm());
-        prop_assume!(unit(r).cross(&unit(o)).norm() > 1e-3);
+        prop_assume!(unit(r).cross(&unit(o)).norm() > HEAD_ON_SIN);
         let out = rotate_repulsive(&r, &o, o.norm() / s.max(1e-9), &Vector3::zeros());
         // Angle from r̂ to the plane orthogonal to ô is asin(r̂·ô); the result keeps (1 − s) of it.
         let before = unit(r).dot(&unit(o)).asin();
@@ -170,4 +174,17 @@ fn estimator_resets_on_gaps_jumps_and_missing_points() {
     assert!(est
         .update(340_000_000, Some(&Point3::new(f64::NAN, 0.0, 0.0)))
         .is_none());
+}
+
+#[test]
+fn nearly_head_on_uses_the_deterministic_normal() {
+    // 10° off head-on: the noisy residual is not trusted; the point's own velocity decides.
+    let a = 10f64.to_radians();
+    let r = Vector3::new(a.cos(), a.sin(), 0.0) * 0.4;
+    let o = Vector3::new(1.5, 0.0, 0.0);
+    let out = rotate_repulsive(&r, &o, 1.0, &Vector3::new(0.0, 0.0, 0.2));
+    assert!((out - Vector3::new(0.0, 0.0, 0.4)).norm() < 1e-12, "{out}");
+    // Without an own velocity: world up made orthogonal to the obstacle's velocity.
+    let up = rotate_repulsive(&r, &o, 1.0, &Vector3::zeros());
+    assert!((up - Vector3::new(0.0, 0.0, 0.4)).norm() < 1e-12, "{up}");
 }
