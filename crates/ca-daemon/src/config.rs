@@ -164,6 +164,14 @@ pub struct ControlConfig {
     pub damping_epsilon: f64,
     /// Null-space posture gain toward the start configuration, 1/s.
     pub posture_gain_per_s: f64,
+    /// Scale of the repulsion of the other control points (not only the end effector), applied
+    /// as constraints with priority over the task (controller.rs, step 3b); 0 = end effector
+    /// only, as in the paper's experiment, 1.
+    pub body_repulsion_scale: f64,
+    /// Every control-point centre is kept at least this high above the table top, metres.
+    pub point_min_height_m: f64,
+    /// Gain of that height constraint: upward speed per metre below it, 1/s.
+    pub point_height_gain_per_s: f64,
     /// Elbow/table avoidance in the null space (paper §V): `[control.table_avoidance]`.
     pub table_avoidance: ca_kin::TableAvoidanceParams,
 }
@@ -178,6 +186,9 @@ impl Default for ControlConfig {
             damping_lambda_max: 0.08,
             damping_epsilon: 0.05,
             posture_gain_per_s: 1.0,
+            body_repulsion_scale: 0.25,
+            point_min_height_m: 0.12,
+            point_height_gain_per_s: 5.0,
             table_avoidance: ca_kin::TableAvoidanceParams::default(),
         }
     }

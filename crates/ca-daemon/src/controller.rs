@@ -6,18 +6,27 @@
 //! 3. q̇ = J⁺ ẋ_c + N·q̇_null with J⁺ the damped least-squares inverse, N = I − J⁺J, and
 //!    q̇_null = table-avoidance gradient (elbow and wrist above the table, paper §V) plus
 //!    posture keeping toward the start configuration.
+//! 3b. Body constraints with priority over the task (the paper's §VII whole-body extension):
+//!    for every other control point i with repulsive velocity v_i (direction n̂_i) and for every
+//!    control point below the table clearance (direction +z), the joint velocity is corrected
+//!    by the least-norm change that gives the point at least that speed along n̂:
+//!    q̇ += J_n⁺ (m − J_n q̇) when J_n q̇ < m, with J_n = n̂ᵀ J_p,i (1×7) and the damped
+//!    J_n⁺ = J_nᵀ / (J_n J_nᵀ + λ²). The hand reaching for the tool then cannot pin the
+//!    forearm, and the repulsion cannot push the wrist into the table.
 //! 4.–5. Position-limit shaping and jerk-limited execution in `ca_traj::TrajectoryStage`.
 //!
 //! `update` does no allocation, no I/O, takes no lock and never panics.
 
 use anyhow::{Context, Result};
 use ca_kin::{
-    dls_inverse_6x7, null_space_projector, Chain, DampingParams, LinkPoses, TableAvoidance,
+    dls_inverse_6x7, null_space_projector, Chain, ControlPoints, DampingParams, LinkPoses,
+    TableAvoidance,
 };
 use ca_traj::{JointLimits, JointSample, Status, TrajectoryStage};
 use nalgebra::{Isometry3, Point3, SVector, Vector3, Vector6};
 
 use crate::config::Config;
+use crate::perception::MAX_POINTS;
 
 /// Inputs of one control cycle.
 #[derive(Debug, Clone, Copy)]
@@ -26,6 +35,9 @@ pub struct ControlInput {
     pub q_measured_rad: [f64; 7],
     /// Repulsive velocity of the end effector in the world frame, m/s (zero when clear).
     pub repulsive_ee_in_world_m_s: Vector3<f64>,
+    /// Repulsive velocity of every control point (index 0 = the end effector, already in
+    /// `repulsive_ee_in_world_m_s`), world frame, m/s.
+    pub repulsive_in_world_m_s: [Vector3<f64>; MAX_POINTS],
     /// A fault is active or not yet cleared long enough: stop and hold.
     pub hold: bool,
 }
@@ -49,6 +61,11 @@ pub struct Controller {
     chain: Chain,
     poses: LinkPoses,
     table: TableAvoidance,
+    points: ControlPoints,
+    centers: [Point3<f64>; MAX_POINTS],
+    body_repulsion_scale: f64,
+    table_min_height_m: f64,
+    table_gain_per_s: f64,
     traj: TrajectoryStage,
     damping: DampingParams,
     held_tool: Isometry3<f64>,
@@ -77,10 +94,17 @@ impl Controller {
         let c = &config.control;
         let table = TableAvoidance::new(&chain, &c.table_avoidance)
             .context("key `control.table_avoidance`")?;
+        let specs = crate::perception::control_point_specs(&config.perception)?;
+        let points = ControlPoints::new(&chain, &specs).context("bad control points")?;
         Ok(Self {
             chain,
             poses,
             table,
+            points,
+            centers: [Point3::origin(); MAX_POINTS],
+            body_repulsion_scale: c.body_repulsion_scale,
+            table_min_height_m: c.table_avoidance.table_height_m + c.point_min_height_m,
+            table_gain_per_s: c.point_height_gain_per_s,
             traj,
             damping: DampingParams {
                 lambda_max: c.damping_lambda_max,
@@ -96,16 +120,6 @@ impl Controller {
         })
     }
 
-    /// The held tool position in the world frame, metres.
-    pub fn held_tool_position(&self) -> Point3<f64> {
-        Point3::from(self.held_tool.translation.vector)
-    }
-
-    /// The kinematic chain.
-    pub fn chain(&self) -> &Chain {
-        &self.chain
-    }
-
     /// One control cycle.
     pub fn update(&mut self, input: &ControlInput, out: &mut ControlOutput) -> Status {
         self.chain.forward(&input.q_measured_rad, &mut self.poses);
@@ -117,11 +131,12 @@ impl Controller {
         let q_dot = if input.hold {
             [0.0; 7]
         } else {
-            self.joint_velocity(
+            let q_dot = self.joint_velocity(
                 &tool,
                 &input.q_measured_rad,
                 &input.repulsive_ee_in_world_m_s,
-            )
+            );
+            self.body_constraints(q_dot, &input.repulsive_in_world_m_s)
         };
         out.desired_velocity_rad_s = q_dot;
         if input.hold {
@@ -164,6 +179,67 @@ impl Controller {
         }
         out
     }
+}
+
+impl Controller {
+    /// Step 3b: least-norm corrections for body repulsion and table clearance.
+    fn body_constraints(
+        &mut self,
+        q_dot: [f64; 7],
+        repulsive: &[Vector3<f64>; MAX_POINTS],
+    ) -> [f64; 7] {
+        let mut q_dot = SVector::<f64, 7>::from(q_dot);
+        let n = self.points.len().min(MAX_POINTS);
+        self.points
+            .positions_in_world(&self.poses, &mut self.centers[..n]);
+        for i in 0..n {
+            let v = if i > 0 {
+                repulsive[i] * self.body_repulsion_scale
+            } else {
+                Vector3::zeros()
+            };
+            let height_error = self.table_min_height_m - self.centers[i].z;
+            let table = height_error > 0.0;
+            if v.norm() <= 1e-9 && !table {
+                continue;
+            }
+            let j = self.points.jacobian(&self.chain, &self.poses, i);
+            if v.norm() > 1e-9 {
+                q_dot = least_norm_correction(q_dot, &j, &v, self.damping.lambda_max);
+            }
+            if table {
+                let up = Vector3::z() * (self.table_gain_per_s * height_error);
+                q_dot = least_norm_correction(q_dot, &j, &up, self.damping.lambda_max);
+            }
+        }
+        let mut out = [0.0; 7];
+        for (o, v) in out.iter_mut().zip(q_dot.iter()) {
+            *o = if v.is_finite() { *v } else { 0.0 };
+        }
+        out
+    }
+}
+
+/// The least-norm change of `q_dot` that gives the point with position Jacobian `j` at least
+/// the speed ‖v‖ along v̂ (no change when it already has it).
+fn least_norm_correction(
+    q_dot: SVector<f64, 7>,
+    j: &ca_kin::Matrix3x7<f64>,
+    v: &Vector3<f64>,
+    lambda: f64,
+) -> SVector<f64, 7> {
+    let speed = v.norm();
+    let n_hat = v / speed;
+    let row = n_hat.transpose() * j; // 1×7
+    let along = (row * q_dot)[(0, 0)];
+    if along >= speed {
+        return q_dot;
+    }
+    let gain = row.norm_squared() + lambda * lambda;
+    if gain <= 0.0 || !gain.is_finite() {
+        return q_dot;
+    }
+    q_dot + row.transpose() * ((speed - along) / gain)
 }
 
 /// Joint limits for the trajectory stage: velocity from the URDF (or config), acceleration

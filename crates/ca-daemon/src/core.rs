@@ -5,14 +5,15 @@
 //! Per cycle: no allocation, no I/O, no lock, no panic (records go to a bounded channel with
 //! `try_send`).
 
-use ca_record::{FaultRecord, JointStateRecord, JointTopic, Record, RecordSender};
+use ca_record::{ControlStateRecord, FaultRecord, JointStateRecord, JointTopic, Record};
 use ca_traj::Status;
 use nalgebra::Vector3;
 
 use crate::config::Config;
 use crate::controller::{ControlInput, ControlOutput, Controller};
 use crate::faults::{FaultEdge, FaultKind, FaultMonitor};
-use crate::perception::PerceptionResult;
+use crate::perception::{PerceptionResult, MAX_POINTS};
+use crate::records::Sink;
 
 /// Statistics the summary is made of, updated per cycle.
 #[derive(Debug, Clone, Copy, Default)]
@@ -41,7 +42,7 @@ pub struct ControlCore {
     input: ControlInput,
     out: ControlOutput,
     stats: CoreStats,
-    recorder: Option<RecordSender>,
+    recorder: Option<Sink>,
     record_every: u64,
     events: crossbeam_channel::Sender<FaultEvent>,
 }
@@ -77,7 +78,7 @@ impl ControlCore {
     pub fn new(
         config: &Config,
         controller: Controller,
-        recorder: Option<RecordSender>,
+        recorder: Option<Sink>,
         events: crossbeam_channel::Sender<FaultEvent>,
         measure_overrun: bool,
     ) -> Self {
@@ -93,6 +94,7 @@ impl ControlCore {
             input: ControlInput {
                 q_measured_rad: q0,
                 repulsive_ee_in_world_m_s: Vector3::zeros(),
+                repulsive_in_world_m_s: [Vector3::zeros(); MAX_POINTS],
                 hold: false,
             },
             out: ControlOutput::default(),
@@ -101,11 +103,6 @@ impl ControlCore {
             record_every: u64::from(config.record.every_n_cycles),
             events,
         }
-    }
-
-    /// The controller.
-    pub fn controller(&self) -> &Controller {
-        &self.controller
     }
 
     /// Statistics so far.
@@ -184,6 +181,18 @@ impl ControlCore {
         } else {
             Vector3::zeros()
         };
+        for (slot, p) in self
+            .input
+            .repulsive_in_world_m_s
+            .iter_mut()
+            .zip(&self.latest.points)
+        {
+            *slot = if usable {
+                p.repulsive_in_world_m_s
+            } else {
+                Vector3::zeros()
+            };
+        }
         self.input.hold = !q_ok || self.faults.must_hold(now_ns);
         let status = self.controller.update(&self.input, &mut self.out);
         let command_ok = self.out.command.position_rad.iter().all(|q| q.is_finite());
@@ -207,19 +216,35 @@ impl ControlCore {
 
     fn record_cycle(&self, now_ns: u64) {
         let Some(rec) = &self.recorder else { return };
-        rec.try_send(Record::JointState(JointStateRecord {
+        rec.send(Record::JointState(JointStateRecord {
             topic: JointTopic::Measured,
             stamp_ns: now_ns,
             position_rad: self.input.q_measured_rad,
             velocity_rad_s: [0.0; 7],
             effort_nm: None,
         }));
-        rec.try_send(Record::JointState(JointStateRecord {
+        rec.send(Record::JointState(JointStateRecord {
             topic: JointTopic::Command,
             stamp_ns: now_ns,
             position_rad: self.out.command.position_rad,
             velocity_rad_s: self.out.command.velocity_rad_s,
             effort_nm: None,
+        }));
+        let r = &self.input.repulsive_ee_in_world_m_s;
+        let tool = &self.out.tool_in_world;
+        rec.send(Record::ControlState(ControlStateRecord {
+            stamp_ns: now_ns,
+            frame_stamp_ns: if self.stats.results > 0 {
+                self.latest.stamp_ns
+            } else {
+                0
+            },
+            hold: self.input.hold,
+            fault_bits: self.faults.active_bits(),
+            repulsive_ee_in_world_m_s: [r.x, r.y, r.z],
+            tool_in_world_m: [tool.x, tool.y, tool.z],
+            tool_displacement_m: self.out.tool_displacement_m,
+            desired_velocity_rad_s: self.out.desired_velocity_rad_s,
         }));
     }
 
@@ -233,7 +258,7 @@ impl ControlCore {
             why,
         });
         if let Some(rec) = &self.recorder {
-            rec.try_send(Record::Fault(FaultRecord {
+            rec.send(Record::Fault(FaultRecord {
                 stamp_ns: now_ns,
                 kind: kind.name().into(),
                 message: why.into(),

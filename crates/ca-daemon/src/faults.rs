@@ -84,6 +84,16 @@ impl FaultMonitor {
         Some(FaultEdge { kind, active })
     }
 
+    /// Active causes as bits: 0 stale sensor, 1 perception overrun, 2 NaN, 3 backend (the
+    /// layout of `ca_msgs/ControlState.fault_bits`).
+    pub fn active_bits(&self) -> u32 {
+        self.active
+            .iter()
+            .enumerate()
+            .filter(|(_, a)| **a)
+            .fold(0, |bits, (i, _)| bits | (1 << i))
+    }
+
     /// Whether any cause is active now.
     pub fn any_active(&self) -> bool {
         self.active.iter().any(|a| *a)

@@ -10,9 +10,9 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use crate::records::Sink;
 use anyhow::Result;
 use ca_depth::DepthFrame;
-use ca_record::RecordSender;
 
 use crate::history::JointHistory;
 use crate::perception::{Perception, PerceptionResult};
@@ -25,7 +25,7 @@ use crate::session::{CoreOutcome, DriverReport, RunOptions, Setup};
 pub fn run(
     setup: &Setup,
     mut perception: Perception,
-    recorder: Option<RecordSender>,
+    recorder: Option<Sink>,
     stop: &AtomicBool,
     options: &RunOptions,
 ) -> Result<(DriverReport, CoreOutcome)> {
@@ -93,7 +93,7 @@ pub fn run(
         report.truth.add(&truth);
         if let Some(rec) = &recorder {
             if k % record_every == 0 {
-                rec.try_send(crate::records::ground_truth(t, &truth));
+                rec.send(crate::records::ground_truth(t, &truth));
             }
         }
         report.end_ns = t + setup.period_ns;

@@ -20,6 +20,7 @@ mod progress;
 mod realtime;
 mod records;
 mod render_cmd;
+mod replay;
 mod report;
 mod sensor;
 mod session;
@@ -39,7 +40,7 @@ fn main() -> ExitCode {
         Some(cli::Command::Distance(args)) => distance_cmd::run(&args),
         Some(cli::Command::Fk(args)) => fk_cmd::run(&args),
         Some(cli::Command::Render(args)) => render_cmd::run(&args),
-        Some(cli::Command::Replay(_)) => Err(anyhow::anyhow!("replay is not wired yet")),
+        Some(cli::Command::Replay(args)) => replay::run(&args),
         Some(cli::Command::Report(args)) => report::run(&args),
         None => run_session(cli.config.as_deref(), &cli.run),
     };

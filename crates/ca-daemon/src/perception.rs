@@ -18,6 +18,22 @@ use crate::support::SupportFilter;
 /// Largest number of control points a session may configure.
 pub const MAX_POINTS: usize = 32;
 
+/// The configured control points, or ca-kin's default set.
+pub fn control_point_specs(config: &PerceptionConfig) -> Result<Vec<ca_kin::ControlPointSpec>> {
+    let specs = if config.control_points.is_empty() {
+        ca_kin::default_control_points()
+    } else {
+        config.control_points.clone()
+    };
+    if specs.is_empty() || specs.len() > MAX_POINTS {
+        bail!(
+            "key `perception.control_points`: {} points, need 1 to {MAX_POINTS}",
+            specs.len()
+        );
+    }
+    Ok(specs)
+}
+
 /// One control point's perception result, world frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PointResult {
@@ -107,17 +123,7 @@ impl Perception {
         camera: &Camera,
         world_from_camera: Isometry3<f64>,
     ) -> Result<Self> {
-        let specs = if config.control_points.is_empty() {
-            ca_kin::default_control_points()
-        } else {
-            config.control_points.clone()
-        };
-        if specs.len() > MAX_POINTS {
-            bail!(
-                "key `perception.control_points`: {} points, at most {MAX_POINTS}",
-                specs.len()
-            );
-        }
+        let specs = control_point_specs(config)?;
         let points = ControlPoints::new(&chain, &specs).context("bad control points")?;
         let params = RepulsionParams {
             rho_m: config.rho_m as f32,
@@ -192,13 +198,6 @@ impl Perception {
             .iter()
             .enumerate()
             .map(|(i, c)| (*c, self.points.radius_m(i)))
-    }
-
-    /// Forgets the obstacle-velocity history (after missing frames).
-    pub fn reset_velocity(&mut self) {
-        for e in &mut self.estimators {
-            e.reset();
-        }
     }
 
     /// Processes one frame captured at `stamp_ns` with the arm at `q_at_capture_rad`.

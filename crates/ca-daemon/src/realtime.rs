@@ -13,9 +13,9 @@ use std::sync::Arc;
 use std::thread;
 use std::time::Instant;
 
+use crate::records::Sink;
 use anyhow::{anyhow, Context, Result};
 use ca_depth::{DepthFrame, Primitive};
-use ca_record::RecordSender;
 use ca_sim::World;
 use crossbeam_channel::{bounded, Receiver, Sender};
 
@@ -59,7 +59,7 @@ struct Shared {
 pub fn run(
     setup: &Setup,
     perception: Perception,
-    recorder: Option<RecordSender>,
+    recorder: Option<Sink>,
     stop: &Arc<AtomicBool>,
     options: &RunOptions,
 ) -> Result<(DriverReport, CoreOutcome)> {
@@ -191,7 +191,7 @@ struct CoreSetup {
     config: crate::config::Config,
     chain: ca_kin::Chain,
     period_ns: u64,
-    recorder: Option<RecordSender>,
+    recorder: Option<Sink>,
     events: Sender<FaultEvent>,
 }
 
@@ -245,7 +245,7 @@ fn perception_loop(
     joints: Receiver<(u64, [f64; 7])>,
     results: Sender<PerceptionResult>,
     perf: Sender<u64>,
-    recorder: Option<RecordSender>,
+    recorder: Option<Sink>,
 ) -> u64 {
     let mut history = JointHistory::new(4096);
     let mut result = PerceptionResult::default();
@@ -296,7 +296,7 @@ struct ControlThread {
     snap_pool_rx: Receiver<Snapshot>,
     joint_tx: Sender<(u64, [f64; 7])>,
     result_rx: Receiver<PerceptionResult>,
-    recorder: Option<RecordSender>,
+    recorder: Option<Sink>,
     shared: Arc<Shared>,
     stop: Arc<AtomicBool>,
 }
@@ -384,7 +384,7 @@ impl ControlThread {
         report.truth.add(&truth);
         if let Some(rec) = &self.recorder {
             if k % every == 0 {
-                rec.try_send(crate::records::ground_truth(t, &truth));
+                rec.send(crate::records::ground_truth(t, &truth));
             }
         }
         report.end_ns = t + period_ns;

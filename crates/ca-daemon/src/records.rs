@@ -14,19 +14,49 @@ use nalgebra::{Isometry3, Point3};
 
 use crate::perception::PerceptionResult;
 
+/// Where producers put records: the recorder's sender, blocking in lockstep (nothing may be
+/// dropped there, or two runs would not record the same bytes) and never blocking in
+/// realtime (a full queue drops and counts).
+#[derive(Debug, Clone)]
+pub struct Sink {
+    sender: RecordSender,
+    blocking: bool,
+}
+
+impl Sink {
+    /// A sink on `sender`.
+    pub fn new(sender: RecordSender, blocking: bool) -> Self {
+        Self { sender, blocking }
+    }
+
+    /// Sends one record.
+    pub fn send(&self, record: Record) {
+        if self.blocking {
+            self.sender.send_blocking(record);
+        } else {
+            self.sender.try_send(record);
+        }
+    }
+
+    /// Records dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.sender.dropped()
+    }
+}
+
 /// Length of a repulsive arrow per m/s of repulsive speed, metres.
 const ARROW_M_PER_M_S: f64 = 0.5;
 
 /// `/tf_static` world → camera and `/camera/depth/camera_info`, once at the start.
 pub fn send_static(
-    rec: &RecordSender,
+    rec: &Sink,
     world_from_camera: &Isometry3<f64>,
     camera_frame: &'static str,
     intrinsics: &ca_depth::CameraIntrinsics,
 ) {
     let t = world_from_camera.translation.vector;
     let q = world_from_camera.rotation;
-    rec.try_send(Record::Tf(TfRecord {
+    rec.send(Record::Tf(TfRecord {
         stamp_ns: 0,
         is_static: true,
         transforms: vec![TransformRecord {
@@ -36,7 +66,7 @@ pub fn send_static(
             rotation_xyzw: [q.i, q.j, q.k, q.w],
         }],
     }));
-    rec.try_send(camera_info(0, intrinsics));
+    rec.send(camera_info(0, intrinsics));
 }
 
 /// A camera-info record.
@@ -55,7 +85,7 @@ pub fn camera_info(stamp_ns: u64, k: &ca_depth::CameraIntrinsics) -> Record {
 /// The frame-rate records of one processed frame: depth image, camera info, self-filter mask,
 /// distances and markers (control spheres coloured by distance, repulsive arrows).
 pub fn send_frame(
-    rec: &RecordSender,
+    rec: &Sink,
     intrinsics: &ca_depth::CameraIntrinsics,
     mm: &[u16],
     mask: &[u8],
@@ -63,21 +93,21 @@ pub fn send_frame(
     spheres_in_world: impl Iterator<Item = (Point3<f64>, f64)>,
 ) {
     let (width, height, stamp_ns) = (intrinsics.width, intrinsics.height, result.stamp_ns);
-    rec.try_send(Record::DepthImage(DepthImageRecord {
+    rec.send(Record::DepthImage(DepthImageRecord {
         stamp_ns,
         width,
         height,
         mm: mm.to_vec(),
     }));
-    rec.try_send(camera_info(stamp_ns, intrinsics));
-    rec.try_send(Record::Mask(MaskRecord {
+    rec.send(camera_info(stamp_ns, intrinsics));
+    rec.send(Record::Mask(MaskRecord {
         stamp_ns,
         width,
         height,
         data: mask.to_vec(),
     }));
-    rec.try_send(Record::Distances(distances(result)));
-    rec.try_send(Record::Markers(markers(result, spheres_in_world)));
+    rec.send(Record::Distances(distances(result)));
+    rec.send(Record::Markers(markers(result, spheres_in_world)));
 }
 
 /// The `/ca/distances` record of a result.

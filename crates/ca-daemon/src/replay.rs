@@ -21,7 +21,7 @@ use anyhow::{bail, Context, Result};
 use ca_depth::DepthFrame;
 use ca_record::{
     ControlPointDistance, DistancesInput, InputMessage, JointStateInput, JointTopic, Recorder,
-    RecordSender, SessionReader, TopicSelection,
+    SessionReader, TopicSelection,
 };
 
 use crate::cli::ReplayArgs;
@@ -29,6 +29,7 @@ use crate::config::{self, Config};
 use crate::core::ControlCore;
 use crate::history::JointHistory;
 use crate::perception::{Perception, PerceptionResult};
+use crate::records::Sink;
 use crate::session::{self, CoreOutcome, DriverReport, Setup};
 
 /// Tolerance of the command comparison, rad and rad/s (distances compare exactly).
@@ -60,7 +61,10 @@ pub fn run(args: &ReplayArgs) -> Result<ExitCode> {
                 continue;
             }
         };
-        if group.first().is_some_and(|g| g.log_time_ns() != message.log_time_ns()) {
+        if group
+            .first()
+            .is_some_and(|g| g.log_time_ns() != message.log_time_ns())
+        {
             if let Err(mismatch) = replay.instant(&mut group) {
                 eprintln!("ca-daemon: replay --check: {mismatch}");
                 return Ok(ExitCode::from(1));
@@ -102,7 +106,7 @@ struct Replay {
     perception: Option<Perception>,
     core: Option<ControlCore>,
     recorder: Option<Recorder>,
-    sender: Option<RecordSender>,
+    sender: Option<Sink>,
     history: JointHistory,
     frames: VecDeque<(u64, DepthFrame)>,
     results: VecDeque<PerceptionResult>,
@@ -151,7 +155,7 @@ impl Replay {
         let perception = setup.perception()?;
         if let Some(path) = &self.record_path {
             let rec = setup.recorder(path, perception.point_names())?;
-            self.sender = Some(rec.sender());
+            self.sender = Some(Sink::new(rec.sender(), true));
             self.recorder = Some(rec);
         }
         let (events, _) = crossbeam_channel::bounded(1024);
@@ -179,7 +183,8 @@ impl Replay {
                         (ci.width, ci.height, ci.fx, ci.fy, ci.cx, ci.cy);
                 }
                 InputMessage::Depth(d) => {
-                    self.ensure_setup(d.width, d.height).map_err(|e| format!("{e:#}"))?;
+                    self.ensure_setup(d.width, d.height)
+                        .map_err(|e| format!("{e:#}"))?;
                     let frame = DepthFrame::from_m_f32(d.width, d.height, &d.depth_m)
                         .map_err(|e| e.to_string())?;
                     self.frames.push_back((d.stamp_ns, frame));
@@ -276,7 +281,11 @@ impl Replay {
                 );
             }
             if self.check {
-                check_distances(&mut self.recorded_distances, &result, &perception.point_names())?;
+                check_distances(
+                    &mut self.recorded_distances,
+                    &result,
+                    &perception.point_names(),
+                )?;
             }
             self.results.push_back(result);
         }
@@ -339,7 +348,8 @@ impl Replay {
         }
         if let Some(p) = &args.summary_json {
             let json = serde_json::to_string_pretty(&summary)?;
-            std::fs::write(p, json + "\n").with_context(|| format!("cannot write {}", p.display()))?;
+            std::fs::write(p, json + "\n")
+                .with_context(|| format!("cannot write {}", p.display()))?;
         }
         Ok(ExitCode::SUCCESS)
     }
@@ -350,7 +360,10 @@ fn check_distances(
     result: &PerceptionResult,
     names: &[String],
 ) -> Result<(), String> {
-    while recorded.front().is_some_and(|d| d.stamp_ns < result.stamp_ns) {
+    while recorded
+        .front()
+        .is_some_and(|d| d.stamp_ns < result.stamp_ns)
+    {
         recorded.pop_front();
     }
     let Some(rec) = recorded.front() else {
@@ -392,7 +405,10 @@ fn compare_command(
     recorded: &JointStateInput,
 ) -> Result<(), String> {
     let close = |a: &[f64], b: &[f64]| {
-        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= COMMAND_TOLERANCE)
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| (x - y).abs() <= COMMAND_TOLERANCE)
     };
     if !close(position, &recorded.position_rad) || !close(velocity, &recorded.velocity_rad_s) {
         return Err(format!(

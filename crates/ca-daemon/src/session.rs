@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use ca_depth::Camera;
 use ca_kin::Chain;
-use ca_record::{RecordSender, Recorder, RecorderConfig};
+use ca_record::{Recorder, RecorderConfig};
 use ca_sim::GroundTruthSample;
 use nalgebra::Isometry3;
 
@@ -17,6 +17,7 @@ use crate::config::{ClockMode, Config};
 use crate::controller::Controller;
 use crate::core::{ControlCore, FaultEvent};
 use crate::perception::Perception;
+use crate::records::Sink;
 use crate::summary::{Histogram, Summary};
 
 /// Frame id of the depth camera in recordings.
@@ -74,7 +75,7 @@ impl Setup {
     /// The control core.
     pub fn core(
         &self,
-        recorder: Option<RecordSender>,
+        recorder: Option<Sink>,
         events: crossbeam_channel::Sender<FaultEvent>,
         measure_overrun: bool,
     ) -> Result<ControlCore> {
@@ -99,6 +100,11 @@ impl Setup {
         rc.camera_frame = CAMERA_FRAME.into();
         rc.joint_names = self.chain.joint_names().clone();
         rc.control_point_names = point_names;
+        let toml = toml::to_string(&self.config).context("cannot serialise the config")?;
+        rc.metadata = vec![(
+            "ca_config".to_string(),
+            std::collections::BTreeMap::from([("toml".to_string(), toml)]),
+        )];
         Recorder::start(rc).with_context(|| format!("cannot record to {}", path.display()))
     }
 }
@@ -193,7 +199,8 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
         Some(p) => Some(setup.recorder(p, perception.point_names())?),
         None => None,
     };
-    let sender = recorder.as_ref().map(Recorder::sender);
+    let blocking = setup.config.session.clock == ClockMode::Lockstep;
+    let sender = recorder.as_ref().map(|r| Sink::new(r.sender(), blocking));
     if let Some(rec) = &sender {
         crate::records::send_static(
             rec,
@@ -213,7 +220,7 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
         }
     };
     let wall_s = wall.elapsed().as_secs_f64();
-    let mut dropped = sender.as_ref().map_or(0, RecordSender::dropped);
+    let mut dropped = sender.as_ref().map_or(0, Sink::dropped);
     drop(sender);
     if let Some(r) = recorder {
         let stats = r.finish().context("recording did not finish cleanly")?;

@@ -37,11 +37,6 @@ impl Histogram {
         self.max_us = self.max_us.max(us);
     }
 
-    /// Number of samples.
-    pub fn count(&self) -> u64 {
-        self.count
-    }
-
     /// The q-quantile (0..=1) in µs, to the bin's upper edge; 0 with no samples.
     pub fn quantile_us(&self, q: f64) -> f64 {
         if self.count == 0 {

@@ -1,10 +1,52 @@
-//! `ca-daemon report FILE.mcap --out DIR` (not implemented yet).
+//! `ca-daemon report FILE.mcap --out DIR`: pictures and numbers of a recorded session
+//! (issue 8): `distance.png`, `repulsion.png`, `joints.png`, `closest.png` and `summary.md`.
+//!
+//! One streaming pass over the file ([`data`]); the session's config comes from the
+//! recording's `ca_config` metadata ([`setup`]), with defaults (and a note) when absent.
+//! Bad input (missing, not MCAP, no depth frames) is an `Err` (exit 2); a truncated file is
+//! reported as far as it is readable, with a warning in `summary.md` and on stderr.
+
+mod data;
+mod image;
+mod joints;
+mod plots;
+mod series;
+mod setup;
+mod summary;
 
 use std::process::ExitCode;
+
+use anyhow::{Context, Result};
 
 use crate::cli;
 
 /// Runs the subcommand.
-pub fn run(_args: &cli::ReportArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("report is not implemented yet")
+pub fn run(args: &cli::ReportArgs) -> Result<ExitCode> {
+    let setup = setup::load(&args.file);
+    let data = data::read(&args.file, &setup.joint_names())?;
+    for w in &data.warnings {
+        tracing::warn!("{w}");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let out = |name: &str| args.out.join(name);
+    let limits = setup.kinematics.as_ref().ok().map(|k| joints::Limits {
+        min_rad: k.chain.position_min_rad(),
+        max_rad: k.chain.position_max_rad(),
+        max_velocity_rad_s: k.chain.max_velocity_rad_s(),
+    });
+    eprintln!("report: drawing pictures");
+    let pictures = vec![
+        plots::distance(&out("distance.png"), &data, setup.rho_m)?,
+        plots::repulsion(&out("repulsion.png"), &data)?,
+        joints::draw(&out("joints.png"), &data, limits.as_ref())?,
+        image::draw(&out("closest.png"), &data, &setup)?,
+    ];
+    let name = args.file.display().to_string();
+    let text = summary::markdown(&name, &data, &setup, &pictures);
+    let summary_path = out("summary.md");
+    std::fs::write(&summary_path, text)
+        .with_context(|| format!("cannot write {}", summary_path.display()))?;
+    eprintln!("report: wrote {}", args.out.display());
+    Ok(ExitCode::SUCCESS)
 }
