@@ -6,6 +6,7 @@
 //! 3. q̇ = J⁺ ẋ_c + N·q̇_null with J⁺ the damped least-squares inverse, N = I − J⁺J, and
 //!    q̇_null = table-avoidance gradient (elbow and wrist above the table, paper §V) plus
 //!    posture keeping toward the start configuration.
+//!
 //! 3b. Body constraints with priority over the task (the paper's §VII whole-body extension):
 //!    for every other control point i with repulsive velocity v_i (direction n̂_i) and for every
 //!    control point below the table clearance (direction +z), the joint velocity is corrected
@@ -13,6 +14,7 @@
 //!    q̇ += J_n⁺ (m − J_n q̇) when J_n q̇ < m, with J_n = n̂ᵀ J_p,i (1×7) and the damped
 //!    J_n⁺ = J_nᵀ / (J_n J_nᵀ + λ²). The hand reaching for the tool then cannot pin the
 //!    forearm, and the repulsion cannot push the wrist into the table.
+//!
 //! 4.–5. Position-limit shaping and jerk-limited execution in `ca_traj::TrajectoryStage`.
 //!
 //! `update` does no allocation, no I/O, takes no lock and never panics.
@@ -192,9 +194,9 @@ impl Controller {
         let n = self.points.len().min(MAX_POINTS);
         self.points
             .positions_in_world(&self.poses, &mut self.centers[..n]);
-        for i in 0..n {
+        for (i, r) in repulsive.iter().enumerate().take(n) {
             let v = if i > 0 {
-                repulsive[i] * self.body_repulsion_scale
+                r * self.body_repulsion_scale
             } else {
                 Vector3::zeros()
             };

@@ -86,7 +86,7 @@ impl ControlCore {
         let q0 = config.robot.start_q_rad;
         Self {
             controller,
-            faults: FaultMonitor::new((resume >= 0.0).then(|| (resume * 1e6) as u64)),
+            faults: FaultMonitor::new((resume >= 0.0).then_some((resume * 1e6) as u64)),
             latest: PerceptionResult::default(),
             stale_ns: (config.faults.stale_frame_ms * 1e6) as u64,
             frame_period_ns: config.camera.frame_period_ns(),

@@ -157,7 +157,7 @@ pub fn run(
         let nearest = shared.nearest_mm.load(Ordering::Relaxed);
         progress.tick(
             shared.t_ns.load(Ordering::Relaxed) as f64 * 1e-9,
-            (nearest != u64::MAX && nearest != 0).then(|| nearest as f64 * 1e-3 - 1.0),
+            (nearest != u64::MAX && nearest != 0).then_some(nearest as f64 * 1e-3 - 1.0),
             shared.frames.load(Ordering::Relaxed),
             shared.faults.load(Ordering::Relaxed),
         );
