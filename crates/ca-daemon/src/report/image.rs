@@ -15,6 +15,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use plotters::prelude::*;
 
 use super::data::{SessionData, Snapshot};
+use super::overlay::{arrow, clip, shaft, side_panel, Canvas};
 use super::plots::{pe, FONT};
 use super::setup::Setup;
 
@@ -22,11 +23,11 @@ use super::setup::Setup;
 const SCALE: f64 = 1.5;
 /// Arrow length per m/s of repulsive speed, m (as the `/ca/markers` arrows).
 const ARROW_M_PER_M_S: f64 = 0.5;
-const TITLE_H: i32 = 56;
+pub(super) const TITLE_H: i32 = 56;
 const SIDE_W: i32 = 330;
-const ROBOT_TINT: RGBColor = RGBColor(255, 0, 200);
-const SUPPORT_TINT: RGBColor = RGBColor(150, 150, 150);
-const ARROW: RGBColor = RGBColor(255, 40, 40);
+pub(super) const ROBOT_TINT: RGBColor = RGBColor(255, 0, 200);
+pub(super) const SUPPORT_TINT: RGBColor = RGBColor(150, 150, 150);
+pub(super) const ARROW: RGBColor = RGBColor(255, 40, 40);
 /// Depth colour map anchors, near → far (viridis, reversed: near is bright).
 const RAMP: [(f64, f64, f64); 5] = [
     (253.0, 231.0, 37.0),
@@ -70,7 +71,7 @@ impl Projector {
     }
 }
 
-fn ramp(x: f64) -> RGBColor {
+pub(super) fn ramp(x: f64) -> RGBColor {
     let x = x.clamp(0.0, 1.0) * (RAMP.len() - 1) as f64;
     let i = (x.floor() as usize).min(RAMP.len() - 2);
     let f = x - i as f64;
@@ -154,10 +155,10 @@ pub fn draw(path: &Path, data: &SessionData, setup: &Setup) -> Result<String> {
 /// The recorded mask marks every pixel perception removed (the daemon's self-filter and its
 /// support-plane filter alike); a masked pixel whose world height is at or below the
 /// support plane (+1 cm) is taken as support, the rest as robot.
-struct Labels {
-    label: Vec<u8>,
-    robot: usize,
-    support: usize,
+pub(super) struct Labels {
+    pub label: Vec<u8>,
+    pub robot: usize,
+    pub support: usize,
 }
 
 fn mask_labels(shot: &Snapshot, projector: &Projector, support_z_m: Option<f64>) -> Labels {
@@ -193,7 +194,7 @@ fn mask_labels(shot: &Snapshot, projector: &Projector, support_z_m: Option<f64>)
 }
 
 fn draw_depth(
-    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    root: &Canvas<'_>,
     shot: &Snapshot,
     labels: &Labels,
     (img_w, img_h): (i32, i32),
@@ -249,7 +250,7 @@ fn projector(data: &SessionData, setup: &Setup, shot: &Snapshot) -> Result<Proje
 
 /// Spheres, arrows, closest points; returns the number of spheres drawn.
 fn overlay(
-    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    root: &Canvas<'_>,
     data: &SessionData,
     setup: &Setup,
     shot: &Snapshot,
@@ -365,154 +366,4 @@ fn sphere_centres(data: &SessionData, setup: &Setup, shot: &Snapshot) -> Vec<(Po
         .enumerate()
         .map(|(i, c)| (c, k.points.radius_m(i)))
         .collect()
-}
-
-/// The part of segment a→b inside `rect` (Liang–Barsky); whether b itself is inside.
-fn clip(
-    a: (i32, i32),
-    b: (i32, i32),
-    rect: ((i32, i32), (i32, i32)),
-) -> Option<((i32, i32), (i32, i32), bool)> {
-    let ((x0, y0), (x1, y1)) = rect;
-    let inside = |p: (i32, i32)| p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1;
-    let (dx, dy) = (f64::from(b.0 - a.0), f64::from(b.1 - a.1));
-    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
-    for (p, q) in [
-        (-dx, f64::from(a.0 - x0)),
-        (dx, f64::from(x1 - a.0)),
-        (-dy, f64::from(a.1 - y0)),
-        (dy, f64::from(y1 - a.1)),
-    ] {
-        if p == 0.0 {
-            if q < 0.0 {
-                return None;
-            }
-        } else if p < 0.0 {
-            t0 = t0.max(q / p);
-        } else {
-            t1 = t1.min(q / p);
-        }
-    }
-    if t0 > t1 {
-        return None;
-    }
-    let at = |t: f64| (a.0 + (t * dx).round() as i32, a.1 + (t * dy).round() as i32);
-    Some((at(t0), at(t1), inside(b)))
-}
-
-fn shaft(
-    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    a: (i32, i32),
-    b: (i32, i32),
-) -> Result<()> {
-    for (color, width) in [(BLACK, 6), (ARROW, 3)] {
-        root.draw(&PathElement::new(vec![a, b], color.stroke_width(width)))
-            .map_err(pe)?;
-    }
-    Ok(())
-}
-
-fn arrow(
-    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    a: (i32, i32),
-    b: (i32, i32),
-) -> Result<()> {
-    let (dx, dy) = (f64::from(b.0 - a.0), f64::from(b.1 - a.1));
-    let len = dx.hypot(dy);
-    if len < 2.0 {
-        return Ok(());
-    }
-    let (ux, uy) = (dx / len, dy / len);
-    let head = 14.0_f64.min(0.5 * len);
-    let wing = |s: f64| {
-        (
-            b.0 - (head * ux - s * 0.5 * head * uy).round() as i32,
-            b.1 - (head * uy + s * 0.5 * head * ux).round() as i32,
-        )
-    };
-    for (color, width) in [(BLACK, 6), (ARROW, 3)] {
-        root.draw(&PathElement::new(vec![a, b], color.stroke_width(width)))
-            .map_err(pe)?;
-        root.draw(&PathElement::new(
-            vec![wing(1.0), b, wing(-1.0)],
-            color.stroke_width(width),
-        ))
-        .map_err(pe)?;
-    }
-    Ok(())
-}
-
-/// Colour bar and legend right of the image.
-fn side_panel(
-    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    img_w: i32,
-    (near, far): (f64, f64),
-    labels: &Labels,
-) -> Result<()> {
-    let x0 = img_w + 30;
-    let (top, bar_h) = (TITLE_H + 40, 300);
-    let font = (FONT, 19).into_font().color(&BLACK);
-    root.draw_text("depth [m]", &font, (x0, top - 30))
-        .map_err(pe)?;
-    for k in 0..bar_h {
-        let c = ramp(f64::from(k) / f64::from(bar_h - 1));
-        root.draw(&PathElement::new(
-            vec![(x0, top + k), (x0 + 30, top + k)],
-            c,
-        ))
-        .map_err(pe)?;
-    }
-    for k in 0..=4 {
-        let y = top + k * (bar_h - 1) / 4;
-        let d = near + (far - near) * f64::from(k) / 4.0;
-        root.draw(&PathElement::new(vec![(x0 + 30, y), (x0 + 38, y)], BLACK))
-            .map_err(pe)?;
-        root.draw_text(&format!("{d:.2}"), &font, (x0 + 44, y - 9))
-            .map_err(pe)?;
-    }
-    root.draw_text("black = no depth", &font, (x0, top + bar_h + 12))
-        .map_err(pe)?;
-    let mut y = top + bar_h + 60;
-    let entry_font = (FONT, 18).into_font().color(&BLACK);
-    for (n, color, text) in [
-        (labels.robot, ROBOT_TINT, "robot (self-filter mask)"),
-        (labels.support, SUPPORT_TINT, "table/floor (support filter)"),
-    ] {
-        if n > 0 {
-            root.draw(&Rectangle::new(
-                [(x0, y - 8), (x0 + 28, y + 8)],
-                color.mix(0.7).filled(),
-            ))
-            .map_err(pe)?;
-            root.draw_text(text, &entry_font, (x0 + 40, y - 9))
-                .map_err(pe)?;
-            y += 36;
-        }
-    }
-    root.draw(&Rectangle::new(
-        [(x0, y - 10), (x0 + 28, y + 10)],
-        RGBColor(60, 60, 60).filled(),
-    ))
-    .map_err(pe)?;
-    root.draw(&Circle::new((x0 + 14, y), 8, WHITE.stroke_width(2)))
-        .map_err(pe)?;
-    root.draw_text("control sphere", &entry_font, (x0 + 40, y - 9))
-        .map_err(pe)?;
-    y += 36;
-    root.draw(&Circle::new((x0 + 14, y), 8, ARROW.stroke_width(4)))
-        .map_err(pe)?;
-    root.draw_text("closest sphere", &entry_font, (x0 + 40, y - 9))
-        .map_err(pe)?;
-    y += 36;
-    arrow(root, (x0, y), (x0 + 28, y))?;
-    root.draw_text("repulsive velocity", &entry_font, (x0 + 40, y - 9))
-        .map_err(pe)?;
-    y += 36;
-    root.draw(&Cross::new((x0 + 14, y), 7, BLACK.stroke_width(5)))
-        .map_err(pe)?;
-    root.draw(&Cross::new((x0 + 14, y), 7, WHITE.stroke_width(2)))
-        .map_err(pe)?;
-    root.draw_text("closest obstacle point", &entry_font, (x0 + 40, y - 9))
-        .map_err(pe)?;
-    Ok(())
 }

@@ -9,6 +9,7 @@
 mod data;
 mod image;
 mod joints;
+mod overlay;
 mod plots;
 mod series;
 mod setup;
