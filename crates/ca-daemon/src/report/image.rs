@@ -324,15 +324,17 @@ fn overlay(
                     .and_then(|ds| ds.names.get(i))
                     .map_or(String::new(), |n| format!("{n}: "));
                 let label = format!("{name}{d:.3} m");
-                let at = (to_px(q).0 + 12, to_px(q).1 - 24);
-                root.draw_text(
-                    &label,
-                    &(FONT, 20).into_font().color(&BLACK),
-                    (at.0 + 1, at.1 + 1),
-                )
+                // A white box above-left of the point, clear of the crosses.
+                let font = TextStyle::from((FONT, 20).into_font()).color(&BLACK);
+                let (tw, th) = root.estimate_text_size(&label, &font).map_err(pe)?;
+                let (tw, th) = (tw as i32, th as i32);
+                let at = (to_px(q).0 - tw - 30, to_px(q).1 - th - 30);
+                root.draw(&Rectangle::new(
+                    [(at.0 - 6, at.1 - 4), (at.0 + tw + 6, at.1 + th + 4)],
+                    WHITE.mix(0.85).filled(),
+                ))
                 .map_err(pe)?;
-                root.draw_text(&label, &(FONT, 20).into_font().color(&WHITE), at)
-                    .map_err(pe)?;
+                root.draw_text(&label, &font, at).map_err(pe)?;
             }
         }
     }
