@@ -104,7 +104,8 @@ pub fn send_frame(
         stamp_ns,
         width,
         height,
-        data: mask.to_vec(),
+        // Robot pixels only (the perception mask also marks the support surface with 2).
+        data: mask.iter().map(|m| u8::from(*m == 1)).collect(),
     }));
     rec.send(Record::Distances(distances(result)));
     rec.send(Record::Markers(markers(result, spheres_in_world)));

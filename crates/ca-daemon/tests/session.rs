@@ -163,3 +163,196 @@ fn nan_frames_raise_a_fault_and_hold() {
     assert!(s["faults"]["nan"].as_u64().unwrap() >= 1, "{s}");
     assert_eq!(s["collisions"], 0);
 }
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |threads: &str, name: &str| {
+        let rec = dir.path().join(name);
+        let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+            .current_dir(workspace())
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "config/scenarios/touch.toml",
+                "--duration-s",
+                "2.0",
+                "-q",
+                "--record",
+            ])
+            .arg(&rec)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", stderr(&out));
+        std::fs::read(rec).unwrap()
+    };
+    let one = run("1", "one.mcap");
+    let two = run("2", "two.mcap");
+    assert!(
+        one == two,
+        "recordings differ between 1 and 2 rayon threads"
+    );
+}
+
+#[test]
+fn replay_check_passes_on_a_lockstep_recording_and_catches_a_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, _) = lockstep(
+        dir.path(),
+        "replay",
+        &[
+            "--duration-s",
+            "2.0",
+            "--set",
+            "human.enter_time_s=-1.2",
+            "--set",
+            "human.hand.start_s=0.5",
+        ],
+    );
+    let ok = daemon(&["replay", rec.to_str().unwrap(), "--check"]);
+    assert!(ok.status.success(), "{}", stderr(&ok));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("match the recording"));
+    // A different control gain must be caught, and named.
+    let dir2 = tempfile::tempdir().unwrap();
+    let cfg = dir2.path().join("changed.toml");
+    let mut text = std::fs::read_to_string(workspace().join("config/lab.toml")).unwrap();
+    text = text.replace("position_gain_per_s = 2.0", "position_gain_per_s = 2.5");
+    std::fs::write(&cfg, text).unwrap();
+    let bad = daemon(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--check",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert_eq!(bad.status.code(), Some(1), "{}", stderr(&bad));
+    assert!(stderr(&bad).contains("command at t ="), "{}", stderr(&bad));
+}
+
+#[test]
+fn replay_of_a_truncated_file_uses_the_readable_prefix() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, _) = lockstep(dir.path(), "trunc", &["--duration-s", "2.0"]);
+    let bytes = std::fs::read(&rec).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = daemon(&["replay", cut.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("readable prefix"), "{}", stderr(&out));
+    let garbage = dir.path().join("garbage.mcap");
+    std::fs::write(&garbage, b"this is not an mcap file at all").unwrap();
+    let out = daemon(&["replay", garbage.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+}
+
+/// A sensor stall mid-session: the stale-sensor fault is raised, every joint is at rest
+/// within the jerk-limited stopping bound, the arm holds, and it moves again after the
+/// frames return.
+#[test]
+fn sensor_stall_stops_within_the_bound_and_resumes() {
+    use ca_record::{InputMessage, JointTopic, SessionReader, TopicSelection};
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("stall.mcap");
+    let out = daemon(&[
+        "config/scenarios/touch.toml",
+        "--duration-s",
+        "4.0",
+        "-q",
+        "--set",
+        "faults.inject_stall_start_s=2.0",
+        "--set",
+        "faults.inject_stall_duration_s=0.5",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let mut raised = None;
+    let mut cleared = None;
+    let mut commands: Vec<(f64, Vec<f64>)> = Vec::new();
+    for m in SessionReader::open(&rec, &TopicSelection::default()).unwrap() {
+        match m.unwrap() {
+            InputMessage::Fault(f) if f.kind == "stale_sensor" => {
+                let t = f.stamp_ns as f64 * 1e-9;
+                if f.active {
+                    raised.get_or_insert(t);
+                } else {
+                    cleared.get_or_insert(t);
+                }
+            }
+            InputMessage::JointState(j) if j.role == JointTopic::Command => {
+                commands.push((j.stamp_ns as f64 * 1e-9, j.velocity_rad_s.clone()));
+            }
+            _ => {}
+        }
+    }
+    let raised = raised.expect("no stale-sensor fault");
+    let cleared = cleared.expect("the fault never cleared");
+    // Last frame before the stall at 2.0 s is captured at 59/30 s; stale after 150 ms.
+    assert!((2.0..2.2).contains(&raised), "raised at {raised}");
+    assert!(cleared > 2.5 && cleared < 2.6, "cleared at {cleared}");
+    // Independent stopping bound from the lab limits: per joint v/A + 2·A/J (braking from
+    // any acceleration within ±A to rest), with the velocity commanded when the fault rose.
+    let accel = [6.0, 6.0, 7.0, 7.0, 10.0, 10.0, 10.0];
+    let jerk = [60.0, 60.0, 70.0, 70.0, 100.0, 100.0, 100.0];
+    let at_fault = &commands.iter().find(|(t, _)| *t >= raised).unwrap().1;
+    let moving = at_fault.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    assert!(
+        moving > 1e-3,
+        "the arm was not moving when the stall hit: {at_fault:?}"
+    );
+    let bound = (0..7)
+        .map(|j| at_fault[j].abs() / accel[j] + 2.0 * accel[j] / jerk[j])
+        .fold(0.0, f64::max);
+    for (t, v) in &commands {
+        if *t > raised + bound && *t < cleared {
+            let speed = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            assert!(
+                speed < 1e-9,
+                "still moving at {t} s ({speed} rad/s), bound {bound} s"
+            );
+        }
+    }
+    let resumed = commands
+        .iter()
+        .filter(|(t, _)| *t > cleared + 0.31)
+        .any(|(_, v)| v.iter().any(|x| x.abs() > 1e-3));
+    assert!(resumed, "the arm never moved again after the fault cleared");
+}
+
+#[test]
+fn sigterm_ends_a_realtime_session_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("term.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .args([
+            "config/scenarios/empty.toml",
+            "--clock",
+            "realtime",
+            "--duration-s",
+            "60",
+            "-q",
+            "--record",
+        ])
+        .arg(&rec)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("session summary"));
+    let reader =
+        ca_record::SessionReader::open(&rec, &ca_record::TopicSelection::default()).unwrap();
+    let mut n = 0;
+    for m in reader {
+        m.expect("a clean recording has no errors");
+        n += 1;
+    }
+    assert!(n > 100, "only {n} messages");
+}
