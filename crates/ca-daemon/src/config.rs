@@ -59,6 +59,10 @@ pub struct SessionConfig {
     pub clock: ClockMode,
     /// Control loop rate in Hz.
     pub control_rate_hz: f64,
+    /// Realtime clock: SCHED_FIFO priority of the control thread, 1–99; 0 = normal
+    /// scheduling. Needs root or CAP_SYS_NICE; without it a warning is logged and the loop
+    /// runs at normal priority.
+    pub realtime_priority: u8,
 }
 
 impl Default for SessionConfig {
@@ -67,6 +71,7 @@ impl Default for SessionConfig {
             duration_s: 20.0,
             clock: ClockMode::Realtime,
             control_rate_hz: 1000.0,
+            realtime_priority: 80,
         }
     }
 }
@@ -385,6 +390,9 @@ fn validate(c: &Config) -> Result<()> {
         if !(value.is_finite() && value > 0.0) {
             bail!("key `{key}` must be a finite number > 0, got {value}");
         }
+    }
+    if c.session.realtime_priority > 99 {
+        bail!("key `session.realtime_priority` must be 0 to 99");
     }
     if c.session.control_rate_hz > 10_000.0 {
         bail!("key `session.control_rate_hz` must be at most 10000 Hz");

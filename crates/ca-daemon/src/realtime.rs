@@ -128,6 +128,7 @@ pub fn run(
         setup.cycles,
         u64::from(setup.config.record.every_n_cycles),
     );
+    let priority = setup.config.session.realtime_priority;
     // The core is built on the control thread: Ruckig's handle is not `Send`.
     let core_setup = CoreSetup {
         config: setup.config.clone(),
@@ -139,6 +140,7 @@ pub fn run(
     let control_thread = thread::Builder::new()
         .name("control".into())
         .spawn(move || -> Result<(DriverReport, CoreOutcome)> {
+            raise_priority(priority);
             let core = core_setup.build()?;
             Ok(ctl.run(core, period_ns, frame_period_ns, cycles, every))
         })
@@ -184,6 +186,28 @@ pub fn run(
     report.frames = frames;
     report.perception_time = perception_time;
     Ok((report, outcome))
+}
+
+/// Puts the calling thread under SCHED_FIFO at `priority` (0 = leave it alone), so the
+/// sensor and perception threads cannot delay control cycles. Called once, before the loop.
+fn raise_priority(priority: u8) {
+    use thread_priority::{
+        set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
+        ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+    };
+    if priority == 0 {
+        return;
+    }
+    let Ok(value) = ThreadPriorityValue::try_from(priority) else {
+        return;
+    };
+    let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+    match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Crossplatform(value), policy) {
+        Ok(()) => tracing::info!(priority, "control thread runs under SCHED_FIFO"),
+        Err(e) => tracing::warn!(
+            "cannot raise the control thread to SCHED_FIFO {priority} ({e:?}); running at normal priority"
+        ),
+    }
 }
 
 /// What the control thread needs to build its core.
