@@ -13,6 +13,9 @@
 //!   sum), so the ratio is conservative.
 //! - `distance/memory_floor`: one pass reading and summing every pixel (8 accumulators so the
 //!   compiler vectorises it).
+//! - `distance/self_filter`: `SelfFilter::apply` (margin 0.04 m, the daemon's default) on the
+//!   same frame with the arm's four capsules at the fixture's pose, built exactly as
+//!   `make_fixture.rs` builds them (the arm is in the frame, so its pixels are removed).
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -22,12 +25,12 @@ use std::hint::black_box;
 use std::path::Path;
 
 use ca_depth::{
-    Camera, CameraIntrinsics, ControlSphere, DepthFrame, DistanceKernel, PointDistance, Primitive,
-    RepulsionParams, Sphere,
+    Camera, CameraIntrinsics, Capsule, ControlSphere, DepthFrame, DistanceKernel, PointDistance,
+    Primitive, RepulsionParams, SelfFilter, Sphere,
 };
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::Point3;
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 struct Fixture {
     camera: Camera,
@@ -65,6 +68,38 @@ fn load_fixture() -> Fixture {
             v_max_m_s: f(&q["v_max_m_s"]),
         },
     }
+}
+
+/// World pose of an optical frame at `eye` looking at `target` (as in `make_fixture.rs`).
+fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Isometry3<f64> {
+    let z = (target - eye).normalize();
+    let x = z.cross(&Vector3::z()).normalize();
+    let y = z.cross(&x);
+    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    Isometry3::from_parts(Translation3::from(eye.coords), UnitQuaternion::from(rot))
+}
+
+/// The fixture's arm capsules (world pose of `make_fixture.rs`) in the camera frame.
+fn fixture_arm_in_camera() -> Vec<Primitive> {
+    let camera_from_world = look_at(Point3::new(2.0, 0.0, 1.2), Point3::origin()).inverse();
+    let capsule = |a: [f64; 3], b: [f64; 3], r: f64| {
+        Primitive::Capsule(Capsule {
+            a: Point3::from(a),
+            b: Point3::from(b),
+            radius_m: r,
+        })
+    };
+    let (a2, elbow) = ([0.0, 0.0, 0.3105], [0.2, 0.1, 0.657]);
+    let (wrist, flange) = ([0.55, 0.15, 0.5], [0.6, 0.15, 0.44]);
+    [
+        capsule([0.0, 0.0, 0.0], a2, 0.09),
+        capsule(a2, elbow, 0.07),
+        capsule(elbow, wrist, 0.07),
+        capsule(wrist, flange, 0.05),
+    ]
+    .iter()
+    .map(|p| p.transformed(&camera_from_world))
+    .collect()
 }
 
 /// The classical route: point cloud, KD-tree, nearest neighbour per control point.
@@ -149,6 +184,22 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("memory_floor", |b| {
         b.iter(|| black_box(memory_floor(black_box(fx.frame.depth_m()))))
+    });
+    let arm = fixture_arm_in_camera();
+    let mut filter = SelfFilter::new(&fx.camera, 0.04).unwrap();
+    let mut filtered = DepthFrame::new(fx.camera.width(), fx.camera.height());
+    let mut mask = vec![0u8; pixels as usize];
+    let robot = filter
+        .apply(&fx.frame, &arm, &mut filtered, &mut mask)
+        .unwrap();
+    eprintln!("  self-filter: {robot} robot pixels of {pixels}");
+    g.bench_function("self_filter", |b| {
+        b.iter(|| {
+            let n = filter
+                .apply(black_box(&fx.frame), black_box(&arm), &mut filtered, &mut mask)
+                .unwrap();
+            black_box((n, &filtered, &mask));
+        })
     });
     g.finish();
 }

@@ -2,7 +2,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ca_depth::{Camera, CameraIntrinsics, Capsule, DepthFrame, Primitive, SelfFilter, Sphere};
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 /// Ray-casts primitives in front of a wall at 3 m (first hit wins).
 fn render(cam: &Camera, prims: &[Primitive]) -> DepthFrame {
@@ -101,4 +104,216 @@ fn size_mismatch_is_an_error() {
     let mut mask = vec![0u8; 640 * 480];
     assert!(filter.apply(&frame, &[], &mut filtered, &mut mask).is_err());
     assert!(SelfFilter::new(&cam, f64::NAN).is_err());
+}
+
+// ---------------------------------------------------------------------------------------
+// Exact output: the (optimised) filter against a brute-force scalar reference, and the
+// bytes of a deterministic synthetic frame pinned by hash (taken before the performance
+// work on `SelfFilter::apply`, commit 8184816).
+
+/// Brute force: every pixel of the image against every inflated primitive, then the label
+/// rule of `SelfFilter` (valid and not in front of the inflated surface → robot, zeroed).
+fn reference_filter(
+    cam: &Camera,
+    frame: &DepthFrame,
+    prims: &[Primitive],
+    margin_m: f64,
+) -> (Vec<f32>, Vec<u8>, usize) {
+    let k = *cam.intrinsics();
+    let inflated: Vec<Primitive> = prims.iter().map(|p| p.inflated(margin_m)).collect();
+    let mut filtered = frame.depth_m().to_vec();
+    let mut mask = vec![0u8; filtered.len()];
+    let mut count = 0;
+    for v in 0..k.height {
+        for u in 0..k.width {
+            let i = (v * k.width + u) as usize;
+            let (xf, yf) = ((f64::from(u) - k.cx) / k.fx, (f64::from(v) - k.cy) / k.fy);
+            let robot = inflated
+                .iter()
+                .filter_map(|p| p.ray_hit_depth(xf, yf))
+                .fold(f32::INFINITY, |m, z| m.min(z as f32));
+            let d = filtered[i];
+            if d > 0.0 && d >= robot {
+                mask[i] = 1;
+                filtered[i] = 0.0;
+                count += 1;
+            }
+        }
+    }
+    (filtered, mask, count)
+}
+
+/// A deterministic cluttered frame: a slanted wall with ripples, invalid stripes, and a box
+/// of pixels close to the camera (a hand in front of everything).
+fn synthetic_frame(cam: &Camera) -> DepthFrame {
+    let k = *cam.intrinsics();
+    let mut m = vec![0.0f32; (k.width * k.height) as usize];
+    for v in 0..k.height {
+        for u in 0..k.width {
+            let (uf, vf) = (f64::from(u), f64::from(v));
+            let mut d =
+                1.4 + 0.0015 * uf + 0.001 * vf + 0.05 * (uf * 0.07).sin() * (vf * 0.05).cos();
+            if (u * 7 + v * 3) % 97 == 0 || (200..204).contains(&u) {
+                d = 0.0; // dropouts
+            }
+            if (300..360).contains(&u) && (150..220).contains(&v) {
+                d = 0.9; // a hand in front of the arm
+            }
+            m[(v * k.width + u) as usize] = d as f32;
+        }
+    }
+    DepthFrame::from_m_f32(k.width, k.height, &m).unwrap()
+}
+
+/// An arm-like chain of capsules crossing the image (one leaving it on the left), a sphere,
+/// a capsule reaching the camera plane (whole-image window) and one behind the camera.
+fn synthetic_robot() -> Vec<Primitive> {
+    let cap = |a: [f64; 3], b: [f64; 3], r: f64| {
+        Primitive::Capsule(Capsule {
+            a: Point3::from(a),
+            b: Point3::from(b),
+            radius_m: r,
+        })
+    };
+    vec![
+        cap([-0.9, 0.35, 1.9], [-0.2, 0.3, 1.7], 0.09),
+        cap([-0.2, 0.3, 1.7], [0.1, -0.2, 1.5], 0.07),
+        cap([0.1, -0.2, 1.5], [0.4, -0.1, 1.3], 0.06),
+        cap([0.4, -0.1, 1.3], [0.45, -0.05, 1.25], 0.05),
+        Primitive::Sphere(Sphere {
+            center: Point3::new(0.3, 0.25, 1.2),
+            radius_m: 0.08,
+        }),
+        cap([0.5, 0.4, 0.03], [0.6, 0.5, 0.4], 0.02),
+        cap([0.0, 0.0, -0.5], [0.1, 0.0, -0.2], 0.05),
+    ]
+}
+
+fn fnv1a(bytes: impl Iterator<Item = u8>) -> u64 {
+    bytes.fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+fn run_filter(
+    cam: &Camera,
+    frame: &DepthFrame,
+    prims: &[Primitive],
+    margin_m: f64,
+) -> (DepthFrame, Vec<u8>, usize) {
+    let k = *cam.intrinsics();
+    let mut filter = SelfFilter::new(cam, margin_m).unwrap();
+    // Stale outputs and a previous frame's robot must not leak into this one.
+    let mut filtered =
+        DepthFrame::from_m_f32(k.width, k.height, &vec![7.0; frame.depth_m().len()]).unwrap();
+    let mut mask = vec![9u8; frame.depth_m().len()];
+    filter
+        .apply(frame, &synthetic_robot(), &mut filtered, &mut mask)
+        .unwrap();
+    let n = filter
+        .apply(frame, prims, &mut filtered, &mut mask)
+        .unwrap();
+    (filtered, mask, n)
+}
+
+#[test]
+fn synthetic_frame_output_equals_brute_force_and_pinned_hash() {
+    let cam = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
+    let frame = synthetic_frame(&cam);
+    let robot = synthetic_robot();
+    // Without the whole-image capsule (index 5) too: the windowed path alone.
+    for (prims, margin, pinned) in [
+        (&robot[..], 0.04, 0x6e27_a349_aabb_daed_u64),
+        (
+            &[robot[0], robot[1], robot[2], robot[3], robot[4], robot[6]][..],
+            0.02,
+            0x145d_e5f0_ff1e_0f51,
+        ),
+    ] {
+        let (filtered, mask, n) = run_filter(&cam, &frame, prims, margin);
+        let (ref_filtered, ref_mask, ref_n) = reference_filter(&cam, &frame, prims, margin);
+        assert_eq!(n, ref_n);
+        assert!(mask == ref_mask, "mask differs from brute force");
+        let same = filtered
+            .depth_m()
+            .iter()
+            .zip(&ref_filtered)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same, "filtered frame differs from brute force");
+        let hash = fnv1a(
+            mask.iter()
+                .copied()
+                .chain(filtered.depth_m().iter().flat_map(|d| d.to_le_bytes())),
+        );
+        eprintln!("{n} robot pixels, hash {hash:#018x}");
+        assert_eq!(hash, pinned, "{n} robot pixels");
+    }
+}
+
+fn random_primitive(rng: &mut ChaCha8Rng) -> Primitive {
+    let point = |rng: &mut ChaCha8Rng| {
+        let z: f64 = rng.gen_range(-0.3..3.0);
+        Point3::new(
+            rng.gen_range(-0.9..0.9) * z.max(0.3),
+            rng.gen_range(-0.7..0.7) * z.max(0.3),
+            z,
+        )
+    };
+    let a = point(rng);
+    let radius_m = rng.gen_range(0.0..0.15);
+    match rng.gen_range(0..4) {
+        0 => Primitive::Sphere(Sphere {
+            center: a,
+            radius_m,
+        }),
+        1 => Primitive::Capsule(Capsule {
+            a,
+            b: a + Vector3::new(rng.gen_range(-0.05..0.05), 0.0, rng.gen_range(-0.3..0.3)),
+            radius_m,
+        }),
+        _ => Primitive::Capsule(Capsule {
+            a,
+            b: point(rng),
+            radius_m,
+        }),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Whatever the robot pose (primitives off the image, crossing the camera plane or
+    /// behind it, degenerate capsules), the filter's mask, count and filtered frame are
+    /// bit-identical to the brute-force reference over the whole image.
+    #[test]
+    fn filter_equals_brute_force_for_any_pose(seed in any::<u64>()) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let cam = Camera::new(CameraIntrinsics {
+            width: 128,
+            height: 96,
+            fx: 115.0,
+            fy: 115.0,
+            cx: 63.5,
+            cy: 47.5,
+        })
+        .unwrap();
+        let depth: Vec<f32> = (0..128 * 96)
+            .map(|_| if rng.gen_bool(0.1) { 0.0 } else { rng.gen_range(0.2..3.5) })
+            .collect();
+        let frame = DepthFrame::from_m_f32(128, 96, &depth).unwrap();
+        let prims: Vec<Primitive> = (0..rng.gen_range(0..9))
+            .map(|_| random_primitive(&mut rng))
+            .collect();
+        let margin = rng.gen_range(0.0..0.06);
+        let (filtered, mask, n) = run_filter(&cam, &frame, &prims, margin);
+        let (ref_filtered, ref_mask, ref_n) = reference_filter(&cam, &frame, &prims, margin);
+        prop_assert_eq!(n, ref_n);
+        prop_assert!(mask == ref_mask, "mask differs");
+        let same = filtered
+            .depth_m()
+            .iter()
+            .zip(&ref_filtered)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        prop_assert!(same, "filtered frame differs");
+    }
 }
