@@ -42,7 +42,9 @@ pub fn run(
     let latency_ns = (config.perception.lockstep_latency_ms * 1e6) as u64;
     let mut report = DriverReport::default();
     let mut progress = Progress::new(options.progress, config.session.duration_s);
-    let mut next_frame_ns = 0;
+    // The first frame is captured one period in, so no capture time is 0 (0 means "no frame
+    // yet" in /ca/control_state, which replay relies on).
+    let mut next_frame_ns = setup.frame_period_ns;
     let record_every = u64::from(config.record.every_n_cycles);
 
     for k in 0..setup.cycles {

@@ -336,7 +336,8 @@ impl ControlThread {
     ) -> (DriverReport, CoreOutcome) {
         let mut report = DriverReport::default();
         let mut pacer = Pacer::new(period_ns);
-        let mut next_frame_ns = 0;
+        // First capture one period in: no capture time is 0 (see lockstep.rs).
+        let mut next_frame_ns = frame_period_ns;
         let mut last_start = Instant::now();
         for k in 0..cycles {
             if self.stop.load(Ordering::Relaxed) {

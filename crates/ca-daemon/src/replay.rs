@@ -65,20 +65,43 @@ pub fn run(args: &ReplayArgs) -> Result<ExitCode> {
             .first()
             .is_some_and(|g| g.log_time_ns() != message.log_time_ns())
         {
-            if let Err(mismatch) = replay.instant(&mut group) {
-                eprintln!("ca-daemon: replay --check: {mismatch}");
-                return Ok(ExitCode::from(1));
+            if let Some(code) = stop(replay.instant(&mut group))? {
+                return Ok(code);
             }
         }
         group.push(message);
     }
     if !group.is_empty() {
-        if let Err(mismatch) = replay.instant(&mut group) {
-            eprintln!("ca-daemon: replay --check: {mismatch}");
-            return Ok(ExitCode::from(1));
+        if let Some(code) = stop(replay.instant(&mut group))? {
+            return Ok(code);
         }
     }
     replay.finish(args, wall.elapsed().as_secs_f64())
+}
+
+/// Why a replay stops early: a `--check` mismatch (exit 1) or an error (exit 2).
+#[derive(Debug)]
+enum Stop {
+    Mismatch(String),
+    Error(anyhow::Error),
+}
+
+impl From<String> for Stop {
+    fn from(mismatch: String) -> Self {
+        Stop::Mismatch(mismatch)
+    }
+}
+
+/// Maps the outcome of one instant to "go on", an exit code, or an error.
+fn stop(outcome: Result<(), Stop>) -> Result<Option<ExitCode>> {
+    match outcome {
+        Ok(()) => Ok(None),
+        Err(Stop::Mismatch(m)) => {
+            eprintln!("ca-daemon: replay --check: {m}");
+            Ok(Some(ExitCode::from(1)))
+        }
+        Err(Stop::Error(e)) => Err(e),
+    }
 }
 
 /// The config: `--config`, else the one embedded in our recordings, else config/lab.toml.
@@ -170,7 +193,7 @@ impl Replay {
     }
 
     /// Handles all messages of one log time.
-    fn instant(&mut self, group: &mut Vec<InputMessage>) -> Result<(), String> {
+    fn instant(&mut self, group: &mut Vec<InputMessage>) -> Result<(), Stop> {
         let messages = std::mem::take(group);
         let mut measured: Option<(u64, [f64; 7])> = None;
         let mut command: Option<JointStateInput> = None;
@@ -181,12 +204,13 @@ impl Replay {
                     let c = &mut self.config.camera;
                     (c.width, c.height, c.fx, c.fy, c.cx, c.cy) =
                         (ci.width, ci.height, ci.fx, ci.fy, ci.cx, ci.cy);
+                    self.ensure_setup(ci.width, ci.height)
+                        .map_err(Stop::Error)?;
                 }
                 InputMessage::Depth(d) => {
-                    self.ensure_setup(d.width, d.height)
-                        .map_err(|e| format!("{e:#}"))?;
+                    self.ensure_setup(d.width, d.height).map_err(Stop::Error)?;
                     let frame = DepthFrame::from_m_f32(d.width, d.height, &d.depth_m)
-                        .map_err(|e| e.to_string())?;
+                        .map_err(|e| Stop::Error(e.into()))?;
                     self.frames.push_back((d.stamp_ns, frame));
                 }
                 InputMessage::JointState(j) => match j.role {

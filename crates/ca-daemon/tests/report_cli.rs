@@ -109,7 +109,7 @@ fn report_of_a_reaching_hand_has_four_pictures_and_the_numbers() {
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     for needle in [
         "| duration | 3.00 s |",
-        "| depth frames | 90 |",
+        "| depth frames | 89 |", // captures at k/30 s, k = 1..=89
         "| control cycles (recorded) | 3000 |",
         "surveillance distance ρ | 0.40 m",
         "min perceived control-point distance",

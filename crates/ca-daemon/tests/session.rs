@@ -142,7 +142,7 @@ fn summary_json_has_every_key() {
         assert!(s["perception_time_us"].get(key).is_some());
     }
     assert_eq!(s["cycles"], 500);
-    assert_eq!(s["frames"], 15);
+    assert_eq!(s["frames"], 14); // first capture one frame period in
 }
 
 #[test]
@@ -355,4 +355,27 @@ fn sigterm_ends_a_realtime_session_cleanly() {
         n += 1;
     }
     assert!(n > 100, "only {n} messages");
+}
+
+/// The committed recorded session replays and reproduces every recorded distance and
+/// command (see fixtures/depth_frames/README.md to regenerate it after a deliberate change).
+#[test]
+fn committed_fixture_session_replays_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = dir.path().join("s.json");
+    let out = daemon(&[
+        "replay",
+        "fixtures/depth_frames/touch_1s.mcap",
+        "--check",
+        "--summary-json",
+        summary.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = summary_of(&summary);
+    assert_eq!(s["frames"], 29); // captures at k/30 s, k = 1..=29
+    assert_eq!(s["cycles"], 1000);
+}
+
+fn summary_of(path: &Path) -> serde_json::Value {
+    summary(path)
 }
