@@ -5,6 +5,17 @@ use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::geometry::Primitive;
 
+/// Near limit, metres, of the primitives' image windows: a primitive reaching z = 1 mm
+/// covers the whole image.
+const WINDOW_NEAR_M: f64 = 1e-3;
+
+/// Radius pad, metres, of the spheres that bound a primitive's per-row span, against
+/// rounding (the spans only limit where the exact ray test runs; extra pixels are harmless).
+const SPAN_PAD_M: f64 = 1e-4;
+
+/// Most bounding spheres along one capsule axis.
+const MAX_COVER: usize = 64;
+
 /// Removes the robot's own image from depth frames.
 ///
 /// The robot's collision primitives (camera frame, at the frame's capture time), inflated by
@@ -13,12 +24,25 @@ use crate::geometry::Primitive;
 /// surface by more than about the margin — is labelled robot and set invalid in the
 /// filtered frame. A pixel clearly in front (a hand over the arm) stays an obstacle.
 /// Invalid pixels are never labelled. Allocation-free after [`SelfFilter::new`].
+///
+/// Only the pixels whose rays can meet a primitive are ray-cast: per primitive and row, the
+/// exact image window ([`Primitive::image_window`]) intersected with the column span of a
+/// set of spheres that bounds the primitive (for a capsule: its end spheres and spheres of
+/// radius √(r² + h²) every 2h along the axis). The output equals a brute-force cast of every
+/// pixel against every primitive, bit for bit.
 #[derive(Debug, Clone)]
 pub struct SelfFilter {
     camera: Camera,
     margin_m: f64,
     /// Planar depth of the inflated robot surface per pixel, metres (inf = no robot).
     robot_depth_m: Vec<f32>,
+    /// Per row, the columns `lo..hi` outside which `robot_depth_m` is inf (empty: lo ≥ hi).
+    hull: Vec<(u32, u32)>,
+    /// (u − cx)/fx per column and (v − cy)/fy per row, in `f64` (the ray test's precision).
+    ray_x: Vec<f64>,
+    ray_y: Vec<f64>,
+    /// Bounding spheres (centre, radius; camera frame, metres) of the current primitive.
+    cover: Vec<([f64; 3], f64)>,
 }
 
 impl SelfFilter {
@@ -30,11 +54,18 @@ impl SelfFilter {
                 value: margin_m,
             });
         }
-        let n = camera.width() as usize * camera.height() as usize;
+        let k = *camera.intrinsics();
+        let n = k.width as usize * k.height as usize;
         Ok(SelfFilter {
             camera: camera.clone(),
             margin_m,
             robot_depth_m: vec![f32::INFINITY; n],
+            hull: vec![(0, 0); k.height as usize],
+            ray_x: (0..k.width).map(|u| (f64::from(u) - k.cx) / k.fx).collect(),
+            ray_y: (0..k.height)
+                .map(|v| (f64::from(v) - k.cy) / k.fy)
+                .collect(),
+            cover: Vec::with_capacity(MAX_COVER + 2),
         })
     }
 
@@ -80,45 +111,166 @@ impl SelfFilter {
             });
         }
         self.render(robot_in_camera);
-        filtered.copy_from(frame);
+        let width = w as usize;
         let mut count = 0;
-        for ((d, m), robot) in filtered
-            .depth_m_mut()
-            .iter_mut()
-            .zip(mask.iter_mut())
-            .zip(&self.robot_depth_m)
-        {
-            let is_robot = *d > 0.0 && *d >= *robot;
-            *m = u8::from(is_robot);
-            if is_robot {
-                *d = 0.0;
-                count += 1;
-            }
+        let rows = frame
+            .depth_m()
+            .chunks_exact(width)
+            .zip(filtered.depth_m_mut().chunks_exact_mut(width))
+            .zip(mask.chunks_exact_mut(width))
+            .zip(self.robot_depth_m.chunks_exact(width).zip(&self.hull));
+        for (((src, dst), m), (robot, &(lo, hi))) in rows {
+            let (lo, hi) = if lo < hi {
+                (lo as usize, hi as usize)
+            } else {
+                (0, 0)
+            };
+            count += label_outside(&src[..lo], &mut dst[..lo], &mut m[..lo]);
+            count += label(
+                &src[lo..hi],
+                &robot[lo..hi],
+                &mut dst[lo..hi],
+                &mut m[lo..hi],
+            );
+            count += label_outside(&src[hi..], &mut dst[hi..], &mut m[hi..]);
         }
         Ok(count)
     }
 
-    /// Ray-casts the inflated primitives into `robot_depth_m` (only their image windows).
+    /// Ray-casts the inflated primitives into `robot_depth_m`, only within their image
+    /// windows and per-row spans; resets what the previous call wrote.
     fn render(&mut self, robot_in_camera: &[Primitive]) {
-        self.robot_depth_m.fill(f32::INFINITY);
         let width = self.camera.width() as usize;
-        let k = *self.camera.intrinsics();
+        for (row, hull) in self
+            .robot_depth_m
+            .chunks_exact_mut(width)
+            .zip(&mut self.hull)
+        {
+            if hull.0 < hull.1 {
+                row[hull.0 as usize..hull.1 as usize].fill(f32::INFINITY);
+            }
+            *hull = (u32::MAX, 0);
+        }
         for prim in robot_in_camera {
             let inflated = prim.inflated(self.margin_m);
-            let Some(win) = inflated.image_window(&self.camera, 1e-3) else {
+            let Some(win) = inflated.image_window(&self.camera, WINDOW_NEAR_M) else {
                 continue;
             };
+            bounding_spheres(&inflated, &mut self.cover);
             for v in win.v_min..=win.v_max {
-                let yf = (f64::from(v) - k.cy) / k.fy;
-                let row = &mut self.robot_depth_m[v as usize * width..(v as usize + 1) * width];
-                for u in win.u_min..=win.u_max {
-                    let xf = (f64::from(u) - k.cx) / k.fx;
+                let yf = self.ray_y[v as usize];
+                let Some((u0, u1)) = self.row_span(yf, win.u_min, win.u_max) else {
+                    continue;
+                };
+                let start = v as usize * width;
+                let row = &mut self.robot_depth_m[start..start + width];
+                for (cell, &xf) in row[u0..=u1].iter_mut().zip(&self.ray_x[u0..=u1]) {
                     if let Some(z) = inflated.ray_hit_depth(xf, yf) {
-                        let cell = &mut row[u as usize];
                         *cell = cell.min(z as f32);
                     }
                 }
+                let hull = &mut self.hull[v as usize];
+                *hull = (hull.0.min(u0 as u32), hull.1.max(u1 as u32 + 1));
             }
         }
     }
+
+    /// Columns (inclusive, within `u_min..=u_max`) of the row with ray factor `yf` whose
+    /// rays can meet one of the current bounding spheres.
+    fn row_span(&self, yf: f64, u_min: u32, u_max: u32) -> Option<(usize, usize)> {
+        let k = self.camera.intrinsics();
+        let (mut x_lo, mut x_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (p, reach) in &self.cover {
+            if let Some((a, b)) = sphere_row_x(*p, *reach, yf) {
+                x_lo = x_lo.min(a);
+                x_hi = x_hi.max(b);
+            }
+        }
+        // One pixel of slack on each side against rounding.
+        let u0 = (k.fx * x_lo + k.cx - 1.0).ceil().max(f64::from(u_min));
+        let u1 = (k.fx * x_hi + k.cx + 1.0).floor().min(f64::from(u_max));
+        (u0 <= u1).then_some((u0 as usize, u1 as usize))
+    }
+}
+
+/// Spheres (centre, radius; metres) whose union holds `prim`, padded by [`SPAN_PAD_M`]: the
+/// sphere itself, or a capsule's end spheres plus n spheres of radius √(r² + h²) centred
+/// every 2h = L/n along the axis (a point within r of an inner axis point q lies within
+/// √(r² + h²) of the centre nearest q; cap points are in the end spheres).
+fn bounding_spheres(prim: &Primitive, out: &mut Vec<([f64; 3], f64)>) {
+    out.clear();
+    match prim {
+        Primitive::Sphere(s) => out.push((s.center.coords.into(), s.radius_m + SPAN_PAD_M)),
+        Primitive::Capsule(c) => {
+            let r = c.radius_m;
+            out.push((c.a.coords.into(), r + SPAN_PAD_M));
+            out.push((c.b.coords.into(), r + SPAN_PAD_M));
+            let axis = c.b - c.a;
+            let len = axis.norm();
+            // Spacing 2h ≤ r/2, i.e. radius ≤ 1.03·r, with at most MAX_COVER spheres.
+            let n = (2.0 * len / r.max(1e-9))
+                .ceil()
+                .clamp(1.0, MAX_COVER as f64) as usize;
+            let h = len / (2.0 * n as f64);
+            let reach = (r * r + h * h).sqrt() + SPAN_PAD_M;
+            for i in 0..n {
+                let c_i = c.a + axis * ((i as f64 + 0.5) / n as f64);
+                out.push((c_i.coords.into(), reach));
+            }
+        }
+    }
+}
+
+/// Ray-factor interval [x_lo, x_hi] of the row with ray factor `y` whose rays t·(x, y, 1)
+/// pass within `reach` of `p` (camera frame, metres): the x with
+/// (‖P‖² − R²)(x² + y² + 1) − (P·d)² ≤ 0, a quadratic a·x² + 2b·x + c ≤ 0 with
+/// a = P_y² + P_z² − R² > 0 while the ball is in front of the camera. The whole row if the
+/// ball reaches the plane z = [`WINDOW_NEAR_M`] (or is not finite); `None` if missed.
+fn sphere_row_x(p: [f64; 3], reach: f64, y: f64) -> Option<(f64, f64)> {
+    if !(p[2] - reach > WINDOW_NEAR_M) {
+        return Some((f64::NEG_INFINITY, f64::INFINITY));
+    }
+    let r2 = reach * reach;
+    let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+    let kk = p[1] * y + p[2];
+    let a = p[1] * p[1] + p[2] * p[2] - r2;
+    let b = -p[0] * kk;
+    let c = (p2 - r2) * (y * y + 1.0) - kk * kk;
+    let disc = b * b - a * c;
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let sq = disc.sqrt();
+    Some(((-b - sq) / a, (-b + sq) / a))
+}
+
+/// The label rule on pixels with robot depth `robot`: a valid depth not in front of it is
+/// robot (mask 1, filtered 0.0); other pixels are copied. Returns the robot pixel count.
+fn label(src: &[f32], robot: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize {
+    let mut count = 0u32;
+    for (((s, r), d), m) in src
+        .iter()
+        .zip(robot)
+        .zip(dst.iter_mut())
+        .zip(mask.iter_mut())
+    {
+        let is_robot = *s > 0.0 && *s >= *r;
+        *d = if is_robot { 0.0 } else { *s };
+        *m = u8::from(is_robot);
+        count += u32::from(is_robot);
+    }
+    count as usize
+}
+
+/// [`label`] where no primitive was cast (robot depth inf): only a +inf depth, which frames
+/// from the `DepthFrame` constructors never hold, is labelled.
+fn label_outside(src: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize {
+    let mut count = 0u32;
+    for ((s, d), m) in src.iter().zip(dst.iter_mut()).zip(mask.iter_mut()) {
+        let is_robot = *s == f32::INFINITY;
+        *d = if is_robot { 0.0 } else { *s };
+        *m = u8::from(is_robot);
+        count += u32::from(is_robot);
+    }
+    count as usize
 }
