@@ -35,6 +35,7 @@ mod frame;
 mod geometry;
 mod kernel;
 mod moving;
+mod ray_cast;
 mod self_filter;
 
 pub use camera::{Camera, CameraIntrinsics, PixelWindow};

@@ -4,6 +4,7 @@ use crate::camera::Camera;
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::geometry::Primitive;
+use crate::ray_cast::RayCaster;
 
 /// Near limit, metres, of the primitives' image windows: a primitive reaching z = 1 mm
 /// covers the whole image.
@@ -157,15 +158,17 @@ impl SelfFilter {
                 continue;
             };
             bounding_spheres(&inflated, &mut self.cover);
+            let caster = RayCaster::new(&inflated);
             for v in win.v_min..=win.v_max {
                 let yf = self.ray_y[v as usize];
                 let Some((u0, u1)) = self.row_span(yf, win.u_min, win.u_max) else {
                     continue;
                 };
+                let ray = caster.row(yf);
                 let start = v as usize * width;
                 let row = &mut self.robot_depth_m[start..start + width];
                 for (cell, &xf) in row[u0..=u1].iter_mut().zip(&self.ray_x[u0..=u1]) {
-                    if let Some(z) = inflated.ray_hit_depth(xf, yf) {
+                    if let Some(z) = ray.hit(xf) {
                         *cell = cell.min(z as f32);
                     }
                 }

@@ -1,0 +1,249 @@
+//! A primitive prepared for casting many rays of one image row (the self-filter's inner
+//! loop): [`Primitive::ray_hit_depth`] with its per-primitive and per-row work hoisted.
+//!
+//! Every per-pixel value is computed with the same `f64` operations in the same order as
+//! `Primitive::ray_hit_depth` (nalgebra's 3-vector dot product is (a₀b₀ + a₁b₁) + a₂b₂, its
+//! scalar division is per component, and Rust never contracts to FMA), so the depths are
+//! bit-identical; the tests below check that on random and degenerate rays.
+
+use crate::geometry::Primitive;
+
+/// A sphere for [`RayCaster`]: centre (camera frame, metres) and ‖c‖² − r², m².
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Ball {
+    c: [f64; 3],
+    cc: f64,
+}
+
+impl Ball {
+    fn new(c: [f64; 3], r: f64) -> Ball {
+        Ball {
+            c,
+            cc: (c[0] * c[0] + c[1] * c[1]) + c[2] * c[2] - r * r,
+        }
+    }
+
+    /// First positive hit of the ray (x, y, 1); `dd` = ‖d‖², `yc` = y·c_y.
+    #[inline]
+    fn hit(&self, x: f64, dd: f64, yc: f64) -> Option<f64> {
+        let b = (x * self.c[0] + yc) + self.c[2];
+        let disc = b * b - dd * self.cc;
+        if !(disc >= 0.0) {
+            return None;
+        }
+        let sq = disc.sqrt();
+        let t0 = (b - sq) / dd;
+        let t1 = (b + sq) / dd;
+        if t0 > 0.0 {
+            Some(t0)
+        } else if t1 > 0.0 {
+            Some(t1)
+        } else {
+            None
+        }
+    }
+}
+
+/// A capsule's cylindrical side for [`RayCaster`] (see `geometry::ray_cylinder_body`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Body {
+    /// Unit axis w, origin minus a (m = −a), m's part orthogonal to w, metres.
+    w: [f64; 3],
+    m: [f64; 3],
+    m_perp: [f64; 3],
+    /// ‖m⊥‖² − r², m²; axis length L, metres.
+    qc: f64,
+    len: f64,
+}
+
+impl Body {
+    fn new(a: [f64; 3], b: [f64; 3], r: f64) -> Option<Body> {
+        let axis = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let len = ((axis[0] * axis[0] + axis[1] * axis[1]) + axis[2] * axis[2]).sqrt();
+        if !(len > 1e-12) {
+            return None;
+        }
+        let w = [axis[0] / len, axis[1] / len, axis[2] / len];
+        let m = [-a[0], -a[1], -a[2]];
+        let mw = (m[0] * w[0] + m[1] * w[1]) + m[2] * w[2];
+        let m_perp = [m[0] - w[0] * mw, m[1] - w[1] * mw, m[2] - w[2] * mw];
+        let qc = (m_perp[0] * m_perp[0] + m_perp[1] * m_perp[1]) + m_perp[2] * m_perp[2] - r * r;
+        Some(Body {
+            w,
+            m,
+            m_perp,
+            qc,
+            len,
+        })
+    }
+
+    /// First positive hit of the ray (x, y, 1) within the axial range; `yw` = y·w_y.
+    #[inline]
+    fn hit(&self, x: f64, y: f64, yw: f64) -> Option<f64> {
+        let (w, m, mp) = (&self.w, &self.m, &self.m_perp);
+        let dw = (x * w[0] + yw) + w[2];
+        let dp = [x - w[0] * dw, y - w[1] * dw, 1.0 - w[2] * dw];
+        let qa = (dp[0] * dp[0] + dp[1] * dp[1]) + dp[2] * dp[2];
+        if !(qa > 1e-18) {
+            return None;
+        }
+        let qb = (mp[0] * dp[0] + mp[1] * dp[1]) + mp[2] * dp[2];
+        let disc = qb * qb - qa * self.qc;
+        if !(disc >= 0.0) {
+            return None;
+        }
+        let sq = disc.sqrt();
+        for t in [(-qb - sq) / qa, (-qb + sq) / qa] {
+            if t > 0.0 {
+                let s = ((m[0] + x * t) * w[0] + (m[1] + y * t) * w[1]) + (m[2] + t) * w[2];
+                if (0.0..=self.len).contains(&s) {
+                    return Some(t);
+                }
+            }
+        }
+        None
+    }
+}
+
+/// A primitive prepared for ray casting.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum RayCaster {
+    Sphere(Ball),
+    Capsule(Ball, Ball, Option<Body>),
+}
+
+/// A [`RayCaster`] fixed to one image row: ray factor y and its row constants.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RowCaster<'a> {
+    caster: &'a RayCaster,
+    y: f64,
+    yy: f64,
+    yc0: f64,
+    yc1: f64,
+    yw: f64,
+}
+
+impl RayCaster {
+    pub(crate) fn new(prim: &Primitive) -> RayCaster {
+        match prim {
+            Primitive::Sphere(s) => {
+                RayCaster::Sphere(Ball::new(s.center.coords.into(), s.radius_m))
+            }
+            Primitive::Capsule(c) => {
+                let (a, b) = (c.a.coords.into(), c.b.coords.into());
+                RayCaster::Capsule(
+                    Ball::new(a, c.radius_m),
+                    Ball::new(b, c.radius_m),
+                    Body::new(a, b, c.radius_m),
+                )
+            }
+        }
+    }
+
+    /// The caster for the row with ray factor `y` = (v − cy)/fy.
+    pub(crate) fn row(&self, y: f64) -> RowCaster<'_> {
+        let (yc0, yc1, yw) = match self {
+            RayCaster::Sphere(s) => (y * s.c[1], 0.0, 0.0),
+            RayCaster::Capsule(a, b, body) => {
+                (y * a.c[1], y * b.c[1], body.map_or(0.0, |w| y * w.w[1]))
+            }
+        };
+        RowCaster {
+            caster: self,
+            y,
+            yy: y * y,
+            yc0,
+            yc1,
+            yw,
+        }
+    }
+}
+
+impl RowCaster<'_> {
+    /// Bit for bit `Primitive::ray_hit_depth(x, y)`: planar depth, metres, of the first hit.
+    #[inline]
+    pub(crate) fn hit(&self, x: f64) -> Option<f64> {
+        let dd = (x * x + self.yy) + 1.0;
+        match self.caster {
+            RayCaster::Sphere(s) => s.hit(x, dd, self.yc0),
+            RayCaster::Capsule(a, b, body) => {
+                let mut best = f64::INFINITY;
+                let hits = [
+                    a.hit(x, dd, self.yc0),
+                    b.hit(x, dd, self.yc1),
+                    body.and_then(|c| c.hit(x, self.y, self.yw)),
+                ];
+                for hit in hits.into_iter().flatten() {
+                    best = best.min(hit);
+                }
+                best.is_finite().then_some(best)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+    use crate::geometry::{Capsule, Sphere};
+    use nalgebra::Point3;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_primitive(rng: &mut ChaCha8Rng) -> Primitive {
+        let mut p = || {
+            Point3::new(
+                rng.gen_range(-1.5..1.5),
+                rng.gen_range(-1.5..1.5),
+                rng.gen_range(-0.5..3.0),
+            )
+        };
+        let (a, b) = (p(), p());
+        let kind = rng.gen_range(0..4);
+        let radius_m = rng.gen_range(0.0..0.3);
+        match kind {
+            0 => Primitive::Sphere(Sphere {
+                center: a,
+                radius_m,
+            }),
+            // Degenerate (a = b), axis along a ray, and general capsules.
+            1 => Primitive::Capsule(Capsule { a, b: a, radius_m }),
+            2 => Primitive::Capsule(Capsule {
+                a,
+                b: Point3::from(a.coords * 1.7),
+                radius_m,
+            }),
+            _ => Primitive::Capsule(Capsule { a, b, radius_m }),
+        }
+    }
+
+    /// Same bits as `Primitive::ray_hit_depth` for every ray, hit or miss, on random
+    /// primitives (including degenerate capsules, capsules along a ray, the camera inside).
+    #[test]
+    fn row_caster_is_bit_identical_to_ray_hit_depth() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut hits = 0;
+        for _ in 0..400 {
+            let prim = random_primitive(&mut rng);
+            let caster = RayCaster::new(&prim);
+            for _ in 0..10 {
+                let y = rng.gen_range(-0.8..0.8);
+                let row = caster.row(y);
+                for _ in 0..100 {
+                    let x = rng.gen_range(-1.0..1.0);
+                    let want = prim.ray_hit_depth(x, y);
+                    let got = row.hit(x);
+                    assert_eq!(
+                        want.map(f64::to_bits),
+                        got.map(f64::to_bits),
+                        "{prim:?} ray ({x}, {y})"
+                    );
+                    hits += usize::from(want.is_some());
+                }
+            }
+        }
+        assert!(hits > 10_000, "{hits} hits: too few to be a test");
+    }
+}
