@@ -15,6 +15,10 @@
 //!    J_n⁺ = J_nᵀ / (J_n J_nᵀ + λ²). The hand reaching for the tool then cannot pin the
 //!    forearm, and the repulsion cannot push the wrist into the table.
 //!
+//! 3c. Once nothing has repelled any control point for 0.5 s, the velocity blends over 0.5 s
+//!    into a joint-space return to the start configuration (whose FK is the held pose), so a
+//!    long evasion cannot leave the arm stalled against a joint limit by the pose task.
+//!
 //! 4.–5. Position-limit shaping and jerk-limited execution in `ca_traj::TrajectoryStage`.
 //!
 //! `update` does no allocation, no I/O, takes no lock and never panics.
@@ -29,6 +33,11 @@ use nalgebra::{Isometry3, Point3, SVector, Vector3, Vector6};
 
 use crate::config::Config;
 use crate::perception::MAX_POINTS;
+
+/// Time every control point must have been clear before the joint-space return starts, s.
+const HOME_DELAY_S: f64 = 0.5;
+/// Length of the blend from the Cartesian task to the joint-space return, s.
+const HOME_BLEND_S: f64 = 0.5;
 
 /// Inputs of one control cycle.
 #[derive(Debug, Clone, Copy)]
@@ -69,6 +78,8 @@ pub struct Controller {
     table_min_height_m: f64,
     table_gain_per_s: f64,
     traj: TrajectoryStage,
+    period_s: f64,
+    clear_s: f64,
     damping: DampingParams,
     held_tool: Isometry3<f64>,
     q_home_rad: [f64; 7],
@@ -108,6 +119,8 @@ impl Controller {
             table_min_height_m: c.table_avoidance.table_height_m + c.point_min_height_m,
             table_gain_per_s: c.point_height_gain_per_s,
             traj,
+            period_s: period_ns as f64 * 1e-9,
+            clear_s: 0.0,
             damping: DampingParams {
                 lambda_max: c.damping_lambda_max,
                 epsilon: c.damping_epsilon,
@@ -138,6 +151,8 @@ impl Controller {
                 &input.q_measured_rad,
                 &input.repulsive_ee_in_world_m_s,
             );
+            let q_dot =
+                self.blend_home(q_dot, &input.q_measured_rad, &input.repulsive_in_world_m_s);
             self.body_constraints(q_dot, &input.repulsive_in_world_m_s)
         };
         out.desired_velocity_rad_s = q_dot;
@@ -184,6 +199,37 @@ impl Controller {
 }
 
 impl Controller {
+    /// Return to the held configuration in joint space once nothing repels (step 3c).
+    ///
+    /// A long evasion can leave the arm in a configuration from which the Cartesian pose task
+    /// drives a joint into its limit and stalls there (a local minimum of the task). The held
+    /// pose is FK of the start configuration, so once every control point has been clear for
+    /// `home_delay_s`, the Cartesian velocity is blended over `home_blend_s` into
+    /// q̇ = K_p·(q₀ − q), which reaches the same pose without crossing a limit.
+    fn blend_home(
+        &mut self,
+        q_dot: [f64; 7],
+        q: &[f64; 7],
+        repulsive: &[Vector3<f64>; MAX_POINTS],
+    ) -> [f64; 7] {
+        let clear = repulsive.iter().all(|v| v.norm() <= 1e-6);
+        self.clear_s = if clear {
+            self.clear_s + self.period_s
+        } else {
+            0.0
+        };
+        let w = ((self.clear_s - HOME_DELAY_S) / HOME_BLEND_S).clamp(0.0, 1.0);
+        if w <= 0.0 {
+            return q_dot;
+        }
+        let mut out = [0.0; 7];
+        for j in 0..7 {
+            let home = self.position_gain_per_s * (self.q_home_rad[j] - q[j]);
+            out[j] = (1.0 - w) * q_dot[j] + w * home;
+        }
+        out
+    }
+
     /// Step 3b: least-norm corrections for body repulsion and table clearance.
     fn body_constraints(
         &mut self,
