@@ -15,6 +15,12 @@
 //! k, row v come from a ChaCha8 stream keyed by (seed, k, v): the output depends only on the
 //! input, the seed and the frame index — not on thread count or call order.
 //!
+//! Speed without changing a bit: z'' depends only on the integer k = round(S / z'), so
+//! `new` tabulates the final value in_range(S/k) for every k that can land in range, and the
+//! per-pixel work is one Gaussian draw, σ_z, one division and a table look-up (k beyond
+//! the table falls back to the formula). Without edge dropouts the frame is processed in
+//! place (the scratch copy is only needed for the edge test).
+//!
 //! The spread a flat surface shows is therefore σ_total = √(σ_z² + Δz²/12): quantisation adds
 //! the variance of a uniform error over one step (Sheppard's correction, accurate here since
 //! σ_z ≥ Δz/2 over 0.5–4 m, where the residual periodic term is below exp(−2π²/4) ≈ 0.7 %).
@@ -28,24 +34,55 @@ use rayon::prelude::*;
 use crate::config::KinectConfig;
 use crate::error::SimError;
 
-/// The sensor model; `new` allocates the scratch copy used for edge detection.
+/// The sensor model; `new` allocates the scratch copy used for edge detection and the
+/// disparity-count table.
 #[derive(Debug, Clone)]
 pub struct KinectNoise {
     cfg: KinectConfig,
     /// S = steps·fx·b, metres·(disparity steps).
     disparity_scale: f64,
+    /// in_range(S/k) as f32 for disparity counts k = 0, 1, … (0 for k = 0); every k at or
+    /// beyond the end that is not covered reads through the formula.
+    depth_of_steps: Vec<f32>,
     clean: Vec<f32>,
 }
+
+/// Longest disparity-count table (f32 entries); only a tiny `min_range_m` reaches it.
+const MAX_STEPS_TABLE: usize = 1 << 16;
 
 impl KinectNoise {
     /// Validates the config and sizes the scratch buffer for its image.
     pub fn new(cfg: &KinectConfig) -> Result<Self, SimError> {
         cfg.validate()?;
-        Ok(Self {
+        let disparity_scale = cfg.disparity_steps_per_px * cfg.fx * cfg.baseline_m;
+        let mut this = Self {
             cfg: cfg.clone(),
-            disparity_scale: cfg.disparity_steps_per_px * cfg.fx * cfg.baseline_m,
+            disparity_scale,
+            depth_of_steps: Vec::new(),
             clean: vec![0.0; cfg.width as usize * cfg.height as usize],
-        })
+        };
+        // S/k falls with k: past the first k whose depth reads below the range, all do.
+        let min_z = cfg.min_range_m as f32;
+        this.depth_of_steps.push(0.0);
+        for k in 1..MAX_STEPS_TABLE {
+            let z_m = disparity_scale / k as f64;
+            this.depth_of_steps.push(this.in_range(z_m as f32));
+            if (z_m as f32) < min_z {
+                break;
+            }
+        }
+        Ok(this)
+    }
+
+    /// Step 4: the depth if within [min_range_m, max_range_m], else 0.
+    #[inline]
+    fn in_range(&self, z_m: f32) -> f32 {
+        let (min_z, max_z) = (self.cfg.min_range_m as f32, self.cfg.max_range_m as f32);
+        if z_m >= min_z && z_m <= max_z {
+            z_m
+        } else {
+            0.0
+        }
     }
 
     /// Axial noise σ_z at true depth `z_m`, metres.
@@ -78,54 +115,123 @@ impl KinectNoise {
                 expected_height: h,
             });
         }
-        let (min_z, max_z) = (self.cfg.min_range_m as f32, self.cfg.max_range_m as f32);
-        let in_range = move |z: f32| if z >= min_z && z <= max_z { z } else { 0.0 };
         if !self.cfg.noise {
+            let this = &*self;
             frame
                 .depth_m_mut()
                 .iter_mut()
-                .for_each(|z| *z = in_range(*z));
+                .for_each(|z| *z = this.in_range(*z));
+            return Ok(());
+        }
+        let width = w as usize;
+        let seed = self.cfg.seed;
+        if !self.cfg.edge_dropouts {
+            let this = &*self;
+            frame
+                .depth_m_mut()
+                .par_chunks_mut(width)
+                .enumerate()
+                .for_each(|(v, row)| {
+                    let mut rng = row_rng(seed, frame_index, v as u64);
+                    this.noisy_row(row, &mut rng);
+                });
             return Ok(());
         }
         self.clean.copy_from_slice(frame.depth_m());
-        let width = w as usize;
-        let clean = &self.clean;
-        let this = &*self;
+        let (clean, this) = (&self.clean, &*self);
+        let (jump_m, p_drop) = (
+            self.cfg.edge_jump_m as f32,
+            self.cfg.edge_dropout_probability,
+        );
         frame
             .depth_m_mut()
             .par_chunks_mut(width)
             .enumerate()
             .for_each(|(v, row)| {
-                let mut rng = row_rng(this.cfg.seed, frame_index, v as u64);
-                for (u, out) in row.iter_mut().enumerate() {
-                    let z = clean[v * width + u];
+                let mut rng = row_rng(seed, frame_index, v as u64);
+                let clean_row = &clean[v * width..(v + 1) * width];
+                for (u, (out, &z)) in row.iter_mut().zip(clean_row).enumerate() {
                     if !(z > 0.0) {
                         *out = 0.0;
                         continue;
                     }
-                    let mut z_m = this.noisy_depth_m(f64::from(z), &mut rng);
-                    if this.cfg.edge_dropouts
-                        && is_edge(clean, width, u, v, this.cfg.edge_jump_m as f32)
-                        && rng.gen::<f64>() < this.cfg.edge_dropout_probability
-                    {
-                        z_m = 0.0;
-                    }
-                    *out = in_range(z_m as f32);
+                    let z_m = this.quantised_depth_m(z, rng.sample(StandardNormal));
+                    let dropped = is_edge(clean, width, u, v, jump_m) && rng.gen::<f64>() < p_drop;
+                    *out = if dropped { 0.0 } else { z_m };
                 }
             });
         Ok(())
     }
 
-    /// Steps 1–2 of the model for one pixel.
-    fn noisy_depth_m(&self, z_m: f64, rng: &mut ChaCha8Rng) -> f64 {
-        let n: f64 = rng.sample(StandardNormal);
+    /// Steps 1, 2 and 4 over one row without dropouts, in place. The draws are serial (one
+    /// per valid pixel, in column order), the arithmetic is not: the row goes in chunks,
+    /// first drawing a chunk's normals, then computing every pixel's S/z' in a loop without
+    /// branches or a dependency between pixels (so it vectorises and the divisions overlap),
+    /// then rounding and looking up. Bit-identical to [`Self::quantised_depth_m`] per pixel.
+    fn noisy_row(&self, row: &mut [f32], rng: &mut ChaCha8Rng) {
+        const CHUNK: usize = 64;
+        let mut normals = [0.0_f64; CHUNK];
+        let mut counts = [0.0_f64; CHUNK];
+        let c = &self.cfg;
+        let (a, q, z0) = (
+            c.axial_sigma_const_m,
+            c.axial_sigma_quad_per_m,
+            c.axial_sigma_offset_m,
+        );
+        let scale = self.disparity_scale;
+        let table = &self.depth_of_steps[..];
+        let limit = table.len() as f64 - 0.5;
+        for cells in row.chunks_mut(CHUNK) {
+            for (n, &z) in normals.iter_mut().zip(cells.iter()) {
+                if z > 0.0 {
+                    *n = rng.sample(StandardNormal);
+                }
+            }
+            // x = S / z' with z' = z + σ_z(z)·n, the same operations as `quantised_depth_m`
+            // (invalid pixels compute garbage that the next loop ignores).
+            for ((x, &z), &n) in counts.iter_mut().zip(cells.iter()).zip(normals.iter()) {
+                let z_m = f64::from(z);
+                let d = z_m - z0;
+                *x = scale / (z_m + (a + q * (d * d)) * n);
+            }
+            for (z, &x) in cells.iter_mut().zip(counts.iter()) {
+                // z' ≤ 0 or NaN ⇔ x ≤ 0 or NaN (S > 0): invalid, as is a pixel with z ≤ 0.
+                *z = if !(*z > 0.0 && x > 0.0) {
+                    0.0
+                } else if x < limit {
+                    // round(x) for 0 < x < 2³¹: x − trunc(x) is exact, so round-half-away.
+                    let t = x as u32;
+                    let k = t + u32::from(x - f64::from(t) >= 0.5);
+                    table.get(k as usize).copied().unwrap_or(0.0)
+                } else {
+                    self.in_range((scale / x.round()) as f32)
+                };
+            }
+        }
+    }
+
+    /// Steps 1, 2 and 4 of the model for one pixel of true depth `z` > 0 (m) and standard
+    /// normal draw `n`.
+    #[inline]
+    fn quantised_depth_m(&self, z: f32, n: f64) -> f32 {
+        let z_m = f64::from(z);
         let noisy = z_m + self.axial_sigma_m(z_m) * n;
         if !(noisy > 0.0) {
             return 0.0;
         }
-        let steps = (self.disparity_scale / noisy).round();
+        let x = self.disparity_scale / noisy;
+        let table = &self.depth_of_steps;
+        if x < table.len() as f64 - 0.5 {
+            // round(x) for 0 ≤ x < 2⁵²: x − trunc(x) is exact, so this is round-half-away.
+            let t = x as usize;
+            let k = t + usize::from(x - t as f64 >= 0.5);
+            if let Some(&z) = table.get(k) {
+                return z;
+            }
+        }
+        let steps = x.round();
         if steps >= 1.0 {
-            self.disparity_scale / steps
+            self.in_range((self.disparity_scale / steps) as f32)
         } else {
             0.0
         }

@@ -52,6 +52,7 @@ mod lwr;
 mod render;
 mod script;
 mod shapes;
+mod silhouette;
 mod truth;
 mod world;
 

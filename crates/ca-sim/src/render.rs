@@ -3,6 +3,12 @@
 //! frame; then each solid's projected bounding box is rasterised, testing only the pixels
 //! inside it, and the nearest hit per pixel wins. Rows are rendered in parallel (rayon);
 //! each pixel's result is a minimum over solids, so it does not depend on thread count.
+//!
+//! The camera is static, so the static solids (floor, walls, table) give the same depth every
+//! frame: they are rendered once into a cached background image (keyed on the world's static
+//! shapes, re-rendered when they change), and each frame starts from a copy of it and
+//! rasterises only the dynamic obstacles and the robot. A pixel's value is still the minimum
+//! over all solids, so the output is bit-identical to rendering everything every frame.
 
 use ca_depth::{Camera, DepthFrame, PixelWindow, Primitive};
 use nalgebra::{Isometry3, Vector3};
@@ -11,6 +17,7 @@ use rayon::prelude::*;
 use crate::error::SimError;
 use crate::human::HUMAN_PRIMITIVES;
 use crate::shapes::SceneShape;
+use crate::silhouette::{row_span, RowSpan};
 use crate::world::World;
 
 /// Solids reaching closer than this to the camera plane get the whole image as window, m.
@@ -51,6 +58,10 @@ pub struct DepthRenderer {
     /// (v − cy)/fy per row.
     ray_y: Vec<f64>,
     items: Vec<Item>,
+    /// Depth of the static solids alone, m (`f32::INFINITY` where none is hit).
+    background: Vec<f32>,
+    /// The static shapes (world frame) `background` was rendered from; `None` = not yet.
+    background_key: Option<Vec<SceneShape>>,
 }
 
 impl DepthRenderer {
@@ -65,7 +76,47 @@ impl DepthRenderer {
                 .map(|v| (f64::from(v) - k.cy) / k.fy)
                 .collect(),
             items: Vec::with_capacity(16 + HUMAN_PRIMITIVES + 1 + ROBOT_PRIMITIVES_RESERVED),
+            background: vec![f32::INFINITY; k.width as usize * k.height as usize],
+            background_key: None,
         }
+    }
+
+    /// Renders the static solids of `world` into the cached background now (otherwise
+    /// [`render`](Self::render) does it on first use and whenever the static shapes change).
+    /// Allocates only when the number of static shapes grows.
+    pub fn set_static_background(&mut self, world: &World) {
+        let key = self.background_key.get_or_insert_with(Vec::new);
+        key.clear();
+        key.extend(world.static_shapes().iter().map(|s| s.shape.clone()));
+        self.items.clear();
+        let camera_from_world = self.camera_from_world;
+        let cam = &self.camera;
+        let shapes = world
+            .static_shapes()
+            .iter()
+            .map(|s| s.shape.transformed(&camera_from_world));
+        push_visible(&mut self.items, cam, shapes);
+        let width = cam.width() as usize;
+        let (items, ray_x, ray_y) = (&self.items, &self.ray_x, &self.ray_y);
+        let fx_cx = (self.camera.intrinsics().fx, self.camera.intrinsics().cx);
+        self.background
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(v, row)| {
+                row.fill(f32::INFINITY);
+                rasterise_row(items, row, ray_x, ray_y[v], v as u32, fx_cx);
+            });
+    }
+
+    /// Whether the cached background was rendered from `world`'s static shapes.
+    fn background_matches(&self, world: &World) -> bool {
+        self.background_key.as_ref().is_some_and(|key| {
+            key.len() == world.static_shapes().len()
+                && key
+                    .iter()
+                    .zip(world.static_shapes())
+                    .all(|(k, s)| *k == s.shape)
+        })
     }
 
     /// The camera.
@@ -75,7 +126,9 @@ impl DepthRenderer {
 
     /// Renders the world's static solids, its dynamic obstacles and the robot
     /// (`robot_in_world`: collision primitives, world frame) into `out` as planar depth in
-    /// metres, 0.0 where no solid is hit. Does not allocate (for ≤ 64 robot primitives).
+    /// metres, 0.0 where no solid is hit. The static solids come from the cached background
+    /// (rendered on the first call and whenever `world`'s static shapes change: only then
+    /// may it allocate). Otherwise does not allocate (for ≤ 64 robot primitives).
     pub fn render(
         &mut self,
         world: &World,
@@ -91,53 +144,27 @@ impl DepthRenderer {
                 expected_height: cam.height(),
             });
         }
+        if !self.background_matches(world) {
+            self.set_static_background(world);
+        }
         self.items.clear();
         let camera_from_world = self.camera_from_world;
-        let statics = world
-            .static_shapes()
-            .iter()
-            .map(|s| s.shape.transformed(&camera_from_world));
         let dynamic = world
             .obstacles()
             .iter()
             .chain(robot_in_world)
             .map(|p| SceneShape::Primitive(p.transformed(&camera_from_world)));
-        for shape in statics.chain(dynamic) {
-            if let Some(window) = shape.image_window(cam, NEAR_M) {
-                let z_min = nearest_depth_m(&shape);
-                self.items.push(Item {
-                    shape,
-                    window,
-                    z_min,
-                });
-            }
-        }
-        // Front to back (half-spaces last): a pixel already nearer than a solid's nearest
-        // point skips that solid's ray test. The result is a per-pixel minimum either way.
-        let key = |i: &Item| match i.shape {
-            SceneShape::HalfSpace(_) => f64::INFINITY,
-            _ => i.z_min,
-        };
-        self.items
-            .sort_unstable_by(|a, b| key(a).total_cmp(&key(b)));
-        let width = cam.width() as usize;
+        push_visible(&mut self.items, &self.camera, dynamic);
+        let width = self.camera.width() as usize;
         let (items, ray_x, ray_y) = (&self.items, &self.ray_x, &self.ray_y);
+        let fx_cx = (self.camera.intrinsics().fx, self.camera.intrinsics().cx);
         out.depth_m_mut()
             .par_chunks_mut(width)
+            .zip(self.background.par_chunks(width))
             .enumerate()
-            .for_each(|(v, row)| {
-                row.fill(f32::INFINITY);
-                let yf = ray_y[v];
-                for item in items {
-                    let w = &item.window;
-                    if (v as u32) < w.v_min || (v as u32) > w.v_max {
-                        continue;
-                    }
-                    let (u0, u1) = (w.u_min as usize, w.u_max as usize);
-                    let cells = &mut row[u0..=u1];
-                    let xs = &ray_x[u0..=u1];
-                    rasterise_item(item, cells, xs, yf);
-                }
+            .for_each(|(v, (row, background))| {
+                row.copy_from_slice(background);
+                rasterise_row(items, row, ray_x, ray_y[v], v as u32, fx_cx);
                 for d in row.iter_mut() {
                     if !d.is_finite() {
                         *d = 0.0;
@@ -145,6 +172,62 @@ impl DepthRenderer {
                 }
             });
         Ok(())
+    }
+}
+
+/// Appends the solids (camera frame) that can be seen, sorted front to back with
+/// half-spaces last: a pixel already nearer than a solid's nearest point skips that solid's
+/// ray test. The result is a per-pixel minimum either way.
+fn push_visible(items: &mut Vec<Item>, cam: &Camera, shapes: impl Iterator<Item = SceneShape>) {
+    for shape in shapes {
+        if let Some(window) = shape.image_window(cam, NEAR_M) {
+            let z_min = nearest_depth_m(&shape);
+            items.push(Item {
+                shape,
+                window,
+                z_min,
+            });
+        }
+    }
+    let key = |i: &Item| match i.shape {
+        SceneShape::HalfSpace(_) => f64::INFINITY,
+        _ => i.z_min,
+    };
+    items.sort_unstable_by(|a, b| key(a).total_cmp(&key(b)));
+}
+
+/// Keeps the nearest hit of every solid whose window covers row `v` (`yf`: its ray factor);
+/// spheres and capsules only over their silhouette span in this row (`fx`, `cx`: pixels).
+fn rasterise_row(
+    items: &[Item],
+    row: &mut [f32],
+    ray_x: &[f64],
+    yf: f64,
+    v: u32,
+    fx_cx: (f64, f64),
+) {
+    for item in items {
+        let w = &item.window;
+        if v < w.v_min || v > w.v_max {
+            continue;
+        }
+        let (mut u0, mut u1) = (w.u_min as usize, w.u_max as usize);
+        if let SceneShape::Primitive(p) = &item.shape {
+            match row_span(p, yf, fx_cx.0, fx_cx.1) {
+                RowSpan::Empty => continue,
+                RowSpan::Unbounded => {}
+                RowSpan::Columns { lo, hi } => {
+                    // NaN bounds leave the window side unchanged (max/min ignore NaN).
+                    let lo = lo.ceil().max(u0 as f64);
+                    let hi = hi.floor().min(u1 as f64);
+                    if !(lo <= hi) {
+                        continue;
+                    }
+                    (u0, u1) = (lo as usize, hi as usize);
+                }
+            }
+        }
+        rasterise_item(item, &mut row[u0..=u1], &ray_x[u0..=u1], yf);
     }
 }
 
