@@ -196,7 +196,12 @@ fn bench(c: &mut Criterion) {
     g.bench_function("self_filter", |b| {
         b.iter(|| {
             let n = filter
-                .apply(black_box(&fx.frame), black_box(&arm), &mut filtered, &mut mask)
+                .apply(
+                    black_box(&fx.frame),
+                    black_box(&arm),
+                    &mut filtered,
+                    &mut mask,
+                )
                 .unwrap();
             black_box((n, &filtered, &mask));
         })
