@@ -9,6 +9,8 @@
 //! shapes, re-rendered when they change), and each frame starts from a copy of it and
 //! rasterises only the dynamic obstacles and the robot. A pixel's value is still the minimum
 //! over all solids, so the output is bit-identical to rendering everything every frame.
+//! Within its bounding box, a sphere or capsule is ray-tested only over its silhouette span
+//! in each row (`silhouette.rs`; conservative, so misses it skips are certain misses).
 
 use ca_depth::{Camera, DepthFrame, PixelWindow, Primitive};
 use nalgebra::{Isometry3, Vector3};
