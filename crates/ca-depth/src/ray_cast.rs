@@ -32,15 +32,13 @@ impl Ball {
             return None;
         }
         let sq = disc.sqrt();
+        // The far root only when needed (same value as computing it eagerly).
         let t0 = (b - sq) / dd;
-        let t1 = (b + sq) / dd;
         if t0 > 0.0 {
-            Some(t0)
-        } else if t1 > 0.0 {
-            Some(t1)
-        } else {
-            None
+            return Some(t0);
         }
+        let t1 = (b + sq) / dd;
+        (t1 > 0.0).then_some(t1)
     }
 }
 
@@ -93,15 +91,16 @@ impl Body {
             return None;
         }
         let sq = disc.sqrt();
-        for t in [(-qb - sq) / qa, (-qb + sq) / qa] {
-            if t > 0.0 {
-                let s = ((m[0] + x * t) * w[0] + (m[1] + y * t) * w[1]) + (m[2] + t) * w[2];
-                if (0.0..=self.len).contains(&s) {
-                    return Some(t);
-                }
-            }
+        let on_side = |t: f64| {
+            let s = ((m[0] + x * t) * w[0] + (m[1] + y * t) * w[1]) + (m[2] + t) * w[2];
+            t > 0.0 && (0.0..=self.len).contains(&s)
+        };
+        let t0 = (-qb - sq) / qa;
+        if on_side(t0) {
+            return Some(t0);
         }
-        None
+        let t1 = (-qb + sq) / qa;
+        on_side(t1).then_some(t1)
     }
 }
 

@@ -1,6 +1,6 @@
 //! Robot self-filter (SPEC §3, paper §III: "the robot image is removed").
 
-use crate::camera::Camera;
+use crate::camera::{Camera, PixelWindow};
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::geometry::Primitive;
@@ -42,8 +42,30 @@ pub struct SelfFilter {
     /// (u − cx)/fx per column and (v − cy)/fy per row, in `f64` (the ray test's precision).
     ray_x: Vec<f64>,
     ray_y: Vec<f64>,
-    /// Bounding spheres (centre, radius; camera frame, metres) of the current primitive.
+    /// This call's inflated primitives that reach the image.
+    prepared: Vec<Prepared>,
+    /// Their bounding spheres (centre, radius; camera frame, metres), `Prepared::cover`.
     cover: Vec<([f64; 3], f64)>,
+}
+
+/// One inflated primitive ready to be cast: ray caster, exact image window, and the range
+/// of its bounding spheres in `SelfFilter::cover`.
+#[derive(Debug, Clone, Copy)]
+struct Prepared {
+    caster: RayCaster,
+    window: PixelWindow,
+    cover: (usize, usize),
+}
+
+/// What every row reads: the camera's ray factors and this call's primitives.
+#[derive(Debug, Clone, Copy)]
+struct Scene<'a> {
+    fx: f64,
+    cx: f64,
+    ray_x: &'a [f64],
+    ray_y: &'a [f64],
+    prepared: &'a [Prepared],
+    cover: &'a [([f64; 3], f64)],
 }
 
 impl SelfFilter {
@@ -66,7 +88,8 @@ impl SelfFilter {
             ray_y: (0..k.height)
                 .map(|v| (f64::from(v) - k.cy) / k.fy)
                 .collect(),
-            cover: Vec::with_capacity(MAX_COVER + 2),
+            prepared: Vec::with_capacity(PRIMITIVES_RESERVED),
+            cover: Vec::with_capacity(PRIMITIVES_RESERVED * (MAX_COVER + 2)),
         })
     }
 
@@ -85,6 +108,10 @@ impl SelfFilter {
     /// (1 = robot pixel, 0 otherwise) into `mask`; returns the number of robot pixels.
     /// `robot_in_camera` are the robot's collision primitives in the camera frame, not
     /// inflated. Errors if `frame`, `filtered` or `mask` do not match the camera size.
+    ///
+    /// Single-threaded (a rayon version over row bands was no faster on the shared 2-core
+    /// machine); every pixel is computed on its own, in any order. No allocation while
+    /// `robot_in_camera` has at most 32 primitives (more grow the scratch once).
     pub fn apply(
         &mut self,
         frame: &DepthFrame,
@@ -111,97 +138,150 @@ impl SelfFilter {
                 actual: mask.len(),
             });
         }
-        self.render(robot_in_camera);
-        let width = w as usize;
-        let mut count = 0;
-        let rows = frame
-            .depth_m()
-            .chunks_exact(width)
-            .zip(filtered.depth_m_mut().chunks_exact_mut(width))
-            .zip(mask.chunks_exact_mut(width))
-            .zip(self.robot_depth_m.chunks_exact(width).zip(&self.hull));
-        for (((src, dst), m), (robot, &(lo, hi))) in rows {
-            let (lo, hi) = if lo < hi {
-                (lo as usize, hi as usize)
-            } else {
-                (0, 0)
-            };
-            count += label_outside(&src[..lo], &mut dst[..lo], &mut m[..lo]);
-            count += label(
-                &src[lo..hi],
-                &robot[lo..hi],
-                &mut dst[lo..hi],
-                &mut m[lo..hi],
-            );
-            count += label_outside(&src[hi..], &mut dst[hi..], &mut m[hi..]);
-        }
+        self.prepare(robot_in_camera);
+        let k = self.camera.intrinsics();
+        let scene = Scene {
+            fx: k.fx,
+            cx: k.cx,
+            ray_x: &self.ray_x,
+            ray_y: &self.ray_y,
+            prepared: &self.prepared,
+            cover: &self.cover,
+        };
+        let rows = Rows {
+            src: frame.depth_m(),
+            dst: filtered.depth_m_mut(),
+            mask,
+            robot: &mut self.robot_depth_m,
+            hull: &mut self.hull,
+        };
+        let count = filter_rows(&scene, 0, rows);
         Ok(count)
     }
 
-    /// Ray-casts the inflated primitives into `robot_depth_m`, only within their image
-    /// windows and per-row spans; resets what the previous call wrote.
-    fn render(&mut self, robot_in_camera: &[Primitive]) {
-        let width = self.camera.width() as usize;
-        for (row, hull) in self
-            .robot_depth_m
-            .chunks_exact_mut(width)
-            .zip(&mut self.hull)
-        {
-            if hull.0 < hull.1 {
-                row[hull.0 as usize..hull.1 as usize].fill(f32::INFINITY);
-            }
-            *hull = (u32::MAX, 0);
-        }
+    /// Inflates the primitives and keeps those reaching the image, with their windows and
+    /// bounding spheres.
+    fn prepare(&mut self, robot_in_camera: &[Primitive]) {
+        self.prepared.clear();
+        self.cover.clear();
         for prim in robot_in_camera {
             let inflated = prim.inflated(self.margin_m);
-            let Some(win) = inflated.image_window(&self.camera, WINDOW_NEAR_M) else {
+            let Some(window) = inflated.image_window(&self.camera, WINDOW_NEAR_M) else {
                 continue;
             };
+            let first = self.cover.len();
             bounding_spheres(&inflated, &mut self.cover);
-            let caster = RayCaster::new(&inflated);
-            for v in win.v_min..=win.v_max {
-                let yf = self.ray_y[v as usize];
-                let Some((u0, u1)) = self.row_span(yf, win.u_min, win.u_max) else {
-                    continue;
-                };
-                let ray = caster.row(yf);
-                let start = v as usize * width;
-                let row = &mut self.robot_depth_m[start..start + width];
-                for (cell, &xf) in row[u0..=u1].iter_mut().zip(&self.ray_x[u0..=u1]) {
-                    if let Some(z) = ray.hit(xf) {
-                        *cell = cell.min(z as f32);
-                    }
-                }
-                let hull = &mut self.hull[v as usize];
-                *hull = (hull.0.min(u0 as u32), hull.1.max(u1 as u32 + 1));
-            }
+            self.prepared.push(Prepared {
+                caster: RayCaster::new(&inflated),
+                window,
+                cover: (first, self.cover.len()),
+            });
         }
-    }
-
-    /// Columns (inclusive, within `u_min..=u_max`) of the row with ray factor `yf` whose
-    /// rays can meet one of the current bounding spheres.
-    fn row_span(&self, yf: f64, u_min: u32, u_max: u32) -> Option<(usize, usize)> {
-        let k = self.camera.intrinsics();
-        let (mut x_lo, mut x_hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (p, reach) in &self.cover {
-            if let Some((a, b)) = sphere_row_x(*p, *reach, yf) {
-                x_lo = x_lo.min(a);
-                x_hi = x_hi.max(b);
-            }
-        }
-        // One pixel of slack on each side against rounding.
-        let u0 = (k.fx * x_lo + k.cx - 1.0).ceil().max(f64::from(u_min));
-        let u1 = (k.fx * x_hi + k.cx + 1.0).floor().min(f64::from(u_max));
-        (u0 <= u1).then_some((u0 as usize, u1 as usize))
     }
 }
 
-/// Spheres (centre, radius; metres) whose union holds `prim`, padded by [`SPAN_PAD_M`]: the
+/// Reserved primitives (the LWR IV model has about a dozen).
+const PRIMITIVES_RESERVED: usize = 32;
+
+/// Consecutive whole rows: frame, filtered frame, mask, robot depth (row-major) and hull.
+struct Rows<'a> {
+    src: &'a [f32],
+    dst: &'a mut [f32],
+    mask: &'a mut [u8],
+    robot: &'a mut [f32],
+    hull: &'a mut [(u32, u32)],
+}
+
+/// Casts and labels consecutive rows starting at image row `v0`; returns their robot
+/// pixel count. Resets the robot depth the previous call wrote in these rows.
+fn filter_rows(scene: &Scene<'_>, v0: usize, rows: Rows<'_>) -> usize {
+    let width = scene.ray_x.len();
+    let mut count = 0;
+    let iter = rows
+        .src
+        .chunks_exact(width)
+        .zip(rows.dst.chunks_exact_mut(width))
+        .zip(rows.mask.chunks_exact_mut(width))
+        .zip(rows.robot.chunks_exact_mut(width).zip(rows.hull.iter_mut()));
+    for (i, (((src, dst), m), (robot, hull))) in iter.enumerate() {
+        if hull.0 < hull.1 {
+            robot[hull.0 as usize..hull.1 as usize].fill(f32::INFINITY);
+        }
+        let (lo, hi) = cast_row(scene, v0 + i, robot);
+        *hull = (lo as u32, hi as u32);
+        count += label_outside(&src[..lo], &mut dst[..lo], &mut m[..lo]);
+        count += label(
+            &src[lo..hi],
+            &robot[lo..hi],
+            &mut dst[lo..hi],
+            &mut m[lo..hi],
+        );
+        count += label_outside(&src[hi..], &mut dst[hi..], &mut m[hi..]);
+    }
+    count
+}
+
+/// Ray-casts every primitive into image row `v` of the robot depth (all inf on entry),
+/// only within its window and per-row span; returns the columns `lo..hi` written (0..0 if
+/// none).
+fn cast_row(scene: &Scene<'_>, v: usize, robot: &mut [f32]) -> (usize, usize) {
+    let (mut lo, mut hi) = (usize::MAX, 0);
+    let yf = scene.ray_y[v];
+    for p in scene.prepared {
+        let win = &p.window;
+        if !(win.v_min as usize <= v && v <= win.v_max as usize) {
+            continue;
+        }
+        let cover = &scene.cover[p.cover.0..p.cover.1];
+        let Some((u0, u1)) = row_span(scene, cover, yf, win.u_min, win.u_max) else {
+            continue;
+        };
+        let ray = p.caster.row(yf);
+        for (cell, &xf) in robot[u0..=u1].iter_mut().zip(&scene.ray_x[u0..=u1]) {
+            if let Some(z) = ray.hit(xf) {
+                *cell = cell.min(z as f32);
+            }
+        }
+        (lo, hi) = (lo.min(u0), hi.max(u1 + 1));
+    }
+    if lo < hi {
+        (lo, hi)
+    } else {
+        (0, 0)
+    }
+}
+
+/// Columns (inclusive, within `u_min..=u_max`) of the row with ray factor `yf` whose rays
+/// can meet one of the bounding spheres `cover`.
+fn row_span(
+    scene: &Scene<'_>,
+    cover: &[([f64; 3], f64)],
+    yf: f64,
+    u_min: u32,
+    u_max: u32,
+) -> Option<(usize, usize)> {
+    let (mut x_lo, mut x_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (p, reach) in cover {
+        if let Some((a, b)) = sphere_row_x(*p, *reach, yf) {
+            x_lo = x_lo.min(a);
+            x_hi = x_hi.max(b);
+        }
+    }
+    // One pixel of slack on each side against rounding.
+    let u0 = (scene.fx * x_lo + scene.cx - 1.0)
+        .ceil()
+        .max(f64::from(u_min));
+    let u1 = (scene.fx * x_hi + scene.cx + 1.0)
+        .floor()
+        .min(f64::from(u_max));
+    (u0 <= u1).then_some((u0 as usize, u1 as usize))
+}
+
+/// Appends spheres (centre, radius; metres) whose union holds `prim`, padded by [`SPAN_PAD_M`]: the
 /// sphere itself, or a capsule's end spheres plus n spheres of radius √(r² + h²) centred
 /// every 2h = L/n along the axis (a point within r of an inner axis point q lies within
 /// √(r² + h²) of the centre nearest q; cap points are in the end spheres).
 fn bounding_spheres(prim: &Primitive, out: &mut Vec<([f64; 3], f64)>) {
-    out.clear();
     match prim {
         Primitive::Sphere(s) => out.push((s.center.coords.into(), s.radius_m + SPAN_PAD_M)),
         Primitive::Capsule(c) => {

@@ -317,3 +317,22 @@ proptest! {
         prop_assert!(same, "filtered frame differs");
     }
 }
+
+#[test]
+fn output_does_not_depend_on_the_thread_count() {
+    let cam = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
+    let frame = synthetic_frame(&cam);
+    let robot = synthetic_robot();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| run_filter(&cam, &frame, &robot, 0.04))
+    };
+    let (f1, m1, n1) = run(1);
+    let (f3, m3, n3) = run(3);
+    assert_eq!(n1, n3);
+    assert!(m1 == m3, "mask depends on the thread count");
+    assert!(f1 == f3, "filtered frame depends on the thread count");
+}
