@@ -199,13 +199,7 @@ impl DistanceKernel {
         self.block_min_m
             .par_chunks_mut(per_row)
             .zip(depth.par_chunks(w))
-            .for_each(|(mins, row)| {
-                for (m, block) in mins.iter_mut().zip(row.chunks(LANES)) {
-                    *m = block.iter().fold(FAR_M, |acc, &d| {
-                        fmin(acc, fmin(if d > 0.0 { d } else { FAR_M }, FAR_M))
-                    });
-                }
-            });
+            .for_each(|(mins, row)| block_mins(row, mins));
         // Parallel tasks: each sphere's rows split into `BANDS` bands, so a few spheres with
         // unequal windows still keep every core busy; the bands are merged in a fixed order,
         // so the result does not depend on the thread count.
@@ -323,6 +317,27 @@ fn scan_band(
         scan_row(&mut acc, row, xs, mins, yf, (base + u0) as u32, &consts);
     }
     acc
+}
+
+/// Nearest valid depth of each aligned block of `LANES` pixels of `row` (`FAR_M` if none).
+/// Whole blocks reduce as a tree (halves, quarters) so the compiler emits SIMD mins; the
+/// values are never NaN, so the order does not change the result.
+fn block_mins(row: &[f32], mins: &mut [f32]) {
+    const _: () = assert!(LANES == 8, "the tree below is written for 8 lanes");
+    let sanitize = |d: f32| fmin(if d > 0.0 { d } else { FAR_M }, FAR_M);
+    let mut blocks = row.chunks_exact(LANES);
+    for (m, block) in mins.iter_mut().zip(&mut blocks) {
+        let mut half = [0.0f32; LANES / 2];
+        for i in 0..LANES / 2 {
+            half[i] = fmin(sanitize(block[i]), sanitize(block[i + LANES / 2]));
+        }
+        let quarter = [fmin(half[0], half[2]), fmin(half[1], half[3])];
+        *m = fmin(quarter[0], quarter[1]);
+    }
+    let rest = blocks.remainder();
+    if let Some(m) = mins.get_mut(row.len() / LANES).filter(|_| !rest.is_empty()) {
+        *m = rest.iter().fold(FAR_M, |acc, &d| fmin(acc, sanitize(d)));
+    }
 }
 
 fn norm3(a: [f32; 3]) -> f32 {
