@@ -109,32 +109,34 @@ fn lab_frames_keep_their_pinned_bytes() {
         got.push([ideal, noisy, fnv1a(frame.depth_m())]);
     }
     println!("{got:#018x?}");
-    // Recorded at b65ebb0 (before the background cache and the noise lookup tables).
+    // Ideal-frame hashes recorded at b65ebb0 (before the background cache); the noisy ones
+    // re-recorded deliberately when the noise switched to the per-session normal pool
+    // (kinect.rs). The ideal hashes are unchanged.
     let want: [[u64; 3]; 5] = [
         [
             0xf152_9999_7a94_a3dc,
-            0x48bc_9ee6_ca36_ed7c,
-            0x3df0_2b47_fc9e_bb96,
+            0x76a9_6d54_7a07_8f5b,
+            0x7cc9_9a21_c54b_0a66,
         ],
         [
             0x33ac_3078_42f7_7815,
-            0xb839_d592_f48b_ce33,
-            0xd878_6c02_bd0b_89fb,
+            0x64c4_0ee8_adf2_3340,
+            0xba65_a537_4025_481c,
         ],
         [
             0xda49_d76d_8702_a017,
-            0x8740_8d39_da7f_fdc2,
-            0xf31d_5c65_2c04_9f68,
+            0x9c6a_a898_4dfa_9c4e,
+            0x45f8_f8cf_cc7e_ac9e,
         ],
         [
             0xf152_9999_7a94_a3dc,
-            0x0430_8d43_b097_a182,
-            0x069a_0e20_5a51_cb1d,
+            0x7ed8_c83b_88d1_3b9b,
+            0x55ab_7dca_3888_577c,
         ],
         [
             0x0c33_52fe_2b12_79d1,
-            0xbfad_c7ca_8691_646f,
-            0x5a16_a90a_1214_7166,
+            0x514f_07a6_df53_1afb,
+            0x889c_f8b9_e989_5375,
         ],
     ];
     assert_eq!(got, want);
