@@ -388,7 +388,7 @@ impl ControlThread {
             *next_frame_ns += frame_period_ns;
             if let Ok(mut snap) = self.snap_pool_rx.try_recv() {
                 snap.t_ns = t;
-                snap.world.clone_from(self.plant.world());
+                snap.world.copy_obstacles_from(self.plant.world());
                 snap.robot_in_world.clear();
                 snap.robot_in_world
                     .extend_from_slice(self.plant.robot_in_world());

@@ -200,6 +200,18 @@ impl World {
         }
     }
 
+    /// Makes this world render like `other` at its current time: copies the dynamic
+    /// obstacles (human and ball primitives) and the time, not the scripts' internal state
+    /// (so the copy renders, and gives ground truth, like `other`, but does not step like it).
+    /// Both worlds must come from the same config (the static scene is not copied). No
+    /// allocation: the obstacle buffer is sized in `new` for the human and the ball.
+    pub fn copy_obstacles_from(&mut self, other: &World) {
+        self.dynamic.clear();
+        self.dynamic.extend_from_slice(&other.dynamic);
+        self.human_count = other.human_count;
+        self.time_ns = other.time_ns;
+    }
+
     /// Current scene time, nanoseconds.
     pub fn time_ns(&self) -> u64 {
         self.time_ns
