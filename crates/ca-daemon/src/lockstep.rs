@@ -70,9 +70,8 @@ pub fn run(
                         rec,
                         &intrinsics,
                         sensor.last_mm(),
-                        perception.mask(),
+                        &perception,
                         &result,
-                        perception.spheres_in_world(),
                     );
                 }
                 pending.push_back(result);

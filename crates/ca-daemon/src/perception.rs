@@ -200,6 +200,15 @@ impl Perception {
             .map(|(i, c)| (*c, self.points.radius_m(i)))
     }
 
+    /// Link frames of the arm at the last processed frame's capture time: (name, world_from_link).
+    pub fn links_in_world(&self) -> impl Iterator<Item = (&str, &Isometry3<f64>)> + '_ {
+        self.chain
+            .link_names()
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (n.as_str(), self.poses.world_from_link(i)))
+    }
+
     /// Processes one frame captured at `stamp_ns` with the arm at `q_at_capture_rad`.
     pub fn process(
         &mut self,

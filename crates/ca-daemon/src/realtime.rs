@@ -289,14 +289,7 @@ fn perception_loop(
         let _ = results.try_send(result);
         count += 1;
         if let Some(rec) = &recorder {
-            crate::records::send_frame(
-                rec,
-                &k,
-                &msg.mm,
-                perception.mask(),
-                &result,
-                perception.spheres_in_world(),
-            );
+            crate::records::send_frame(rec, &k, &msg.mm, &perception, &result);
         }
         let _ = frame_pool.try_send(msg);
     }

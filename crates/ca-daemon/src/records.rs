@@ -12,7 +12,7 @@ use ca_record::{
 use ca_sim::GroundTruthSample;
 use nalgebra::{Isometry3, Point3};
 
-use crate::perception::PerceptionResult;
+use crate::perception::{Perception, PerceptionResult};
 
 /// Where producers put records: the recorder's sender, blocking in lockstep (nothing may be
 /// dropped there, or two runs would not record the same bytes) and never blocking in
@@ -83,15 +83,16 @@ pub fn camera_info(stamp_ns: u64, k: &ca_depth::CameraIntrinsics) -> Record {
 }
 
 /// The frame-rate records of one processed frame: depth image, camera info, self-filter mask,
-/// distances and markers (control spheres coloured by distance, repulsive arrows).
+/// distances, markers (control spheres coloured by distance, repulsive arrows) and `/tf`
+/// (every link of the arm at the capture time, as a child of `world`).
 pub fn send_frame(
     rec: &Sink,
     intrinsics: &ca_depth::CameraIntrinsics,
     mm: &[u16],
-    mask: &[u8],
+    perception: &Perception,
     result: &PerceptionResult,
-    spheres_in_world: impl Iterator<Item = (Point3<f64>, f64)>,
 ) {
+    let mask = perception.mask();
     let (width, height, stamp_ns) = (intrinsics.width, intrinsics.height, result.stamp_ns);
     rec.send(Record::DepthImage(DepthImageRecord {
         stamp_ns,
@@ -108,7 +109,26 @@ pub fn send_frame(
         data: mask.iter().map(|m| u8::from(*m == 1)).collect(),
     }));
     rec.send(Record::Distances(distances(result)));
-    rec.send(Record::Markers(markers(result, spheres_in_world)));
+    rec.send(Record::Markers(markers(
+        result,
+        perception.spheres_in_world(),
+    )));
+    rec.send(Record::Tf(TfRecord {
+        stamp_ns,
+        is_static: false,
+        transforms: perception
+            .links_in_world()
+            .map(|(name, pose)| {
+                let (t, q) = (pose.translation.vector, pose.rotation);
+                TransformRecord {
+                    parent_frame: Cow::Borrowed("world"),
+                    child_frame: Cow::Owned(name.to_string()),
+                    translation_m: [t.x, t.y, t.z],
+                    rotation_xyzw: [q.i, q.j, q.k, q.w],
+                }
+            })
+            .collect(),
+    }));
 }
 
 /// The `/ca/distances` record of a result.

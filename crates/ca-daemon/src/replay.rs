@@ -299,9 +299,8 @@ impl Replay {
                     rec,
                     setup.camera.intrinsics(),
                     &mm,
-                    perception.mask(),
+                    &perception,
                     &result,
-                    perception.spheres_in_world(),
                 );
             }
             if self.check {
