@@ -49,4 +49,5 @@ pub use kernel::{
 pub use moving::{
     rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_SIN,
 };
+pub use ray_cast::{RayCaster, RowCaster};
 pub use self_filter::SelfFilter;

@@ -1,5 +1,6 @@
-//! A primitive prepared for casting many rays of one image row (the self-filter's inner
-//! loop): [`Primitive::ray_hit_depth`] with its per-primitive and per-row work hoisted.
+//! A primitive prepared for casting many camera rays, row by row (the self-filter's and the
+//! simulator renderer's inner loops): [`Primitive::ray_hit_depth`] with its per-primitive and
+//! per-row work hoisted.
 //!
 //! Every per-pixel value is computed with the same `f64` operations in the same order as
 //! `Primitive::ray_hit_depth` (nalgebra's 3-vector dot product is (a₀b₀ + a₁b₁) + a₂b₂, its
@@ -10,7 +11,7 @@ use crate::geometry::Primitive;
 
 /// A sphere for [`RayCaster`]: centre (camera frame, metres) and ‖c‖² − r², m².
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Ball {
+struct Ball {
     c: [f64; 3],
     cc: f64,
 }
@@ -44,7 +45,7 @@ impl Ball {
 
 /// A capsule's cylindrical side for [`RayCaster`] (see `geometry::ray_cylinder_body`).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Body {
+struct Body {
     /// Unit axis w, origin minus a (m = −a), m's part orthogonal to w, metres.
     w: [f64; 3],
     m: [f64; 3],
@@ -104,16 +105,39 @@ impl Body {
     }
 }
 
-/// A primitive prepared for ray casting.
+/// The prepared solid of a [`RayCaster`].
 #[derive(Debug, Clone, Copy)]
-pub(crate) enum RayCaster {
+enum Shape {
     Sphere(Ball),
     Capsule(Ball, Ball, Option<Body>),
 }
 
-/// A [`RayCaster`] fixed to one image row: ray factor y and its row constants.
+/// A [`Primitive`] (camera frame, metres) prepared for casting many rays through the camera
+/// centre: [`row`](Self::row) fixes an image row, [`RowCaster::hit`] casts one ray of it.
+///
+/// The depths are bit for bit those of [`Primitive::ray_hit_depth`] (same `f64` operations in
+/// the same order, with the per-primitive and per-row terms computed once). Building one does
+/// not allocate; it is `Copy`, so it can live in scratch arrays sized once.
+///
+/// ```
+/// use ca_depth::{Primitive, RayCaster, Sphere};
+/// use nalgebra::Point3;
+///
+/// let ball = Primitive::Sphere(Sphere { center: Point3::new(0.0, 0.0, 2.0), radius_m: 0.5 });
+/// let caster = RayCaster::new(&ball);
+/// let row = caster.row(0.0); // the row through the principal point
+/// assert_eq!(row.hit(0.0), Some(1.5)); // the sphere's front, 1.5 m from the camera
+/// assert_eq!(row.hit(0.1), ball.ray_hit_depth(0.1, 0.0));
+/// assert_eq!(row.hit(1.0), None);
+/// ```
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct RowCaster<'a> {
+pub struct RayCaster {
+    shape: Shape,
+}
+
+/// A [`RayCaster`] fixed to one image row: its ray factor y and the row's constants.
+#[derive(Debug, Clone, Copy)]
+pub struct RowCaster<'a> {
     caster: &'a RayCaster,
     y: f64,
     yy: f64,
@@ -123,27 +147,29 @@ pub(crate) struct RowCaster<'a> {
 }
 
 impl RayCaster {
-    pub(crate) fn new(prim: &Primitive) -> RayCaster {
-        match prim {
-            Primitive::Sphere(s) => {
-                RayCaster::Sphere(Ball::new(s.center.coords.into(), s.radius_m))
-            }
+    /// Prepares `prim`, given in the camera optical frame (metres; SPEC §2).
+    pub fn new(prim: &Primitive) -> RayCaster {
+        let shape = match prim {
+            Primitive::Sphere(s) => Shape::Sphere(Ball::new(s.center.coords.into(), s.radius_m)),
             Primitive::Capsule(c) => {
                 let (a, b) = (c.a.coords.into(), c.b.coords.into());
-                RayCaster::Capsule(
+                Shape::Capsule(
                     Ball::new(a, c.radius_m),
                     Ball::new(b, c.radius_m),
                     Body::new(a, b, c.radius_m),
                 )
             }
-        }
+        };
+        RayCaster { shape }
     }
 
-    /// The caster for the row with ray factor `y` = (v − cy)/fy.
-    pub(crate) fn row(&self, y: f64) -> RowCaster<'_> {
-        let (yc0, yc1, yw) = match self {
-            RayCaster::Sphere(s) => (y * s.c[1], 0.0, 0.0),
-            RayCaster::Capsule(a, b, body) => {
+    /// The caster for the image row whose rays have y factor `yf` = (v − cy)/fy
+    /// (dimensionless: rays are t·(xf, yf, 1) in the camera frame).
+    pub fn row(&self, yf: f64) -> RowCaster<'_> {
+        let y = yf;
+        let (yc0, yc1, yw) = match &self.shape {
+            Shape::Sphere(s) => (y * s.c[1], 0.0, 0.0),
+            Shape::Capsule(a, b, body) => {
                 (y * a.c[1], y * b.c[1], body.map_or(0.0, |w| y * w.w[1]))
             }
         };
@@ -159,13 +185,17 @@ impl RayCaster {
 }
 
 impl RowCaster<'_> {
-    /// Bit for bit `Primitive::ray_hit_depth(x, y)`: planar depth, metres, of the first hit.
+    /// Bit for bit `Primitive::ray_hit_depth(xf, yf)` for this row's `yf`: the planar depth
+    /// z, metres (camera frame), of the first hit with t > 0 of the ray t·(xf, yf, 1), where
+    /// `xf` = (u − cx)/fx; `None` if it misses or the primitive lies behind the camera (the
+    /// exit point if the camera is inside).
     #[inline]
-    pub(crate) fn hit(&self, x: f64) -> Option<f64> {
+    pub fn hit(&self, xf: f64) -> Option<f64> {
+        let x = xf;
         let dd = (x * x + self.yy) + 1.0;
-        match self.caster {
-            RayCaster::Sphere(s) => s.hit(x, dd, self.yc0),
-            RayCaster::Capsule(a, b, body) => {
+        match &self.caster.shape {
+            Shape::Sphere(s) => s.hit(x, dd, self.yc0),
+            Shape::Capsule(a, b, body) => {
                 let mut best = f64::INFINITY;
                 let hits = [
                     a.hit(x, dd, self.yc0),

@@ -10,9 +10,11 @@
 //! rasterises only the dynamic obstacles and the robot. A pixel's value is still the minimum
 //! over all solids, so the output is bit-identical to rendering everything every frame.
 //! Within its bounding box, a sphere or capsule is ray-tested only over its silhouette span
-//! in each row (`silhouette.rs`; conservative, so misses it skips are certain misses).
+//! in each row (`silhouette.rs`; conservative, so misses it skips are certain misses), with a
+//! [`ca_depth::RayCaster`] built once per frame and fixed once per row (bit-identical to
+//! `Primitive::ray_hit_depth`, its per-primitive and per-row terms hoisted).
 
-use ca_depth::{Camera, DepthFrame, PixelWindow, Primitive};
+use ca_depth::{Camera, DepthFrame, PixelWindow, Primitive, RayCaster};
 use nalgebra::{Isometry3, Vector3};
 use rayon::prelude::*;
 
@@ -25,6 +27,10 @@ use crate::world::World;
 /// Solids reaching closer than this to the camera plane get the whole image as window, m.
 const NEAR_M: f64 = 0.01;
 
+/// Windows narrower than this many pixels are ray-tested whole: computing a silhouette span
+/// costs about as much as ray-testing this many columns that miss.
+const SPAN_MIN_WIDTH_PX: usize = 32;
+
 /// Robot primitives the scratch space is sized for (more only cost one reallocation).
 const ROBOT_PRIMITIVES_RESERVED: usize = 64;
 
@@ -34,6 +40,8 @@ struct Item {
     window: PixelWindow,
     /// No point of the solid is nearer than this planar depth, m (0 for half-spaces).
     z_min: f64,
+    /// A sphere or capsule prepared for its rows' ray tests (`None` for other solids).
+    caster: Option<RayCaster>,
 }
 
 /// A lower bound of the planar depth of a camera-frame solid, m.
@@ -168,9 +176,8 @@ impl DepthRenderer {
                 row.copy_from_slice(background);
                 rasterise_row(items, row, ray_x, ray_y[v], v as u32, fx_cx);
                 for d in row.iter_mut() {
-                    if !d.is_finite() {
-                        *d = 0.0;
-                    }
+                    // A select, not a branch, so the loop vectorises.
+                    *d = if d.is_finite() { *d } else { 0.0 };
                 }
             });
         Ok(())
@@ -184,10 +191,15 @@ fn push_visible(items: &mut Vec<Item>, cam: &Camera, shapes: impl Iterator<Item 
     for shape in shapes {
         if let Some(window) = shape.image_window(cam, NEAR_M) {
             let z_min = nearest_depth_m(&shape);
+            let caster = match &shape {
+                SceneShape::Primitive(p) => Some(RayCaster::new(p)),
+                _ => None,
+            };
             items.push(Item {
                 shape,
                 window,
                 z_min,
+                caster,
             });
         }
     }
@@ -214,7 +226,7 @@ fn rasterise_row(
             continue;
         }
         let (mut u0, mut u1) = (w.u_min as usize, w.u_max as usize);
-        if let SceneShape::Primitive(p) = &item.shape {
+        if let (SceneShape::Primitive(p), true) = (&item.shape, u1 - u0 >= SPAN_MIN_WIDTH_PX) {
             match row_span(p, yf, fx_cx.0, fx_cx.1) {
                 RowSpan::Empty => continue,
                 RowSpan::Unbounded => {}
@@ -248,7 +260,14 @@ fn rasterise_item(item: &Item, cells: &mut [f32], xs: &[f64], yf: f64) {
                 b.slab_hit(&origin, &(dir_row + dir_x * xf))
             })
         }
-        SceneShape::Primitive(p) => raster(cells, xs, z_min, |xf| p.ray_hit_depth(xf, yf)),
+        SceneShape::Primitive(p) => match &item.caster {
+            Some(caster) => {
+                // Bit-identical to `p.ray_hit_depth(xf, yf)`, row terms computed once.
+                let row = caster.row(yf);
+                raster(cells, xs, z_min, |xf| row.hit(xf))
+            }
+            None => raster(cells, xs, z_min, |xf| p.ray_hit_depth(xf, yf)),
+        },
     }
 }
 

@@ -54,7 +54,10 @@ pub(crate) enum RowSpan {
 pub(crate) fn row_span(p: &Primitive, yf: f64, fx: f64, cx: f64) -> RowSpan {
     let (a, b, r) = segment_of(p);
     let q = (1.0 + yf * yf).sqrt();
-    let dist = |p: &Point3<f64>| (p.y - yf * p.z) / q;
+    // Reciprocals instead of divisions: their rounding (~1e-16 relative) is far inside the
+    // slack and the pixel margin.
+    let inv_q = 1.0 / q;
+    let dist = |p: &Point3<f64>| (p.y - yf * p.z) * inv_q;
     let (da, db) = (dist(&a), dist(&b));
     let reach = r + SLACK_M;
     let d_min = if da * db <= 0.0 {
@@ -78,35 +81,57 @@ pub(crate) fn row_span(p: &Primitive, yf: f64, fx: f64, cx: f64) -> RowSpan {
     } else {
         1
     };
+    let sphere = a == b;
+    let inv_slope = 1.0 / slope;
     let cut = |i: usize| {
-        if pieces == 1 {
+        if sphere {
+            0.0
+        } else if pieces == 1 {
             i as f64
         } else {
-            ((reach * COS_CUTS[i] - da) / slope).clamp(0.0, 1.0)
+            ((reach * COS_CUTS[i] - da) * inv_slope).clamp(0.0, 1.0)
         }
     };
+    // Each piece's end discs bound its slice; neighbouring pieces share an end, which is
+    // tested once with the larger of their radii (a superset of both discs), and a
+    // zero-length piece (cuts clamped together) only raises its end's radius.
     let (mut k_lo, mut k_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut tangents = |t: f64, rho: f64| {
+        let c = a + (b - a) * t;
+        let (s0, w0) = (c.x, (yf * c.y + c.z) * inv_q);
+        // Both tangents exist and lie in front of the camera only if the disc does.
+        if !(w0 > rho * (1.0 + 1e-6) + 1e-6) {
+            return false;
+        }
+        let denom = w0 * w0 - rho * rho;
+        let root = rho * (s0 * s0 + denom).sqrt();
+        let inv_denom = 1.0 / denom;
+        k_lo = k_lo.min((s0 * w0 - root) * inv_denom);
+        k_hi = k_hi.max((s0 * w0 + root) * inv_denom);
+        true
+    };
+    let (mut t_end, mut rho_end) = (cut(0), 0.0_f64);
+    let mut dt_a = da + t_end * slope;
     for i in 0..pieces {
-        let (ta, tb) = (cut(i), cut(i + 1));
-        let (dt_a, dt_b) = (da + ta * slope, da + tb * slope);
+        let tb = cut(i + 1);
+        let dt_b = da + tb * slope;
         let d_near = if dt_a * dt_b <= 0.0 {
             0.0
         } else {
             dt_a.abs().min(dt_b.abs())
         };
         let rho = (r * r - d_near * d_near).max(0.0).sqrt() + SLACK_M;
-        for t in [ta, tb] {
-            let c = a + (b - a) * t;
-            let (s0, w0) = (c.x, (yf * c.y + c.z) / q);
-            // Both tangents exist and lie in front of the camera only if the disc does.
-            if !(w0 > rho * (1.0 + 1e-6) + 1e-6) {
+        rho_end = rho_end.max(rho);
+        if tb != t_end {
+            if !tangents(t_end, rho_end) {
                 return RowSpan::Unbounded;
             }
-            let denom = w0 * w0 - rho * rho;
-            let root = rho * (s0 * s0 + denom).sqrt();
-            k_lo = k_lo.min((s0 * w0 - root) / denom);
-            k_hi = k_hi.max((s0 * w0 + root) / denom);
+            (t_end, rho_end) = (tb, rho);
         }
+        dt_a = dt_b;
+    }
+    if !tangents(t_end, rho_end) {
+        return RowSpan::Unbounded;
     }
     RowSpan::Columns {
         lo: fx * q * k_lo + cx - MARGIN_PX,
