@@ -1,0 +1,93 @@
+//! The per-frame calls allocate nothing once built: a counting global allocator over all
+//! threads (the kernel runs on rayon's pool) proves it. One test per file, so no other test
+//! allocates while it counts.
+#![allow(unsafe_code, clippy::unwrap_used, clippy::expect_used)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use ca_depth::{
+    Camera, CameraIntrinsics, Capsule, ControlSphere, DepthFrame, DistanceKernel, PointDistance,
+    Primitive, RepulsionParams, SelfFilter,
+};
+use nalgebra::Point3;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+struct CountingAllocator;
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+#[test]
+fn kernel_and_self_filter_do_not_allocate_per_frame() {
+    let camera = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
+    let mut frame = DepthFrame::new(640, 480);
+    for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
+        // A slanted wall with a bump: every sphere has pixels in range.
+        let (u, v) = ((i % 640) as f32, (i / 640) as f32);
+        *d = 1.6 + 0.001 * u + 0.0005 * v
+            - if (300.0..360.0).contains(&u) {
+                0.3
+            } else {
+                0.0
+            };
+    }
+    let spheres: Vec<ControlSphere> = (0..10)
+        .map(|k| ControlSphere {
+            center_in_camera_m: [-0.3 + 0.06 * k as f32, -0.1, 1.5],
+            radius_m: 0.08,
+        })
+        .collect();
+    let robot = vec![
+        Primitive::Capsule(Capsule {
+            a: Point3::new(-0.3, -0.1, 1.5),
+            b: Point3::new(0.3, -0.1, 1.5),
+            radius_m: 0.07,
+        });
+        8
+    ];
+    let mut kernel = DistanceKernel::new(&camera, RepulsionParams::default(), 16).unwrap();
+    let mut filter = SelfFilter::new(&camera, 0.04).unwrap();
+    let mut out = vec![PointDistance::default(); spheres.len()];
+    let mut filtered = DepthFrame::new(640, 480);
+    let mut mask = vec![0u8; 640 * 480];
+    // Warm-up: the first calls may size scratch memory and start rayon's pool.
+    for _ in 0..3 {
+        filter
+            .apply(&frame, &robot, &mut filtered, &mut mask)
+            .unwrap();
+        kernel.compute(&filtered, &spheres, &mut out).unwrap();
+    }
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for _ in 0..20 {
+        filter
+            .apply(&frame, &robot, &mut filtered, &mut mask)
+            .unwrap();
+        kernel.compute(&filtered, &spheres, &mut out).unwrap();
+    }
+    let during = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    assert!(
+        out.iter().any(|p| p.min_distance_m.is_some()),
+        "nothing in range"
+    );
+    assert_eq!(during, 0, "{during} allocations in 20 frames");
+}
