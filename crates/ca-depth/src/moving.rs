@@ -115,9 +115,12 @@ pub const HEAD_ON_SIN: f64 = 0.35;
 /// r̂ is turned in the plane of r̂ and ô towards n̂ = normalise(r̂ − (r̂·ô)ô) by the fraction
 /// s = min(‖v_O‖ / robot_max_speed_m_s, 1) of the angle between r̂ and n̂; at s = 1 the
 /// result is orthogonal to v_O. Head-on (‖r̂ − (r̂·ô)ô‖ < [`HEAD_ON_SIN`]), n̂ is, in order
-/// of preference: the part
-/// of `robot_point_velocity` orthogonal to ô, world up (+z) made orthogonal to ô, world +x
-/// or +y made orthogonal to ô. The magnitude is unchanged. A receding or zero or
+/// of preference: world up (+z) made orthogonal to ô (away from the table and the floor),
+/// the part of `robot_point_velocity` orthogonal to ô (when ô is near vertical), world +x or
+/// +y made orthogonal to ô. World up comes first because a point fleeing along ô has an
+/// orthogonal velocity part made of noise: preferring it sent the sweep scenario's tool in
+/// random sideways directions (rotation helped at no ball speed; with up first it turns a
+/// 1.5–1.7 m/s collision into a 4–5 cm miss). The magnitude is unchanged. A receding or zero or
 /// non-finite obstacle velocity, or a zero repulsive vector, returns `repulsive` unchanged.
 /// Units: repulsive and robot velocities m/s, world frame; obstacle velocity m/s, world.
 pub fn rotate_repulsive(
@@ -162,8 +165,8 @@ pub fn rotate_repulsive(
 /// A unit vector orthogonal to `o_hat`, chosen deterministically (see [`rotate_repulsive`]).
 fn head_on_normal(o_hat: &Vector3<f64>, robot_point_velocity: &Vector3<f64>) -> Vector3<f64> {
     let candidates = [
-        *robot_point_velocity,
         Vector3::z(),
+        *robot_point_velocity,
         Vector3::x(),
         Vector3::y(),
     ];

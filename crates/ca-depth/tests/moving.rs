@@ -59,12 +59,22 @@ proptest! {
 fn head_on_is_deterministic_and_orthogonal() {
     let r = Vector3::new(0.3, 0.0, 0.0);
     let o = Vector3::new(1.0, 0.0, 0.0); // obstacle moving along r̂: straight at the robot
-                                         // With a robot velocity, its orthogonal part is chosen.
+                                         // World up first, whatever the robot's own velocity.
     let with_v = rotate_repulsive(&r, &o, 0.5, &Vector3::new(0.2, 0.1, 0.0));
-    assert!((with_v - Vector3::new(0.0, 0.3, 0.0)).norm() < 1e-12);
-    // Without, world up.
+    assert!((with_v - Vector3::new(0.0, 0.0, 0.3)).norm() < 1e-12);
     let a = rotate_repulsive(&r, &o, 0.5, &Vector3::zeros());
     assert!((a - Vector3::new(0.0, 0.0, 0.3)).norm() < 1e-12);
+    // Obstacle falling onto the robot: up is useless, the robot's own sideways velocity wins.
+    let falling = rotate_repulsive(
+        &Vector3::new(0.0, 0.0, 0.2),
+        &Vector3::new(0.0, 0.0, 2.0),
+        1.0,
+        &Vector3::new(0.0, 0.3, 0.1),
+    );
+    assert!(
+        (falling - Vector3::new(0.0, 0.2, 0.0)).norm() < 1e-12,
+        "{falling}"
+    );
     // Obstacle moving straight down onto the robot (r̂ = up): up is useless, x is chosen.
     let up = rotate_repulsive(
         &Vector3::new(0.0, 0.0, 0.2),
@@ -178,13 +188,14 @@ fn estimator_resets_on_gaps_jumps_and_missing_points() {
 
 #[test]
 fn nearly_head_on_uses_the_deterministic_normal() {
-    // 10° off head-on: the noisy residual is not trusted; the point's own velocity decides.
+    // 10° off head-on: the noisy residual is not trusted; world up decides, also against a
+    // sideways own velocity.
     let a = 10f64.to_radians();
     let r = Vector3::new(a.cos(), a.sin(), 0.0) * 0.4;
     let o = Vector3::new(1.5, 0.0, 0.0);
-    let out = rotate_repulsive(&r, &o, 1.0, &Vector3::new(0.0, 0.0, 0.2));
+    let out = rotate_repulsive(&r, &o, 1.0, &Vector3::new(0.0, 0.3, 0.0));
     assert!((out - Vector3::new(0.0, 0.0, 0.4)).norm() < 1e-12, "{out}");
-    // Without an own velocity: world up made orthogonal to the obstacle's velocity.
+    // Without an own velocity: the same.
     let up = rotate_repulsive(&r, &o, 1.0, &Vector3::zeros());
     assert!((up - Vector3::new(0.0, 0.0, 0.4)).norm() < 1e-12, "{up}");
 }
