@@ -299,7 +299,7 @@ impl Replay {
                     rec,
                     setup.camera.intrinsics(),
                     &mm,
-                    &perception,
+                    perception,
                     &result,
                 );
             }
