@@ -45,6 +45,7 @@ pub struct ControlCore {
     recorder: Option<Sink>,
     record_every: u64,
     events: crossbeam_channel::Sender<FaultEvent>,
+    first_cycle_ns: Option<u64>,
 }
 
 /// A fault edge for the log, sent through a bounded channel so the control thread never
@@ -102,6 +103,7 @@ impl ControlCore {
             recorder,
             record_every: u64::from(config.record.every_n_cycles),
             events,
+            first_cycle_ns: None,
         }
     }
 
@@ -163,7 +165,15 @@ impl ControlCore {
 
     /// One control cycle at `now_ns` with the measured joints; returns the command.
     pub fn cycle(&mut self, now_ns: u64, q_measured_rad: &[f64; 7]) -> (&ControlOutput, Status) {
-        let age_ns = now_ns.saturating_sub(self.latest.stamp_ns);
+        // Before the first result, staleness counts from the first cycle (recordings of
+        // other systems start at their own epoch, not at 0).
+        let first = *self.first_cycle_ns.get_or_insert(now_ns);
+        let since = if self.stats.results > 0 {
+            self.latest.stamp_ns
+        } else {
+            first
+        };
+        let age_ns = now_ns.saturating_sub(since);
         self.set_fault(
             FaultKind::StaleSensor,
             age_ns > self.stale_ns,

@@ -254,7 +254,8 @@ impl Replay {
         };
         let period = self.setup.as_ref().map_or(1_000_000, |s| s.period_ns);
         let mut t = *self.next_cycle_ns.get_or_insert(newest);
-        while t <= newest {
+        // Up to the first cycle at or after the newest frame, which perceives it.
+        while t < newest + period {
             let q = match &self.plant {
                 Some(p) => p.measured_rad(),
                 None => self.history.at(t).unwrap_or(self.config.robot.start_q_rad),
@@ -329,6 +330,9 @@ impl Replay {
         let cmd = out.command;
         if let Some(plant) = self.plant.as_mut() {
             let _ = plant.command(&cmd.position_rad, setup.period_ns);
+        }
+        if self.report.end_ns == 0 {
+            self.report.start_ns = t;
         }
         self.report.end_ns = t + setup.period_ns;
         if let (true, Some(rec)) = (self.check, command) {

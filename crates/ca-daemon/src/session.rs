@@ -157,6 +157,9 @@ pub struct DriverReport {
     pub perception_time: Histogram,
     /// Ground truth.
     pub truth: TruthStats,
+    /// Session time of the first cycle, ns (0 for our sessions; a replayed third-party bag
+    /// starts at its own epoch).
+    pub start_ns: u64,
     /// Session time reached, ns.
     pub end_ns: u64,
 }
@@ -247,7 +250,7 @@ pub fn summarise(
     recording: Option<&Path>,
 ) -> Summary {
     let stats = &outcome.stats;
-    let duration_s = report.end_ns as f64 * 1e-9;
+    let duration_s = report.end_ns.saturating_sub(report.start_ns) as f64 * 1e-9;
     Summary {
         duration_s,
         frames: report.frames,

@@ -379,3 +379,23 @@ fn committed_fixture_session_replays_exactly() {
 fn summary_of(path: &Path) -> serde_json::Value {
     summary(path)
 }
+
+/// A bag written by a third-party tool (rosbags: 16UC1 depth with padded rows, camera info,
+/// joint states, its own epoch) replays: every frame perceived, no spurious stale fault.
+#[test]
+fn third_party_bag_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = dir.path().join("s.json");
+    let out = daemon(&[
+        "replay",
+        "fixtures/bags/rosbags_depth",
+        "--summary-json",
+        summary.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = summary_of(&summary);
+    assert_eq!(s["frames"], 3, "{s}");
+    assert_eq!(s["faults"]["total"], 0, "{s}");
+    assert!(s["duration_s"].as_f64().unwrap() < 1.0, "{s}");
+    assert!(s["min_control_point_distance_m"].is_number(), "{s}");
+}
