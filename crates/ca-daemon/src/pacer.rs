@@ -10,8 +10,7 @@ const SPIN: Duration = Duration::from_micros(150);
 #[derive(Debug)]
 pub struct Pacer {
     period: Duration,
-    start: Instant,
-    cycle: u64,
+    deadline: Instant,
 }
 
 impl Pacer {
@@ -19,27 +18,26 @@ impl Pacer {
     pub fn new(period_ns: u64) -> Self {
         Self {
             period: Duration::from_nanos(period_ns),
-            start: Instant::now(),
-            cycle: 0,
+            deadline: Instant::now(),
         }
     }
 
     /// Waits for the start of the next cycle; returns how late it started, ns. A cycle that
-    /// is more than a whole period late does not try to catch up: the schedule slips.
+    /// is more than a whole period late does not try to catch up: the schedule slips (one
+    /// miss for a long stall, not a burst of zero-wait cycles). No arithmetic here can
+    /// overflow or panic, however long the session runs.
     pub fn wait_next(&mut self) -> u64 {
-        self.cycle += 1;
-        let deadline = self.start + self.period.saturating_mul(self.cycle as u32);
+        self.deadline += self.period;
         loop {
             let now = Instant::now();
-            if now >= deadline {
-                let late = now - deadline;
+            if now >= self.deadline {
+                let late = now - self.deadline;
                 if late > self.period {
-                    // Re-anchor so a long stall gives one miss, not a burst of zero-wait cycles.
-                    self.start = now - self.period.saturating_mul(self.cycle as u32);
+                    self.deadline = now;
                 }
-                return late.as_nanos() as u64;
+                return u64::try_from(late.as_nanos()).unwrap_or(u64::MAX);
             }
-            let left = deadline - now;
+            let left = self.deadline - now;
             if left > SPIN {
                 std::thread::sleep(left - SPIN);
             } else {
