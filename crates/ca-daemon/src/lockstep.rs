@@ -85,19 +85,14 @@ pub fn run(
                 core.apply_result(&r, t);
             }
         }
-        let (out, _status) = core.cycle(t, &q);
-        let (command, tool) = (out.command.position_rad, out.tool_in_world);
-        let verdict = plant.command(&command, setup.period_ns);
-        core.backend_fault(verdict.is_err(), t);
-        plant.advance(t + setup.period_ns, &tool);
-        let truth = plant.ground_truth();
-        report.truth.add(&truth);
-        if let Some(rec) = &recorder {
-            if k % record_every == 0 {
-                rec.send(crate::records::ground_truth(t, &truth));
-            }
-        }
-        report.end_ns = t + setup.period_ns;
+        plant.cycle(
+            &mut core,
+            &q,
+            (k, t, setup.period_ns),
+            record_every,
+            &mut report,
+            recorder.as_ref(),
+        );
         for e in events.try_iter() {
             e.log();
         }

@@ -9,6 +9,9 @@ use ca_sim::{ground_truth, GroundTruthSample, LwrLimits, SimFault, SimLwr, World
 use nalgebra::{Isometry3, Point3};
 
 use crate::config::Config;
+use crate::core::ControlCore;
+use crate::records::Sink;
+use crate::session::DriverReport;
 
 /// The simulated LWR at rest at `robot.start_q_rad`, with the URDF's limits.
 pub fn backend(config: &Config, chain: &Chain) -> Result<SimLwr> {
@@ -91,6 +94,35 @@ impl Plant {
     /// Exact robot–obstacle distances now.
     pub fn ground_truth(&self) -> GroundTruthSample {
         ground_truth(&self.robot_in_world, self.mounted_primitives, &self.world)
+    }
+
+    /// The plant side of control cycle `k` at `t_ns`, shared by the lockstep and realtime
+    /// drivers: run the core's cycle on the measured joints `q`, send its command to the arm
+    /// (a rejection is a backend fault), advance the scene one period, record and count the
+    /// ground truth (every `record_every` cycles).
+    #[allow(clippy::too_many_arguments)] // the cycle's clock, its stages and its sinks
+    pub fn cycle(
+        &mut self,
+        core: &mut ControlCore,
+        q: &[f64; 7],
+        (k, t_ns, period_ns): (u64, u64, u64),
+        record_every: u64,
+        report: &mut DriverReport,
+        recorder: Option<&Sink>,
+    ) {
+        let (out, _status) = core.cycle(t_ns, q);
+        let (command, tool) = (out.command.position_rad, out.tool_in_world);
+        let verdict = self.command(&command, period_ns);
+        core.backend_fault(verdict.is_err(), t_ns);
+        self.advance(t_ns + period_ns, &tool);
+        let truth = self.ground_truth();
+        report.truth.add(&truth);
+        if let Some(rec) = recorder {
+            if k % record_every == 0 {
+                rec.send(crate::records::ground_truth(t_ns, &truth));
+            }
+        }
+        report.end_ns = t_ns + period_ns;
     }
 
     fn update_robot_geometry(&mut self) {

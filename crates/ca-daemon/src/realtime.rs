@@ -393,19 +393,14 @@ impl ControlThread {
         while let Ok(r) = self.result_rx.try_recv() {
             core.apply_result(&r, t);
         }
-        let (out, _status) = core.cycle(t, &q);
-        let (command, tool) = (out.command.position_rad, out.tool_in_world);
-        let verdict = self.plant.command(&command, period_ns);
-        core.backend_fault(verdict.is_err(), t);
-        self.plant.advance(t + period_ns, &tool);
-        let truth = self.plant.ground_truth();
-        report.truth.add(&truth);
-        if let Some(rec) = &self.recorder {
-            if k % every == 0 {
-                rec.send(crate::records::ground_truth(t, &truth));
-            }
-        }
-        report.end_ns = t + period_ns;
+        self.plant.cycle(
+            core,
+            &q,
+            (k, t, period_ns),
+            every,
+            report,
+            self.recorder.as_ref(),
+        );
         let s = &self.shared;
         s.t_ns.store(t, Ordering::Relaxed);
         s.frames.store(core.stats().results, Ordering::Relaxed);

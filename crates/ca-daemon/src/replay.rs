@@ -20,8 +20,8 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use ca_depth::DepthFrame;
 use ca_record::{
-    ControlPointDistance, DistancesInput, InputMessage, JointStateInput, JointTopic, Recorder,
-    SessionReader, TopicSelection,
+    DistancesInput, InputMessage, JointStateInput, JointTopic, Recorder, SessionReader,
+    TopicSelection,
 };
 
 use crate::cli::ReplayArgs;
@@ -139,6 +139,7 @@ struct Replay {
     plant: Option<ca_sim::SimLwr>,
     next_cycle_ns: Option<u64>,
     checked: u64,
+    events: Option<crossbeam_channel::Receiver<crate::core::FaultEvent>>,
 }
 
 impl Replay {
@@ -162,6 +163,7 @@ impl Replay {
             plant: None,
             next_cycle_ns: None,
             checked: 0,
+            events: None,
         })
     }
 
@@ -181,8 +183,9 @@ impl Replay {
             self.sender = Some(Sink::new(rec.sender(), true));
             self.recorder = Some(rec);
         }
-        let (events, _) = crossbeam_channel::bounded(1024);
-        self.core = Some(setup.core(self.sender.clone(), events, false)?);
+        let (events_tx, events) = crossbeam_channel::bounded(1024);
+        self.events = Some(events);
+        self.core = Some(setup.core(self.sender.clone(), events_tx, false)?);
         self.joint_names = Some(setup.chain.joint_names().clone());
         if !self.own_recording {
             self.plant = Some(crate::plant::backend(&setup.config, &setup.chain)?);
@@ -233,6 +236,9 @@ impl Replay {
         }
         if self.setup.is_none() {
             return Ok(());
+        }
+        for e in self.events.iter().flat_map(|rx| rx.try_iter()) {
+            e.log();
         }
         if self.own_recording {
             if let Some((t, q)) = measured {
@@ -353,6 +359,9 @@ impl Replay {
             );
             return Ok(ExitCode::from(1));
         }
+        for e in self.events.iter().flat_map(|rx| rx.try_iter()) {
+            e.log();
+        }
         let outcome = CoreOutcome::of(&core);
         drop(core);
         let dropped = self.sender.take().map_or(0, |s| s.dropped());
@@ -401,7 +410,7 @@ fn check_distances(
     }
     let now = crate::records::distances(result);
     for (i, (a, b)) in rec.points.iter().zip(&now.points).enumerate() {
-        if !same_distance(a, b) {
+        if a != b {
             let name = names.get(i).map_or("?", String::as_str);
             return Err(format!(
                 "frame at t = {:.3} s, control point '{name}': recorded {a:?}, recomputed {b:?}",
@@ -419,10 +428,6 @@ fn check_distances(
     }
     recorded.pop_front();
     Ok(())
-}
-
-fn same_distance(a: &ControlPointDistance, b: &ControlPointDistance) -> bool {
-    a == b
 }
 
 fn compare_command(

@@ -362,22 +362,18 @@ fn sigterm_ends_a_realtime_session_cleanly() {
 #[test]
 fn committed_fixture_session_replays_exactly() {
     let dir = tempfile::tempdir().unwrap();
-    let summary = dir.path().join("s.json");
+    let summary_path = dir.path().join("s.json");
     let out = daemon(&[
         "replay",
         "fixtures/depth_frames/touch_1s.mcap",
         "--check",
         "--summary-json",
-        summary.to_str().unwrap(),
+        summary_path.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let s = summary_of(&summary);
+    let s = summary(&summary_path);
     assert_eq!(s["frames"], 29); // captures at k/30 s, k = 1..=29
     assert_eq!(s["cycles"], 1000);
-}
-
-fn summary_of(path: &Path) -> serde_json::Value {
-    summary(path)
 }
 
 /// A bag written by a third-party tool (rosbags: 16UC1 depth with padded rows, camera info,
@@ -385,15 +381,15 @@ fn summary_of(path: &Path) -> serde_json::Value {
 #[test]
 fn third_party_bag_replays() {
     let dir = tempfile::tempdir().unwrap();
-    let summary = dir.path().join("s.json");
+    let summary_path = dir.path().join("s.json");
     let out = daemon(&[
         "replay",
         "fixtures/bags/rosbags_depth",
         "--summary-json",
-        summary.to_str().unwrap(),
+        summary_path.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let s = summary_of(&summary);
+    let s = summary(&summary_path);
     assert_eq!(s["frames"], 3, "{s}");
     assert_eq!(s["faults"]["total"], 0, "{s}");
     assert!(s["duration_s"].as_f64().unwrap() < 1.0, "{s}");
