@@ -74,10 +74,7 @@ impl SimSensor {
             out.depth_m_mut().fill(f32::NAN);
         }
         // Quantise to whole millimetres exactly as the recording stores the frame.
-        out.write_mm_u16(&mut self.mm);
-        for (d, mm) in out.depth_m_mut().iter_mut().zip(&self.mm) {
-            *d = f32::from(*mm) * 1e-3;
-        }
+        out.quantise_mm(&mut self.mm);
         Ok(Capture::Frame)
     }
 

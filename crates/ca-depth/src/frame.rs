@@ -158,17 +158,28 @@ impl DepthFrame {
         writer.finish().map_err(encode_err)
     }
 
-    /// Writes the frame as 16-bit millimetres: rounded to the nearest mm, clamped to
-    /// 1..=65535 for valid pixels, 0 for invalid ones. `out` is cleared first.
+    /// Writes the frame as 16-bit millimetres: rounded to the nearest mm (half away from
+    /// zero), clamped to 1..=65535 for valid pixels, 0 for invalid ones. `out` is resized
+    /// to the pixel count (no allocation once it has the capacity).
     pub fn write_mm_u16(&self, out: &mut Vec<u16>) {
         out.clear();
-        out.extend(self.depth_m.iter().map(|&d| {
-            if d > 0.0 && d.is_finite() {
-                (d * 1000.0).round().clamp(1.0, 65535.0) as u16
-            } else {
-                0
-            }
-        }));
+        out.resize(self.depth_m.len(), 0);
+        for (m, &d) in out.iter_mut().zip(&self.depth_m) {
+            *m = depth_to_mm(d);
+        }
+    }
+
+    /// Quantises the frame in place to whole millimetres, as [`DepthFrame::write_mm_u16`]
+    /// stores it, and writes those millimetres to `mm`: afterwards every depth is exactly
+    /// `f32::from(mm[i]) * 1e-3` (0 for invalid pixels), the frame a 16-bit sensor or a
+    /// recording delivers. One pass, no allocation once `mm` has the capacity.
+    pub fn quantise_mm(&mut self, mm: &mut Vec<u16>) {
+        mm.clear();
+        mm.resize(self.depth_m.len(), 0);
+        for (m, d) in mm.iter_mut().zip(self.depth_m.iter_mut()) {
+            *m = depth_to_mm(*d);
+            *d = f32::from(*m) * 1e-3;
+        }
     }
 
     /// Width, pixels.
@@ -213,5 +224,36 @@ impl DepthFrame {
         } else {
             self.depth_m.clone_from(&other.depth_m);
         }
+    }
+}
+
+/// One depth (metres) as 16-bit millimetres: round half away from zero, clamped to
+/// 1..=65535; 0 for invalid depths (≤ 0, NaN, ±inf). Equal to
+/// `(d * 1000.0).round().clamp(1.0, 65535.0) as u16` for valid `d`, but written with selects
+/// and a truncating cast so loops over it vectorise (`f32::round` is a libm call on the
+/// baseline x86-64 target).
+#[inline(always)]
+fn depth_to_mm(d: f32) -> u16 {
+    let valid = d > 0.0 && d < f32::INFINITY;
+    let x = if valid { d * 1000.0 } else { 0.0 };
+    // Clamping before rounding gives the same result as after for these bounds.
+    let x = if x > 1.0 { x } else { 1.0 };
+    let x = if x < 65535.0 { x } else { 65535.0 };
+    // Round to the nearest integer with the 1.5·2²³ trick (ties to even, exact for
+    // x < 2²²; the integer lands in the low mantissa bits, so no saturating float-to-int
+    // cast, which the baseline target cannot vectorise), then send ties that went down
+    // up instead (x − n is exact here): half away from zero, as `f32::round`.
+    const MAGIC: f32 = 12_582_912.0;
+    let y = x + MAGIC;
+    let n = y - MAGIC;
+    let tie_down = x - n == 0.5;
+    let k = y
+        .to_bits()
+        .wrapping_sub(MAGIC.to_bits())
+        .wrapping_add(u32::from(tie_down));
+    if valid {
+        k as u16
+    } else {
+        0
     }
 }

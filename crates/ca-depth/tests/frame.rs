@@ -69,3 +69,58 @@ fn raw_buffers_16uc1_and_32fc1() {
     assert_eq!(f.depth_m(), &[1.25, 0.0]);
     assert!(DepthFrame::from_raw_bytes(2, 2, 4, 2, false, &le).is_err());
 }
+
+/// The reference rounding (libm `round`, half away from zero), the oracle for the fast path.
+fn reference_mm(d: f32) -> u16 {
+    if d > 0.0 && d.is_finite() {
+        (d * 1000.0).round().clamp(1.0, 65535.0) as u16
+    } else {
+        0
+    }
+}
+
+#[test]
+fn millimetre_quantisation_matches_libm_round_on_edge_values() {
+    let mut depths = vec![
+        0.0,
+        -0.0,
+        -1.0,
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::MIN_POSITIVE,
+        1e-7,
+        0.0004999,
+        0.0005,
+        0.0015,
+        65.535,
+        65.5349,
+        65.5355,
+        70.0,
+        f32::MAX,
+    ];
+    // Every half-millimetre tie and its neighbours over the whole range, plus a dense sweep.
+    for mm in 0..70_000u32 {
+        let tie = (mm as f32 + 0.5) * 1e-3;
+        depths.extend([
+            tie,
+            f32::from_bits(tie.to_bits() - 1),
+            f32::from_bits(tie.to_bits() + 1),
+        ]);
+    }
+    depths.extend((0..200_000).map(|i| i as f32 * 3.37e-4));
+    let n = depths.len() as u32;
+    let mut frame = DepthFrame::new(n, 1);
+    frame.depth_m_mut().copy_from_slice(&depths);
+    let mut mm = Vec::new();
+    frame.write_mm_u16(&mut mm);
+    for (i, (&d, &m)) in depths.iter().zip(&mm).enumerate() {
+        assert_eq!(m, reference_mm(d), "pixel {i}: depth {d:e} m");
+    }
+    let mut again = Vec::new();
+    frame.quantise_mm(&mut again);
+    assert_eq!(again, mm);
+    for (&d, &m) in frame.depth_m().iter().zip(&mm) {
+        assert_eq!(d.to_bits(), (f32::from(m) * 1e-3).to_bits());
+    }
+}
