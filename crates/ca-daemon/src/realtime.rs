@@ -96,19 +96,28 @@ pub fn run(
         .spawn(move || sensor_loop(sensor, snap_rx, snap_pool_tx, frame_pool_rx, frame_tx))
         .context("cannot spawn the sensor thread")?;
     let rec = recorder.clone();
+    // Perception runs on a worker of its own rayon pool: its parallel kernel and self-filter
+    // then queue their jobs on that worker's deque, where a thread outside any pool would go
+    // through rayon's injector, which allocates a block every 63 calls.
+    let perception_pool = rayon::ThreadPoolBuilder::new()
+        .thread_name(|i| format!("perception-{i}"))
+        .build()
+        .context("cannot start the perception thread pool")?;
     let perception_thread = thread::Builder::new()
         .name("perception".into())
         .spawn(move || {
-            perception_loop(
-                perception,
-                k,
-                frame_rx,
-                frame_pool_tx,
-                joint_rx,
-                result_tx,
-                perf_tx,
-                rec,
-            )
+            perception_pool.install(|| {
+                perception_loop(
+                    perception,
+                    k,
+                    frame_rx,
+                    frame_pool_tx,
+                    joint_rx,
+                    result_tx,
+                    perf_tx,
+                    rec,
+                )
+            })
         })
         .context("cannot spawn the perception thread")?;
 

@@ -5,6 +5,7 @@ use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::geometry::Primitive;
 use crate::ray_cast::RayCaster;
+use rayon::prelude::*;
 
 /// Near limit, metres, of the primitives' image windows: a primitive reaching z = 1 mm
 /// covers the whole image.
@@ -109,8 +110,8 @@ impl SelfFilter {
     /// `robot_in_camera` are the robot's collision primitives in the camera frame, not
     /// inflated. Errors if `frame`, `filtered` or `mask` do not match the camera size.
     ///
-    /// Single-threaded (a rayon version over row bands was no faster on the shared 2-core
-    /// machine); every pixel is computed on its own, in any order. No allocation while
+    /// Parallel over row bands (rayon); every pixel is computed on its own, so the result
+    /// is the same for any thread count. No allocation while
     /// `robot_in_camera` has at most 32 primitives (more grow the scratch once).
     pub fn apply(
         &mut self,
@@ -148,14 +149,30 @@ impl SelfFilter {
             prepared: &self.prepared,
             cover: &self.cover,
         };
-        let rows = Rows {
-            src: frame.depth_m(),
-            dst: filtered.depth_m_mut(),
-            mask,
-            robot: &mut self.robot_depth_m,
-            hull: &mut self.hull,
-        };
-        let count = filter_rows(&scene, 0, rows);
+        // Row bands in parallel; every pixel is labelled on its own, so the result does not
+        // depend on the split or the thread count.
+        let width = w as usize;
+        let band_rows = (h as usize).div_ceil(BANDS);
+        let band = band_rows * width;
+        let count = filtered
+            .depth_m_mut()
+            .par_chunks_mut(band)
+            .zip(mask.par_chunks_mut(band))
+            .zip(self.robot_depth_m.par_chunks_mut(band))
+            .zip(self.hull.par_chunks_mut(band_rows))
+            .zip(frame.depth_m().par_chunks(band))
+            .enumerate()
+            .map(|(i, ((((dst, mask), robot), hull), src))| {
+                let rows = Rows {
+                    src,
+                    dst,
+                    mask,
+                    robot,
+                    hull,
+                };
+                filter_rows(&scene, i * band_rows, rows)
+            })
+            .sum();
         Ok(count)
     }
 
@@ -179,6 +196,9 @@ impl SelfFilter {
         }
     }
 }
+
+/// Row bands of the parallel pass (a few per core, so unequal bands still balance).
+const BANDS: usize = 8;
 
 /// Reserved primitives (the LWR IV model has about a dozen).
 const PRIMITIVES_RESERVED: usize = 32;

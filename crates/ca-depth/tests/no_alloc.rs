@@ -70,24 +70,34 @@ fn kernel_and_self_filter_do_not_allocate_per_frame() {
     let mut out = vec![PointDistance::default(); spheres.len()];
     let mut filtered = DepthFrame::new(640, 480);
     let mut mask = vec![0u8; 640 * 480];
-    // Warm-up: the first calls may size scratch memory and start rayon's pool.
-    for _ in 0..3 {
-        filter
-            .apply(&frame, &robot, &mut filtered, &mut mask)
-            .unwrap();
-        kernel.compute(&filtered, &spheres, &mut out).unwrap();
-    }
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    for _ in 0..20 {
-        filter
-            .apply(&frame, &robot, &mut filtered, &mut mask)
-            .unwrap();
-        kernel.compute(&filtered, &spheres, &mut out).unwrap();
-    }
-    let during = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    // Inside a pool, so the parallel calls push their jobs on the worker's own deque: a
+    // call from a thread outside rayon's pool goes through rayon's injector queue, which
+    // allocates one block per 63 such calls (rayon's internals, not ours; the daemon runs
+    // perception inside its own pool for this reason).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let during = pool.install(|| {
+        // Warm-up: the first calls may size scratch memory.
+        for _ in 0..3 {
+            filter
+                .apply(&frame, &robot, &mut filtered, &mut mask)
+                .unwrap();
+            kernel.compute(&filtered, &spheres, &mut out).unwrap();
+        }
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..200 {
+            filter
+                .apply(&frame, &robot, &mut filtered, &mut mask)
+                .unwrap();
+            kernel.compute(&filtered, &spheres, &mut out).unwrap();
+        }
+        ALLOCATIONS.load(Ordering::SeqCst) - before
+    });
     assert!(
         out.iter().any(|p| p.min_distance_m.is_some()),
         "nothing in range"
     );
-    assert_eq!(during, 0, "{during} allocations in 20 frames");
+    assert_eq!(during, 0, "{during} allocations in 200 frames");
 }
