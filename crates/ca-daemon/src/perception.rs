@@ -11,6 +11,7 @@ use ca_depth::{
 };
 use ca_kin::{Chain, ControlPoints, LinkPoses};
 use nalgebra::{Isometry3, Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::config::PerceptionConfig;
 use crate::support::SupportFilter;
@@ -222,7 +223,7 @@ impl Perception {
         out.invalid = false;
         // A blind sensor (covered, saturated, all NaN) shows no obstacle at all: that is a
         // fault, not a free workspace.
-        let valid = frame.depth_m().iter().filter(|d| **d > 0.0).count();
+        let valid = count_valid(frame);
         if valid < self.min_valid_pixels {
             out.invalid = true;
             return;
@@ -320,4 +321,18 @@ impl Perception {
             pixels_in_range: d.pixels_in_range,
         }
     }
+}
+
+/// Valid (> 0) pixels of `frame`: rows in parallel, each counted with wrapping lane sums so
+/// it vectorises (a checked `count()` does not in the dev profile).
+fn count_valid(frame: &DepthFrame) -> usize {
+    let width = (frame.width() as usize).max(1);
+    frame
+        .depth_m()
+        .par_chunks(width)
+        .map(|row| {
+            row.iter()
+                .fold(0u32, |n, &d| n.wrapping_add(u32::from(d > 0.0))) as usize
+        })
+        .sum()
 }

@@ -12,11 +12,14 @@
 
 use ca_depth::{Camera, DepthFrame};
 use nalgebra::{Isometry3, Vector3};
+use rayon::prelude::*;
 
 /// Per-pixel depth thresholds of the plane z = `height_m` (world).
 #[derive(Debug, Clone)]
 pub struct SupportFilter {
     threshold_m: Vec<f32>,
+    /// Image width, pixels (the row length of `threshold_m`).
+    width: usize,
 }
 
 impl SupportFilter {
@@ -46,7 +49,10 @@ impl SupportFilter {
                 }
             }
         }
-        Self { threshold_m }
+        Self {
+            threshold_m,
+            width: k.width as usize,
+        }
     }
 
     /// Invalidates support pixels of `frame` in place and marks them `2` in `mask`; returns
@@ -56,15 +62,33 @@ impl SupportFilter {
         if depth.len() != self.threshold_m.len() || mask.len() != depth.len() {
             return 0;
         }
-        let mut removed = 0;
-        for ((d, t), m) in depth.iter_mut().zip(&self.threshold_m).zip(mask.iter_mut()) {
-            if *d >= *t {
-                *d = 0.0;
-                *m = 2;
-                removed += 1;
-            }
-        }
-        removed
+        // Row by row in parallel, with selects instead of branches so each row vectorises.
+        let width = frame_width(depth.len(), self.width);
+        depth
+            .par_chunks_mut(width)
+            .zip(self.threshold_m.par_chunks(width))
+            .zip(mask.par_chunks_mut(width))
+            .map(|((depth, threshold), mask)| {
+                let mut removed = 0u32;
+                for ((d, t), m) in depth.iter_mut().zip(threshold).zip(mask.iter_mut()) {
+                    let below = *d >= *t;
+                    *d = if below { 0.0 } else { *d };
+                    *m = if below { 2 } else { *m };
+                    removed = removed.wrapping_add(u32::from(below));
+                }
+                removed as usize
+            })
+            .sum()
+    }
+}
+
+/// The row length to split `len` pixels by: `width`, or the whole buffer as one row if
+/// `width` is 0 (never for a real camera).
+fn frame_width(len: usize, width: usize) -> usize {
+    if width == 0 {
+        len.max(1)
+    } else {
+        width
     }
 }
 

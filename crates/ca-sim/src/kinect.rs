@@ -187,7 +187,6 @@ impl KinectNoise {
     /// then rounding and looking up. Bit-identical to [`Self::quantised_depth_m`] per pixel.
     fn noisy_row(&self, row: &mut [f32], row_normals: &[f64]) {
         const CHUNK: usize = 64;
-        let mut normals = [0.0_f64; CHUNK];
         let mut counts = [0.0_f64; CHUNK];
         let c = &self.cfg;
         let (a, q, z0) = (
@@ -199,10 +198,9 @@ impl KinectNoise {
         let table = &self.depth_of_steps[..];
         let limit = table.len() as f64 - 0.5;
         for (cells, draws) in row.chunks_mut(CHUNK).zip(row_normals.chunks(CHUNK)) {
-            normals[..draws.len()].copy_from_slice(draws);
             // x = S / z' with z' = z + σ_z(z)·n, the same operations as `quantised_depth_m`
             // (invalid pixels compute garbage that the next loop ignores).
-            for ((x, &z), &n) in counts.iter_mut().zip(cells.iter()).zip(normals.iter()) {
+            for ((x, &z), &n) in counts.iter_mut().zip(cells.iter()).zip(draws) {
                 let z_m = f64::from(z);
                 let d = z_m - z0;
                 *x = scale / (z_m + (a + q * (d * d)) * n);
@@ -214,7 +212,7 @@ impl KinectNoise {
                 } else if x < limit {
                     // round(x) for 0 < x < 2³¹: x − trunc(x) is exact, so round-half-away.
                     let t = x as u32;
-                    let k = t + u32::from(x - f64::from(t) >= 0.5);
+                    let k = t.wrapping_add(u32::from(x - f64::from(t) >= 0.5));
                     table.get(k as usize).copied().unwrap_or(0.0)
                 } else {
                     self.in_range((scale / x.round()) as f32)
