@@ -74,9 +74,22 @@ impl<'a> CdrWriter<'a> {
     /// `uint8[]` holding little-endian `u16` samples (an image's pixel data).
     pub(crate) fn u16_le_as_bytes_seq(&mut self, data: &[u16]) {
         self.seq_len(data.len() * 2);
-        self.buf.reserve(data.len() * 2);
-        for v in data {
-            self.buf.extend_from_slice(&v.to_le_bytes());
+        // Sized once, then filled pair by pair: this loop compiles to wide copies, where
+        // per-value `extend_from_slice` calls did not.
+        let start = self.buf.len();
+        self.buf.resize(start + data.len() * 2, 0);
+        for (out, v) in self.buf[start..].chunks_exact_mut(2).zip(data) {
+            out.copy_from_slice(&v.to_le_bytes());
+        }
+    }
+
+    /// `uint8[]` of a mask: nonzero → 255, zero → 0 (one sized write, vectorised).
+    pub(crate) fn binary_mask_seq(&mut self, data: &[u8]) {
+        self.seq_len(data.len());
+        let start = self.buf.len();
+        self.buf.resize(start + data.len(), 0);
+        for (out, &b) in self.buf[start..].iter_mut().zip(data) {
+            *out = if b != 0 { 255 } else { 0 };
         }
     }
 

@@ -325,10 +325,7 @@ pub(crate) fn encode(record: &Record, names: &Names<'_>, buf: &mut Vec<u8>) {
                 r.height,
                 true,
             );
-            w.seq_len(r.data.len());
-            for &b in &r.data {
-                w.u8(if b != 0 { 255 } else { 0 });
-            }
+            w.binary_mask_seq(&r.data);
         }
         Record::CameraInfo(r) => camera_info(&mut w, r, names.camera_frame),
         Record::JointState(r) => {
