@@ -65,16 +65,16 @@ impl SimSensor {
             return Ok(Capture::Stalled);
         }
         self.renderer.render(world, robot_in_world, out)?;
-        self.noise.apply(out, index)?;
+        // The Kinect model, then whole millimetres exactly as the recording stores the frame.
+        self.noise.apply_quantised_mm(out, index, &mut self.mm)?;
         if in_window(
             t_s,
             self.faults.inject_nan_start_s,
             self.faults.inject_nan_duration_s,
         ) {
             out.depth_m_mut().fill(f32::NAN);
+            out.quantise_mm(&mut self.mm);
         }
-        // Quantise to whole millimetres exactly as the recording stores the frame.
-        out.quantise_mm(&mut self.mm);
         Ok(Capture::Frame)
     }
 

@@ -176,10 +176,7 @@ impl DepthFrame {
     pub fn quantise_mm(&mut self, mm: &mut Vec<u16>) {
         mm.clear();
         mm.resize(self.depth_m.len(), 0);
-        for (m, d) in mm.iter_mut().zip(self.depth_m.iter_mut()) {
-            *m = depth_to_mm(*d);
-            *d = f32::from(*m) * 1e-3;
-        }
+        quantise_mm_slice(&mut self.depth_m, mm);
     }
 
     /// Width, pixels.
@@ -224,6 +221,16 @@ impl DepthFrame {
         } else {
             self.depth_m.clone_from(&other.depth_m);
         }
+    }
+}
+
+/// [`DepthFrame::quantise_mm`] on a slice of pixels (e.g. one row, while it is still in
+/// cache): each `depth_m[i]` (metres) is rounded to whole millimetres, written to `mm[i]` and
+/// back as `f32::from(mm[i]) * 1e-3`. Pixels past the shorter of the two are left alone.
+pub fn quantise_mm_slice(depth_m: &mut [f32], mm: &mut [u16]) {
+    for (m, d) in mm.iter_mut().zip(depth_m.iter_mut()) {
+        *m = depth_to_mm(*d);
+        *d = f32::from(*m) * 1e-3;
     }
 }
 

@@ -527,7 +527,7 @@ fn scan_row(
         if bmin <= k.far_cull_m {
             scan_block(acc, dch, xch, yf, idx, k);
         }
-        idx += LANES as u32;
+        idx = idx.wrapping_add(LANES as u32);
     }
     let (dr, xr) = (rows.remainder(), xcs.remainder());
     if !dr.is_empty() {
@@ -579,11 +579,11 @@ fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k:
         acc.sx[l] -= wn * dx[l];
         acc.sy[l] -= wn * dy[l];
         acc.sz[l] -= wn * dz[l];
-        acc.count[l] += u32::from(d2m[l] < f32::INFINITY);
+        acc.count[l] = acc.count[l].wrapping_add(u32::from(d2m[l] < f32::INFINITY));
         let better = d2m[l] < acc.min_d2[l];
         acc.min_d2[l] = fmin(d2m[l], acc.min_d2[l]);
         acc.min_idx[l] = if better {
-            idx + l as u32
+            idx.wrapping_add(l as u32)
         } else {
             acc.min_idx[l]
         };

@@ -360,7 +360,7 @@ fn label(src: &[f32], robot: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize 
         let is_robot = *s > 0.0 && *s >= *r;
         *d = if is_robot { 0.0 } else { *s };
         *m = u8::from(is_robot);
-        count += u32::from(is_robot);
+        count = count.wrapping_add(u32::from(is_robot));
     }
     count as usize
 }
@@ -373,7 +373,7 @@ fn label_outside(src: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize {
         let is_robot = *s == f32::INFINITY;
         *d = if is_robot { 0.0 } else { *s };
         *m = u8::from(is_robot);
-        count += u32::from(is_robot);
+        count = count.wrapping_add(u32::from(is_robot));
     }
     count as usize
 }

@@ -180,6 +180,47 @@ impl KinectNoise {
         Ok(())
     }
 
+    /// [`Self::apply`], then the millimetre quantisation of a 16-bit sensor
+    /// ([`ca_depth::DepthFrame::quantise_mm`]): the frame ends in whole millimetres and `mm`
+    /// (resized to the pixel count) holds them. Bit-identical to the two calls in a row, but
+    /// without dropouts each row is quantised right after its noise, while it is in cache.
+    pub fn apply_quantised_mm(
+        &mut self,
+        frame: &mut DepthFrame,
+        frame_index: u64,
+        mm: &mut Vec<u16>,
+    ) -> Result<(), SimError> {
+        if !self.cfg.noise || self.cfg.edge_dropouts {
+            self.apply(frame, frame_index)?;
+            frame.quantise_mm(mm);
+            return Ok(());
+        }
+        let (w, h) = (self.cfg.width, self.cfg.height);
+        if frame.width() != w || frame.height() != h {
+            return Err(SimError::FrameSize {
+                width: frame.width(),
+                height: frame.height(),
+                expected_width: w,
+                expected_height: h,
+            });
+        }
+        let width = w as usize;
+        mm.clear();
+        mm.resize(width * h as usize, 0);
+        let this = &*self;
+        frame
+            .depth_m_mut()
+            .par_chunks_mut(width)
+            .zip(mm.par_chunks_mut(width))
+            .enumerate()
+            .for_each(|(v, (row, mm_row))| {
+                let normals = this.row_normals(frame_index, v, row.len());
+                this.noisy_row(row, normals);
+                ca_depth::quantise_mm_slice(row, mm_row);
+            });
+        Ok(())
+    }
+
     /// Steps 1, 2 and 4 over one row without dropouts, in place. The draws are serial (one
     /// per valid pixel, in column order), the arithmetic is not: the row goes in chunks,
     /// first drawing a chunk's normals, then computing every pixel's S/z' in a loop without
@@ -197,6 +238,12 @@ impl KinectNoise {
         let scale = self.disparity_scale;
         let table = &self.depth_of_steps[..];
         let limit = table.len() as f64 - 0.5;
+        // The table always holds entry 0 (no disparity: no depth).
+        let last = table.len().saturating_sub(1);
+        if table.is_empty() {
+            row.fill(0.0);
+            return;
+        }
         for (cells, draws) in row.chunks_mut(CHUNK).zip(row_normals.chunks(CHUNK)) {
             // x = S / z' with z' = z + σ_z(z)·n, the same operations as `quantised_depth_m`
             // (invalid pixels compute garbage that the next loop ignores).
@@ -207,15 +254,21 @@ impl KinectNoise {
             }
             for (z, &x) in cells.iter_mut().zip(counts.iter()) {
                 // z' ≤ 0 or NaN ⇔ x ≤ 0 or NaN (S > 0): invalid, as is a pixel with z ≤ 0.
-                *z = if !(*z > 0.0 && x > 0.0) {
-                    0.0
-                } else if x < limit {
-                    // round(x) for 0 < x < 2³¹: x − trunc(x) is exact, so round-half-away.
-                    let t = x as u32;
-                    let k = t.wrapping_add(u32::from(x - f64::from(t) >= 0.5));
-                    table.get(k as usize).copied().unwrap_or(0.0)
-                } else {
+                let valid = *z > 0.0 && x > 0.0;
+                let in_table = valid && x < limit;
+                // round(x) for 0 ≤ x < 2³¹: x − trunc(x) is exact, so round-half-away; the
+                // lookup always happens (index 0 when unused), so the loop has no branch
+                // but the rare one past the table.
+                let xt = if in_table { x } else { 0.0 };
+                let t = xt as u32;
+                let k = t.wrapping_add(u32::from(xt - f64::from(t) >= 0.5)) as usize;
+                let looked_up = table[k.min(last)];
+                *z = if in_table {
+                    looked_up
+                } else if valid {
                     self.in_range((scale / x.round()) as f32)
+                } else {
+                    0.0
                 };
             }
         }

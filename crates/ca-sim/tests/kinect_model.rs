@@ -205,3 +205,34 @@ fn edge_dropouts_hit_only_pixels_at_depth_discontinuities() {
     // The sphere's outline: about 2·2π·R pixels (both sides of the discontinuity).
     assert!(edges > 500, "{edges}");
 }
+
+/// The fused noise + millimetre pass equals the model followed by the frame's own
+/// quantisation, bit for bit, with and without dropouts and with the noise off.
+#[test]
+fn fused_millimetre_pass_equals_model_then_quantisation() {
+    let mut scene = wall_scene(2.5);
+    scene.spheres.push(SphereConfig {
+        name: "prop".into(),
+        center_m: [0.1, 0.0, 1.2],
+        radius_m: 0.3,
+    });
+    for (noise, edge_dropouts) in [(true, false), (true, true), (false, false)] {
+        let kinect = KinectConfig {
+            noise,
+            edge_dropouts,
+            ..KinectConfig::default()
+        };
+        let clean = ideal(&scene, &kinect);
+        let mut model = KinectNoise::new(&kinect).unwrap();
+        let (mut two_step, mut fused) = (clean.clone(), clean.clone());
+        let (mut mm_two, mut mm_fused) = (Vec::new(), vec![9u16; 3]);
+        model.apply(&mut two_step, 11).unwrap();
+        two_step.quantise_mm(&mut mm_two);
+        model
+            .apply_quantised_mm(&mut fused, 11, &mut mm_fused)
+            .unwrap();
+        assert_eq!(mm_fused, mm_two, "noise {noise}, dropouts {edge_dropouts}");
+        let bits = |f: &DepthFrame| f.depth_m().iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&fused), bits(&two_step));
+    }
+}
