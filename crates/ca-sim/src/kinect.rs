@@ -238,12 +238,6 @@ impl KinectNoise {
         let scale = self.disparity_scale;
         let table = &self.depth_of_steps[..];
         let limit = table.len() as f64 - 0.5;
-        // The table always holds entry 0 (no disparity: no depth).
-        let last = table.len().saturating_sub(1);
-        if table.is_empty() {
-            row.fill(0.0);
-            return;
-        }
         for (cells, draws) in row.chunks_mut(CHUNK).zip(row_normals.chunks(CHUNK)) {
             // x = S / z' with z' = z + σ_z(z)·n, the same operations as `quantised_depth_m`
             // (invalid pixels compute garbage that the next loop ignores).
@@ -254,21 +248,15 @@ impl KinectNoise {
             }
             for (z, &x) in cells.iter_mut().zip(counts.iter()) {
                 // z' ≤ 0 or NaN ⇔ x ≤ 0 or NaN (S > 0): invalid, as is a pixel with z ≤ 0.
-                let valid = *z > 0.0 && x > 0.0;
-                let in_table = valid && x < limit;
-                // round(x) for 0 ≤ x < 2³¹: x − trunc(x) is exact, so round-half-away; the
-                // lookup always happens (index 0 when unused), so the loop has no branch
-                // but the rare one past the table.
-                let xt = if in_table { x } else { 0.0 };
-                let t = xt as u32;
-                let k = t.wrapping_add(u32::from(xt - f64::from(t) >= 0.5)) as usize;
-                let looked_up = table[k.min(last)];
-                *z = if in_table {
-                    looked_up
-                } else if valid {
-                    self.in_range((scale / x.round()) as f32)
-                } else {
+                *z = if !(*z > 0.0 && x > 0.0) {
                     0.0
+                } else if x < limit {
+                    // round(x) for 0 < x < 2³¹: x − trunc(x) is exact, so round-half-away.
+                    let t = x as u32;
+                    let k = t.wrapping_add(u32::from(x - f64::from(t) >= 0.5));
+                    table.get(k as usize).copied().unwrap_or(0.0)
+                } else {
+                    self.in_range((scale / x.round()) as f32)
                 };
             }
         }
