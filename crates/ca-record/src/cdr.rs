@@ -74,12 +74,13 @@ impl<'a> CdrWriter<'a> {
     /// `uint8[]` holding little-endian `u16` samples (an image's pixel data).
     pub(crate) fn u16_le_as_bytes_seq(&mut self, data: &[u16]) {
         self.seq_len(data.len() * 2);
-        // Sized once, then filled pair by pair: this loop compiles to wide copies, where
-        // per-value `extend_from_slice` calls did not.
-        let start = self.buf.len();
-        self.buf.resize(start + data.len() * 2, 0);
-        for (out, v) in self.buf[start..].chunks_exact_mut(2).zip(data) {
-            out.copy_from_slice(&v.to_le_bytes());
+        if cfg!(target_endian = "little") {
+            // The in-memory bytes are the little-endian bytes: one copy.
+            self.buf.extend_from_slice(bytemuck::cast_slice(data));
+        } else {
+            for v in data {
+                self.buf.extend_from_slice(&v.to_le_bytes());
+            }
         }
     }
 
