@@ -93,11 +93,17 @@ impl Primitive {
         match self {
             Primitive::Sphere(s) => ray_sphere(&d, &s.center.coords, s.radius_m),
             Primitive::Capsule(c) => {
+                let body = ray_cylinder_body(&d, c);
+                if let Some((t, true)) = body {
+                    // The ray enters through the side, in front of the camera: nothing of
+                    // the capsule (which lies inside the infinite cylinder) comes earlier.
+                    return Some(t);
+                }
                 let mut best = f64::INFINITY;
                 for hit in [
                     ray_sphere(&d, &c.a.coords, c.radius_m),
                     ray_sphere(&d, &c.b.coords, c.radius_m),
-                    ray_cylinder_body(&d, c),
+                    body.map(|(t, _)| t),
                 ]
                 .into_iter()
                 .flatten()
@@ -167,8 +173,9 @@ fn ray_sphere(d: &Vector3<f64>, c: &Vector3<f64>, r: f64) -> Option<f64> {
 }
 
 /// First positive hit of the ray with the capsule's cylindrical side (axial parameter in
-/// [0, L]); the caps are covered by the end spheres.
-fn ray_cylinder_body(d: &Vector3<f64>, c: &Capsule) -> Option<f64> {
+/// [0, L]); the caps are covered by the end spheres. The flag is true when the hit is the
+/// ray's entry into the infinite cylinder (the first root), i.e. the capsule's first hit.
+fn ray_cylinder_body(d: &Vector3<f64>, c: &Capsule) -> Option<(f64, bool)> {
     let axis = c.b - c.a;
     let len = axis.norm();
     if !(len > 1e-12) {
@@ -189,11 +196,11 @@ fn ray_cylinder_body(d: &Vector3<f64>, c: &Capsule) -> Option<f64> {
         return None;
     }
     let sq = disc.sqrt();
-    for t in [(-qb - sq) / qa, (-qb + sq) / qa] {
+    for (t, entry) in [((-qb - sq) / qa, true), ((-qb + sq) / qa, false)] {
         if t > 0.0 {
             let s = (m + d * t).dot(&w);
             if (0.0..=len).contains(&s) {
-                return Some(t);
+                return Some((t, entry));
             }
         }
     }
@@ -295,4 +302,55 @@ pub(crate) fn sphere_window(
     near_m: f64,
 ) -> Option<PixelWindow> {
     clip_extent(camera, sphere_extent(camera, center, r, near_m)?)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The capsule's first hit as the minimum over both end spheres and the side, with no
+    /// shortcut: the definition the side-entry exit of `ray_hit_depth` must agree with.
+    fn min_of_parts(c: &Capsule, xf: f64, yf: f64) -> Option<f64> {
+        let d = Vector3::new(xf, yf, 1.0);
+        [
+            ray_sphere(&d, &c.a.coords, c.radius_m),
+            ray_sphere(&d, &c.b.coords, c.radius_m),
+            ray_cylinder_body(&d, c).map(|(t, _)| t),
+        ]
+        .into_iter()
+        .flatten()
+        .reduce(f64::min)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Entering through the side returns the side hit at once; that is the minimum over
+        /// the capsule's parts (to rounding), and it misses exactly when they all do.
+        #[test]
+        fn capsule_side_entry_is_the_first_hit(
+            a in prop::array::uniform3(-1.0..1.0f64), b in prop::array::uniform3(-1.0..1.0f64),
+            z in 0.3..3.0f64, r in 0.02..0.4f64,
+            rays in prop::collection::vec((-0.8..0.8f64, -0.6..0.6f64), 200),
+        ) {
+            let c = Capsule {
+                a: Point3::new(a[0], a[1], a[2] + z),
+                b: Point3::new(b[0], b[1], b[2] + z),
+                radius_m: r,
+            };
+            let prim = Primitive::Capsule(c);
+            for (xf, yf) in rays {
+                let got = prim.ray_hit_depth(xf, yf);
+                let want = min_of_parts(&c, xf, yf);
+                match (got, want) {
+                    (Some(g), Some(w)) => prop_assert!((g - w).abs() <= 1e-12 * w.abs().max(1.0),
+                        "ray ({xf}, {yf}): {g} vs {w}"),
+                    (g, w) => prop_assert_eq!(g, w),
+                }
+            }
+        }
+    }
 }

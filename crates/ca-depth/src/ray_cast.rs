@@ -78,7 +78,9 @@ impl Body {
 
     /// First positive hit of the ray (x, y, 1) within the axial range; `yw` = y·w_y.
     #[inline]
-    fn hit(&self, x: f64, y: f64, yw: f64) -> Option<f64> {
+    /// First hit with the side and whether it is the entry into the infinite cylinder (as
+    /// `geometry::ray_cylinder_body`).
+    fn hit(&self, x: f64, y: f64, yw: f64) -> Option<(f64, bool)> {
         let (w, m, mp) = (&self.w, &self.m, &self.m_perp);
         let dw = (x * w[0] + yw) + w[2];
         let dp = [x - w[0] * dw, y - w[1] * dw, 1.0 - w[2] * dw];
@@ -98,10 +100,10 @@ impl Body {
         };
         let t0 = (-qb - sq) / qa;
         if on_side(t0) {
-            return Some(t0);
+            return Some((t0, true));
         }
         let t1 = (-qb + sq) / qa;
-        on_side(t1).then_some(t1)
+        on_side(t1).then_some((t1, false))
     }
 }
 
@@ -196,11 +198,16 @@ impl RowCaster<'_> {
         match &self.caster.shape {
             Shape::Sphere(s) => s.hit(x, dd, self.yc0),
             Shape::Capsule(a, b, body) => {
+                let side = body.and_then(|c| c.hit(x, self.y, self.yw));
+                if let Some((t, true)) = side {
+                    // Entry through the side: the first hit (as `ray_hit_depth`).
+                    return Some(t);
+                }
                 let mut best = f64::INFINITY;
                 let hits = [
                     a.hit(x, dd, self.yc0),
                     b.hit(x, dd, self.yc1),
-                    body.and_then(|c| c.hit(x, self.y, self.yw)),
+                    side.map(|(t, _)| t),
                 ];
                 for hit in hits.into_iter().flatten() {
                     best = best.min(hit);
