@@ -206,6 +206,30 @@ fn bench(c: &mut Criterion) {
             black_box((n, &filtered, &mask));
         })
     });
+    // The kernel as perception runs it: on the self-filtered frame (the arm's own pixels
+    // removed), with the same spheres.
+    let mut filtered_out = vec![PointDistance::default(); fx.spheres.len()];
+    kernel
+        .compute(&filtered, &fx.spheres, &mut filtered_out)
+        .unwrap();
+    for o in &filtered_out {
+        eprintln!(
+            "  filtered: depth-space min {:?} m, {} px in range",
+            o.min_distance_m, o.pixels_in_range
+        );
+    }
+    g.bench_function("depth_space_filtered", |b| {
+        b.iter(|| {
+            kernel
+                .compute(
+                    black_box(&filtered),
+                    black_box(&fx.spheres),
+                    &mut filtered_out,
+                )
+                .unwrap();
+            black_box(&filtered_out);
+        })
+    });
     g.finish();
 }
 
