@@ -238,26 +238,37 @@ impl KinectNoise {
         let scale = self.disparity_scale;
         let table = &self.depth_of_steps[..];
         let limit = table.len() as f64 - 0.5;
+        let Some(last) = table.len().checked_sub(1) else {
+            row.fill(0.0);
+            return;
+        };
         for (cells, draws) in row.chunks_mut(CHUNK).zip(row_normals.chunks(CHUNK)) {
-            // x = S / z' with z' = z + σ_z(z)·n, the same operations as `quantised_depth_m`
-            // (invalid pixels compute garbage that the next loop ignores).
+            // x = S / z' with z' = z + σ_z(z)·n, the same operations as `quantised_depth_m`;
+            // x = −1 for a pixel without depth (z ≤ 0 or NaN). Then x > 0 ⇔ a valid pixel
+            // with z' > 0 (S > 0; z' ≤ 0 or NaN gives x ≤ 0 or NaN).
             for ((x, &z), &n) in counts.iter_mut().zip(cells.iter()).zip(draws) {
                 let z_m = f64::from(z);
                 let d = z_m - z0;
-                *x = scale / (z_m + (a + q * (d * d)) * n);
+                let steps = scale / (z_m + (a + q * (d * d)) * n);
+                *x = if z > 0.0 { steps } else { -1.0 };
             }
+            // Steps in the table: rounded (half away from zero) and looked up, without
+            // branches or a saturating cast, so the loop vectorises with gathers.
+            let mut beyond = false;
             for (z, &x) in cells.iter_mut().zip(counts.iter()) {
-                // z' ≤ 0 or NaN ⇔ x ≤ 0 or NaN (S > 0): invalid, as is a pixel with z ≤ 0.
-                *z = if !(*z > 0.0 && x > 0.0) {
-                    0.0
-                } else if x < limit {
-                    // round(x) for 0 < x < 2³¹: x − trunc(x) is exact, so round-half-away.
-                    let t = x as u32;
-                    let k = t.wrapping_add(u32::from(x - f64::from(t) >= 0.5));
-                    table.get(k as usize).copied().unwrap_or(0.0)
-                } else {
-                    self.in_range((scale / x.round()) as f32)
-                };
+                let in_table = x > 0.0 && x < limit;
+                beyond |= x >= limit;
+                let k = round_half_away_index(if in_table { x } else { 0.0 });
+                let looked_up = table[k.min(last)];
+                *z = if in_table { looked_up } else { 0.0 };
+            }
+            // Rare: more steps than the table holds (nearer than its last entry).
+            if beyond {
+                for (z, &x) in cells.iter_mut().zip(counts.iter()) {
+                    if x >= limit {
+                        *z = self.in_range((scale / x.round()) as f32);
+                    }
+                }
             }
         }
     }
@@ -302,6 +313,21 @@ impl KinectNoise {
     }
 }
 
+/// round(x) half away from zero, as an index, for 0 ≤ x < 2⁵¹: the 1.5·2⁵² trick rounds to
+/// the nearest integer with ties to even and leaves it in the low mantissa bits; a tie that
+/// went down (x − n = ½, exact here) goes up instead.
+#[inline(always)]
+fn round_half_away_index(x: f64) -> usize {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let y = x + MAGIC;
+    let n = y - MAGIC;
+    let k = y
+        .to_bits()
+        .wrapping_sub(MAGIC.to_bits())
+        .wrapping_add(u64::from(x - n == 0.5));
+    k as usize
+}
+
 /// SplitMix64's finaliser: a well-mixed 64-bit hash of `x`.
 fn splitmix64(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
@@ -331,4 +357,28 @@ fn is_edge(clean: &[f32], width: usize, u: usize, v: usize, jump_m: f32) -> bool
         || (u + 1 < width && differs(u + 1, v))
         || (v > 0 && differs(u, v - 1))
         || (v + 1 < height && differs(u, v + 1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::round_half_away_index;
+
+    /// Against libm's `round` (half away from zero) on every tie up to 5000 steps, their
+    /// neighbours and a dense sweep.
+    #[test]
+    fn index_rounding_matches_libm_round() {
+        let mut xs = vec![0.0, 0.25, 0.5, 1e-300, 2f64.powi(40) + 0.5];
+        for k in 0..5000u32 {
+            let tie = f64::from(k) + 0.5;
+            let (below, above) = (
+                f64::from_bits(tie.to_bits() - 1),
+                f64::from_bits(tie.to_bits() + 1),
+            );
+            xs.extend([tie, below, above, f64::from(k)]);
+        }
+        xs.extend((0..100_000).map(|i| f64::from(i) * 0.0137));
+        for x in xs {
+            assert_eq!(round_half_away_index(x), x.round() as usize, "x = {x:e}");
+        }
+    }
 }

@@ -236,3 +236,48 @@ fn fused_millimetre_pass_equals_model_then_quantisation() {
         assert_eq!(bits(&fused), bits(&two_step));
     }
 }
+
+/// The vectorised row path (no dropouts) gives bit for bit the per-pixel scalar model (the
+/// dropout path with probability 0), on a scene from below the near range to past the
+/// table of disparity steps, with invalid pixels mixed in.
+#[test]
+fn vectorised_rows_equal_the_per_pixel_model() {
+    let mut scene = wall_scene(6.0);
+    for (i, z) in [0.3, 0.5, 0.8, 1.5, 2.5, 4.0].iter().enumerate() {
+        scene.spheres.push(SphereConfig {
+            name: format!("s{i}"),
+            center_m: [-1.0 + 0.4 * i as f64, 0.0, *z],
+            radius_m: 0.15,
+        });
+    }
+    let fast_cfg = KinectConfig {
+        edge_dropouts: false,
+        max_range_m: 8.0,
+        ..KinectConfig::default()
+    };
+    let scalar_cfg = KinectConfig {
+        edge_dropouts: true,
+        edge_dropout_probability: 0.0,
+        ..fast_cfg.clone()
+    };
+    let mut clean = ideal(&scene, &fast_cfg);
+    for (i, d) in clean.depth_m_mut().iter_mut().enumerate() {
+        if i % 97 == 0 {
+            *d = 0.0;
+        }
+    }
+    for index in [0, 5, 123] {
+        let (mut fast, mut scalar) = (clean.clone(), clean.clone());
+        KinectNoise::new(&fast_cfg)
+            .unwrap()
+            .apply(&mut fast, index)
+            .unwrap();
+        KinectNoise::new(&scalar_cfg)
+            .unwrap()
+            .apply(&mut scalar, index)
+            .unwrap();
+        let bits = |f: &DepthFrame| f.depth_m().iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&fast), bits(&scalar), "frame {index}");
+        assert!(fast.depth_m().iter().filter(|d| **d > 0.0).count() > 100_000);
+    }
+}
