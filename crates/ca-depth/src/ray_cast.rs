@@ -41,6 +41,29 @@ impl Ball {
         let t1 = (b + sq) / dd;
         (t1 > 0.0).then_some(t1)
     }
+
+    /// [`Self::hit`] as a value, +inf for a miss, with selects instead of branches (both
+    /// roots always computed; a negative discriminant's NaN root is masked).
+    #[inline(always)]
+    fn hit_or_inf(&self, x: f64, dd: f64, yc: f64) -> f64 {
+        let b = (x * self.c[0] + yc) + self.c[2];
+        let disc = b * b - dd * self.cc;
+        let sq = disc.sqrt();
+        let t0 = (b - sq) / dd;
+        let t1 = (b + sq) / dd;
+        let t = if t0 > 0.0 {
+            t0
+        } else if t1 > 0.0 {
+            t1
+        } else {
+            f64::INFINITY
+        };
+        if disc >= 0.0 {
+            t
+        } else {
+            f64::INFINITY
+        }
+    }
 }
 
 /// A capsule's cylindrical side for [`RayCaster`] (see `geometry::ray_cylinder_body`).
@@ -104,6 +127,35 @@ impl Body {
         }
         let t1 = (-qb + sq) / qa;
         on_side(t1).then_some((t1, false))
+    }
+
+    /// [`Self::hit`] as values: the hit (+inf for a miss) and whether it is the entry, with
+    /// selects instead of branches.
+    #[inline(always)]
+    fn hit_or_inf(&self, x: f64, y: f64, yw: f64) -> (f64, bool) {
+        let (w, m, mp) = (&self.w, &self.m, &self.m_perp);
+        let dw = (x * w[0] + yw) + w[2];
+        let dp = [x - w[0] * dw, y - w[1] * dw, 1.0 - w[2] * dw];
+        let qa = (dp[0] * dp[0] + dp[1] * dp[1]) + dp[2] * dp[2];
+        let qb = (mp[0] * dp[0] + mp[1] * dp[1]) + mp[2] * dp[2];
+        let disc = qb * qb - qa * self.qc;
+        let sq = disc.sqrt();
+        let on_side = |t: f64| {
+            let s = ((m[0] + x * t) * w[0] + (m[1] + y * t) * w[1]) + (m[2] + t) * w[2];
+            t > 0.0 && s >= 0.0 && s <= self.len
+        };
+        let t0 = (-qb - sq) / qa;
+        let t1 = (-qb + sq) / qa;
+        let valid = qa > 1e-18 && disc >= 0.0;
+        let (side0, side1) = (valid && on_side(t0), valid && on_side(t1));
+        let t = if side0 {
+            t0
+        } else if side1 {
+            t1
+        } else {
+            f64::INFINITY
+        };
+        (t, side0)
     }
 }
 
@@ -187,6 +239,43 @@ impl RayCaster {
 }
 
 impl RowCaster<'_> {
+    /// Casts the rays of consecutive pixels with x ray factors `xs` and calls
+    /// `apply(cell, z)` for each `cells[i]` with its [`Self::hit`] depth, +inf for a miss
+    /// (metres, bit for bit the same values). The shape is matched once and the loop has no
+    /// branches, so it vectorises; `apply` should be a select too.
+    #[inline(always)]
+    pub fn cast_span(&self, xs: &[f64], cells: &mut [f32], mut apply: impl FnMut(&mut f32, f64)) {
+        let pixels = cells.iter_mut().zip(xs);
+        match &self.caster.shape {
+            Shape::Sphere(s) => {
+                for (cell, &x) in pixels {
+                    let dd = (x * x + self.yy) + 1.0;
+                    apply(cell, s.hit_or_inf(x, dd, self.yc0));
+                }
+            }
+            Shape::Capsule(a, b, None) => {
+                for (cell, &x) in pixels {
+                    let dd = (x * x + self.yy) + 1.0;
+                    let ta = a.hit_or_inf(x, dd, self.yc0);
+                    let tb = b.hit_or_inf(x, dd, self.yc1);
+                    apply(cell, if ta < tb { ta } else { tb });
+                }
+            }
+            Shape::Capsule(a, b, Some(body)) => {
+                for (cell, &x) in pixels {
+                    let dd = (x * x + self.yy) + 1.0;
+                    let (ts, entry) = body.hit_or_inf(x, self.y, self.yw);
+                    let ta = a.hit_or_inf(x, dd, self.yc0);
+                    let tb = b.hit_or_inf(x, dd, self.yc1);
+                    let ends = if ta < tb { ta } else { tb };
+                    let nearest = if ends < ts { ends } else { ts };
+                    // Entering through the side: that hit (as `hit`).
+                    apply(cell, if entry { ts } else { nearest });
+                }
+            }
+        }
+    }
+
     /// Bit for bit `Primitive::ray_hit_depth(xf, yf)` for this row's `yf`: the planar depth
     /// z, metres (camera frame), of the first hit with t > 0 of the ray t·(xf, yf, 1), where
     /// `xf` = (u − cx)/fx; `None` if it misses or the primitive lies behind the camera (the
@@ -257,6 +346,30 @@ mod tests {
 
     /// Same bits as `Primitive::ray_hit_depth` for every ray, hit or miss, on random
     /// primitives (including degenerate capsules, capsules along a ray, the camera inside).
+    #[test]
+    fn span_casts_are_bit_identical_to_ray_hit_depth() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut hits = 0;
+        for _ in 0..400 {
+            let prim = random_primitive(&mut rng);
+            let caster = RayCaster::new(&prim);
+            for _ in 0..10 {
+                let y = rng.gen_range(-0.8..0.8);
+                let row = caster.row(y);
+                let xs: Vec<f64> = (0..100).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                let mut cells = vec![0.0f32; xs.len()];
+                let mut got = Vec::new();
+                row.cast_span(&xs, &mut cells, |_, z| got.push(z));
+                for (&x, z) in xs.iter().zip(got) {
+                    let want = prim.ray_hit_depth(x, y).unwrap_or(f64::INFINITY);
+                    assert_eq!(want.to_bits(), z.to_bits(), "{prim:?} ray ({x}, {y})");
+                    hits += usize::from(want.is_finite());
+                }
+            }
+        }
+        assert!(hits > 10_000, "{hits} hits: too few to be a test");
+    }
+
     #[test]
     fn row_caster_is_bit_identical_to_ray_hit_depth() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);

@@ -257,11 +257,11 @@ fn cast_row(scene: &Scene<'_>, v: usize, robot: &mut [f32]) -> (usize, usize) {
             continue;
         };
         let ray = p.caster.row(yf);
-        for (cell, &xf) in robot[u0..=u1].iter_mut().zip(&scene.ray_x[u0..=u1]) {
-            if let Some(z) = ray.hit(xf) {
-                *cell = cell.min(z as f32);
-            }
-        }
+        ray.cast_span(&scene.ray_x[u0..=u1], &mut robot[u0..=u1], |cell, z| {
+            // A miss is +inf and leaves the cell.
+            let z = z as f32;
+            *cell = if z < *cell { z } else { *cell };
+        });
         (lo, hi) = (lo.min(u0), hi.max(u1 + 1));
     }
     if lo < hi {

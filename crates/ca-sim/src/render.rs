@@ -263,8 +263,11 @@ fn rasterise_item(item: &Item, cells: &mut [f32], xs: &[f64], yf: f64) {
         SceneShape::Primitive(p) => match &item.caster {
             Some(caster) => {
                 // Bit-identical to `p.ray_hit_depth(xf, yf)`, row terms computed once.
-                let row = caster.row(yf);
-                raster(cells, xs, z_min, |xf| row.hit(xf))
+                // Branch-free over the span (vectorises); the same cells as `raster`.
+                caster.row(yf).cast_span(xs, cells, |cell, z| {
+                    let z = z as f32;
+                    *cell = if *cell > z_min && z < *cell { z } else { *cell };
+                });
             }
             None => raster(cells, xs, z_min, |xf| p.ray_hit_depth(xf, yf)),
         },
