@@ -11,8 +11,8 @@
 //! instead of branches, so the compiler emits SIMD code; a lane block whose pixels are all
 //! out of range skips the weight computation (one well-predicted branch per block). Before
 //! the per-sphere pass, one parallel pass over the frame stores the nearest depth of every
-//! aligned block of `LANES` pixels; a sphere skips, without reading them, the blocks lying
-//! wholly behind its ball (nearest depth > d_P + r + ρ), typically the walls and floor.
+//! aligned segment of [`CULL_PX`] pixels; a sphere skips, without reading them, the segments
+//! lying wholly behind its ball (nearest depth > d_P + r + ρ), typically the walls and floor.
 
 use rayon::prelude::*;
 
@@ -22,6 +22,11 @@ use crate::geometry::sphere_extent;
 
 /// Pixels processed together in the inner loop (one or two SIMD registers).
 const LANES: usize = 8;
+
+/// Pixels per culling segment of a row (a multiple of `LANES`): a segment whose nearest
+/// depth lies behind a sphere's ball is skipped. Coarser than a lane block, so the
+/// per-frame pass that finds the nearest depths costs little more than reading the frame.
+const CULL_PX: usize = 4 * LANES;
 
 /// When the ball of radius r + ρ reaches this depth (metres, camera frame) the whole image
 /// is scanned.
@@ -111,8 +116,8 @@ pub struct DistanceKernel {
     camera: Camera,
     params: RepulsionParams,
     max_points: usize,
-    /// Per row, per aligned block of `LANES` pixels: the smallest valid depth, metres
-    /// (`FAR_M` if none). Rebuilt from each frame; lets a sphere skip blocks lying wholly
+    /// Per row, per aligned segment of `CULL_PX` pixels: the smallest valid depth, metres
+    /// (`FAR_M` if none). Rebuilt from each frame; lets a sphere skip segments lying wholly
     /// behind its ball (d > d_P + r + ρ ⇒ out of range) without reading their pixels.
     block_min_m: Vec<f32>,
     /// Accumulators of the parallel tasks: `BANDS` row bands per sphere.
@@ -127,7 +132,7 @@ impl DistanceKernel {
         max_points: usize,
     ) -> Result<DistanceKernel, DepthError> {
         params.validate()?;
-        let blocks = (camera.width() as usize).div_ceil(LANES) * camera.height() as usize;
+        let blocks = (camera.width() as usize).div_ceil(CULL_PX) * camera.height() as usize;
         Ok(DistanceKernel {
             camera: camera.clone(),
             params,
@@ -195,7 +200,7 @@ impl DistanceKernel {
         }
         let depth = frame.depth_m();
         let w = w as usize;
-        let per_row = w.div_ceil(LANES);
+        let per_row = w.div_ceil(CULL_PX);
         self.block_min_m
             .par_chunks_mut(per_row)
             .zip(depth.par_chunks(w))
@@ -292,7 +297,7 @@ fn scan_band(
 ) -> LaneAcc {
     let (ray_x, ray_y) = camera.ray_factors();
     let width = camera.width() as usize;
-    let per_row = width.div_ceil(LANES);
+    let per_row = width.div_ceil(CULL_PX);
     let p = s.center_in_camera_m;
     let reach = f64::from(s.radius_m) + f64::from(params.rho_m);
     let consts = Consts::new(p, s.radius_m, params.rho_m, params.alpha);
@@ -313,30 +318,45 @@ fn scan_band(
         let base = v * width;
         let row = &depth[base + u0..=base + u1];
         let xs = &ray_x[u0..=u1];
-        let mins = &block_min_m[v * per_row + u0 / LANES..];
-        scan_row(&mut acc, row, xs, mins, yf, (base + u0) as u32, &consts);
+        let mins = &block_min_m[v * per_row..(v + 1) * per_row];
+        scan_row(
+            &mut acc,
+            row,
+            xs,
+            (mins, u0),
+            yf,
+            (base + u0) as u32,
+            &consts,
+        );
     }
     acc
 }
 
-/// Nearest valid depth of each aligned block of `LANES` pixels of `row` (`FAR_M` if none).
-/// Whole blocks reduce as a tree (halves, quarters) so the compiler emits SIMD mins; the
-/// values are never NaN, so the order does not change the result.
+/// Nearest valid depth of each aligned segment of [`CULL_PX`] pixels of `row` (`FAR_M` if
+/// none). The segment's `LANES`-wide vectors fold with vertical mins, then one tree
+/// reduction (halves, quarters, …) per segment; the values are never NaN, so the order
+/// does not change the result.
 fn block_mins(row: &[f32], mins: &mut [f32]) {
-    const _: () = assert!(LANES == 8, "the tree below is written for 8 lanes");
     let sanitize = |d: f32| fmin(if d > 0.0 { d } else { FAR_M }, FAR_M);
-    let mut blocks = row.chunks_exact(LANES);
-    for (m, block) in mins.iter_mut().zip(&mut blocks) {
-        let mut half = [0.0f32; LANES / 2];
-        for i in 0..LANES / 2 {
-            half[i] = fmin(sanitize(block[i]), sanitize(block[i + LANES / 2]));
+    for (m, segment) in mins.iter_mut().zip(row.chunks(CULL_PX)) {
+        let mut t = [FAR_M; LANES];
+        let mut vectors = segment.chunks_exact(LANES);
+        for vector in &mut vectors {
+            for (t, &d) in t.iter_mut().zip(vector) {
+                *t = fmin(*t, sanitize(d));
+            }
         }
-        let quarter = [fmin(half[0], half[2]), fmin(half[1], half[3])];
-        *m = fmin(quarter[0], quarter[1]);
-    }
-    let rest = blocks.remainder();
-    if let Some(m) = mins.get_mut(row.len() / LANES).filter(|_| !rest.is_empty()) {
-        *m = rest.iter().fold(FAR_M, |acc, &d| fmin(acc, sanitize(d)));
+        for (t, &d) in t.iter_mut().zip(vectors.remainder()) {
+            *t = fmin(*t, sanitize(d));
+        }
+        let mut n = LANES;
+        while n > 1 {
+            n /= 2;
+            for i in 0..n {
+                t[i] = fmin(t[i], t[i + n]);
+            }
+        }
+        *m = t[0];
     }
 }
 
@@ -508,26 +528,30 @@ fn exp2_approx(t: f32) -> f32 {
 }
 
 /// Scans one row span: `row` and `xs` are the depths and x ray factors of consecutive
-/// pixels, the first at linear index `first_idx`; `yf` is the row's y ray factor.
+/// pixels, the first at linear index `first_idx` and column `cull.1` (a multiple of
+/// `LANES`); `cull.0` holds the row's segment nearest depths; `yf` is the row's y ray factor.
 #[inline(always)]
 fn scan_row(
     acc: &mut LaneAcc,
     row: &[f32],
     xs: &[f32],
-    block_mins: &[f32],
+    cull: (&[f32], usize),
     yf: f32,
     first_idx: u32,
     k: &Consts,
 ) {
+    let (segment_mins, mut u) = cull;
     let mut idx = first_idx;
     let mut rows = row.chunks_exact(LANES);
     let mut xcs = xs.chunks_exact(LANES);
-    for ((dch, xch), &bmin) in (&mut rows).zip(&mut xcs).zip(block_mins) {
-        // The whole block lies behind the ball: no pixel can be in range.
-        if bmin <= k.far_cull_m {
+    for (dch, xch) in (&mut rows).zip(&mut xcs) {
+        // The whole segment lies behind the ball: no pixel of it can be in range.
+        let nearest = segment_mins.get(u / CULL_PX).copied().unwrap_or(0.0);
+        if nearest <= k.far_cull_m {
             scan_block(acc, dch, xch, yf, idx, k);
         }
         idx = idx.wrapping_add(LANES as u32);
+        u += LANES;
     }
     let (dr, xr) = (rows.remainder(), xcs.remainder());
     if !dr.is_empty() {
@@ -560,12 +584,16 @@ fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k:
         let d2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
         d2m[l] = if d2 < k.reach2 { d2 } else { f32::INFINITY };
     }
-    // Tree reduction (halves, then quarters): a few SIMD mins instead of a serial chain.
-    let mut half = [0.0f32; LANES / 2];
-    for i in 0..LANES / 2 {
-        half[i] = fmin(d2m[i], d2m[i + LANES / 2]);
+    // Tree reduction (halves, quarters, …): a few SIMD mins instead of a serial chain.
+    let mut t = d2m;
+    let mut n = LANES;
+    while n > 1 {
+        n /= 2;
+        for i in 0..n {
+            t[i] = fmin(t[i], t[i + n]);
+        }
     }
-    let block_min = half.iter().fold(f32::INFINITY, |m, &x| fmin(m, x));
+    let block_min = t[0];
     if block_min == f32::INFINITY {
         return;
     }
