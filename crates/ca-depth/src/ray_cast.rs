@@ -345,31 +345,8 @@ mod tests {
     }
 
     /// Same bits as `Primitive::ray_hit_depth` for every ray, hit or miss, on random
-    /// primitives (including degenerate capsules, capsules along a ray, the camera inside).
-    #[test]
-    fn span_casts_are_bit_identical_to_ray_hit_depth() {
-        let mut rng = ChaCha8Rng::seed_from_u64(8);
-        let mut hits = 0;
-        for _ in 0..400 {
-            let prim = random_primitive(&mut rng);
-            let caster = RayCaster::new(&prim);
-            for _ in 0..10 {
-                let y = rng.gen_range(-0.8..0.8);
-                let row = caster.row(y);
-                let xs: Vec<f64> = (0..100).map(|_| rng.gen_range(-1.0..1.0)).collect();
-                let mut cells = vec![0.0f32; xs.len()];
-                let mut got = Vec::new();
-                row.cast_span(&xs, &mut cells, |_, z| got.push(z));
-                for (&x, z) in xs.iter().zip(got) {
-                    let want = prim.ray_hit_depth(x, y).unwrap_or(f64::INFINITY);
-                    assert_eq!(want.to_bits(), z.to_bits(), "{prim:?} ray ({x}, {y})");
-                    hits += usize::from(want.is_finite());
-                }
-            }
-        }
-        assert!(hits > 10_000, "{hits} hits: too few to be a test");
-    }
-
+    /// primitives (including degenerate capsules, capsules along a ray, the camera inside),
+    /// one ray at a time (`hit`) and over a span (`cast_span`, +inf for a miss).
     #[test]
     fn row_caster_is_bit_identical_to_ray_hit_depth() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -380,14 +357,22 @@ mod tests {
             for _ in 0..10 {
                 let y = rng.gen_range(-0.8..0.8);
                 let row = caster.row(y);
-                for _ in 0..100 {
-                    let x = rng.gen_range(-1.0..1.0);
+                let xs: Vec<f64> = (0..100).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                let mut spans = Vec::new();
+                row.cast_span(&xs, &mut vec![0.0f32; xs.len()], |_, z| spans.push(z));
+                for (&x, span) in xs.iter().zip(spans) {
                     let want = prim.ray_hit_depth(x, y);
                     let got = row.hit(x);
                     assert_eq!(
                         want.map(f64::to_bits),
                         got.map(f64::to_bits),
                         "{prim:?} ray ({x}, {y})"
+                    );
+                    let want_span = want.unwrap_or(f64::INFINITY);
+                    assert_eq!(
+                        want_span.to_bits(),
+                        span.to_bits(),
+                        "span: {prim:?} ray ({x}, {y})"
                     );
                     hits += usize::from(want.is_some());
                 }

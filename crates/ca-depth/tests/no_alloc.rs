@@ -1,10 +1,7 @@
 //! The per-frame calls allocate nothing once built: a counting global allocator over all
 //! threads (the kernel runs on rayon's pool) proves it. One test per file, so no other test
 //! allocates while it counts.
-#![allow(unsafe_code, clippy::unwrap_used, clippy::expect_used)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ca_depth::{
     Camera, CameraIntrinsics, Capsule, ControlSphere, DepthFrame, DistanceKernel, PointDistance,
@@ -12,30 +9,8 @@ use ca_depth::{
 };
 use nalgebra::Point3;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-struct CountingAllocator;
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
 
 #[test]
 fn kernel_and_self_filter_do_not_allocate_per_frame() {
@@ -86,14 +61,14 @@ fn kernel_and_self_filter_do_not_allocate_per_frame() {
                 .unwrap();
             kernel.compute(&filtered, &spheres, &mut out).unwrap();
         }
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = ca_testkit::allocations_all_threads();
         for _ in 0..200 {
             filter
                 .apply(&frame, &robot, &mut filtered, &mut mask)
                 .unwrap();
             kernel.compute(&filtered, &spheres, &mut out).unwrap();
         }
-        ALLOCATIONS.load(Ordering::SeqCst) - before
+        ca_testkit::allocations_all_threads() - before
     });
     assert!(
         out.iter().any(|p| p.min_distance_m.is_some()),

@@ -1,36 +1,14 @@
 //! The 1 kHz control loop's sends (joint states, ground truth, control state) do not allocate.
-//! A counting global allocator is the oracle; `unsafe` is needed only to implement it.
-#![allow(clippy::unwrap_used, clippy::expect_used, unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+//! A counting global allocator (`ca_testkit`) is the oracle.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ca_record::{
     ControlStateRecord, GroundTruthRecord, JointStateRecord, JointTopic, Record, Recorder,
     RecorderConfig, SendStatus,
 };
 
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-struct Counting;
-
-// SAFETY: forwards to the system allocator; only counts (thread-local, no allocation).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
 
 #[test]
 fn control_loop_sends_do_not_allocate_even_when_the_queue_is_full() {
@@ -39,7 +17,7 @@ fn control_loop_sends_do_not_allocate_even_when_the_queue_is_full() {
     config.queue_capacity = 64;
     let recorder = Recorder::start(config).unwrap();
     let tx = recorder.sender();
-    let before = ALLOCATIONS.with(Cell::get);
+    let before = ca_testkit::allocations_this_thread();
     let mut dropped = 0;
     for k in 0..2000u64 {
         let joint = Record::JointState(JointStateRecord {
@@ -71,7 +49,7 @@ fn control_loop_sends_do_not_allocate_even_when_the_queue_is_full() {
             }
         }
     }
-    let after = ALLOCATIONS.with(Cell::get);
+    let after = ca_testkit::allocations_this_thread();
     assert_eq!(after - before, 0, "allocations on the producer thread");
     let stats = recorder.finish().unwrap();
     assert_eq!(stats.dropped, dropped);

@@ -119,9 +119,8 @@ impl KinectNoise {
         (s * s + q * q / 12.0).sqrt()
     }
 
-    /// Applies the sensor model to an ideal frame (planar depth, metres, 0 = no hit) in
-    /// place. `frame_index` selects the noise stream (frame k of a session). No allocation.
-    pub fn apply(&mut self, frame: &mut DepthFrame, frame_index: u64) -> Result<(), SimError> {
+    /// Errors unless `frame` has the configured image size.
+    fn check_size(&self, frame: &DepthFrame) -> Result<(), SimError> {
         let (w, h) = (self.cfg.width, self.cfg.height);
         if frame.width() != w || frame.height() != h {
             return Err(SimError::FrameSize {
@@ -131,6 +130,13 @@ impl KinectNoise {
                 expected_height: h,
             });
         }
+        Ok(())
+    }
+
+    /// Applies the sensor model to an ideal frame (planar depth, metres, 0 = no hit) in
+    /// place. `frame_index` selects the noise stream (frame k of a session). No allocation.
+    pub fn apply(&mut self, frame: &mut DepthFrame, frame_index: u64) -> Result<(), SimError> {
+        self.check_size(frame)?;
         if !self.cfg.noise {
             let this = &*self;
             frame
@@ -139,7 +145,7 @@ impl KinectNoise {
                 .for_each(|z| *z = this.in_range(*z));
             return Ok(());
         }
-        let width = w as usize;
+        let width = self.cfg.width as usize;
         let seed = self.cfg.seed;
         if !self.cfg.edge_dropouts {
             let this = &*self;
@@ -195,15 +201,8 @@ impl KinectNoise {
             frame.quantise_mm(mm);
             return Ok(());
         }
+        self.check_size(frame)?;
         let (w, h) = (self.cfg.width, self.cfg.height);
-        if frame.width() != w || frame.height() != h {
-            return Err(SimError::FrameSize {
-                width: frame.width(),
-                height: frame.height(),
-                expected_width: w,
-                expected_height: h,
-            });
-        }
         let width = w as usize;
         mm.clear();
         mm.resize(width * h as usize, 0);

@@ -1,10 +1,7 @@
 //! Per-cycle and per-frame calls do not allocate: a counting global allocator (all threads,
 //! so rayon's workers count too) proves it. One test in this binary, so nothing else
 //! allocates meanwhile.
-#![allow(unsafe_code, clippy::unwrap_used, clippy::expect_used)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ca_depth::{Camera, Capsule, DepthFrame, Primitive};
 use ca_sim::{
@@ -13,30 +10,8 @@ use ca_sim::{
 };
 use nalgebra::Point3;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-struct CountingAllocator;
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
 
 #[test]
 fn cycle_and_frame_calls_do_not_allocate() {
@@ -69,7 +44,7 @@ fn cycle_and_frame_calls_do_not_allocate() {
     renderer.render(&world, &robot, &mut frame).unwrap();
     noise.apply(&mut frame, 0).unwrap();
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = ca_testkit::allocations_all_threads();
     let mut collisions = 0;
     for k in 1..=3_000_u64 {
         let t_ns = k * 2_000_000; // 2 ms cycles up to 6 s: walk in, reach
@@ -84,7 +59,7 @@ fn cycle_and_frame_calls_do_not_allocate() {
     }
     // Going back in time (re-integration) does not allocate either.
     world.step(1_000_000_000, &tool);
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = ca_testkit::allocations_all_threads();
     assert_eq!(
         after - before,
         0,
@@ -93,6 +68,6 @@ fn cycle_and_frame_calls_do_not_allocate() {
     assert!(collisions < 3_000);
     // The counter does count.
     let probe = std::hint::black_box(vec![0_u8; 16]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after);
+    assert!(ca_testkit::allocations_all_threads() > after);
     drop(probe);
 }

@@ -9,38 +9,16 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::ffi::c_void;
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
 use ca_traj::{JointSample, Status, TrajectoryStage, DOF};
 use common::{lwr4_limits, PERIOD_NS};
 
-static RUST_ALLOCS: AtomicUsize = AtomicUsize::new(0);
 static CXX_NEWS: AtomicUsize = AtomicUsize::new(0);
 
-struct Counting;
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        RUST_ALLOCS.fetch_add(1, Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        RUST_ALLOCS.fetch_add(1, Relaxed);
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        RUST_ALLOCS.fetch_add(1, Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
 
 extern "C" {
     fn malloc(size: usize) -> *mut c_void;
@@ -89,11 +67,17 @@ extern "C" fn _ZdaPvm(ptr: *mut c_void, _size: usize) {
 
 /// (Rust allocations, C++ `new`s) per call of `f`, averaged over `n` calls.
 fn per_call(n: usize, mut f: impl FnMut(usize)) -> (f64, f64) {
-    let (r0, c0) = (RUST_ALLOCS.load(Relaxed), CXX_NEWS.load(Relaxed));
+    let (r0, c0) = (
+        ca_testkit::allocations_all_threads(),
+        CXX_NEWS.load(Relaxed),
+    );
     for k in 0..n {
         f(k);
     }
-    let (r1, c1) = (RUST_ALLOCS.load(Relaxed), CXX_NEWS.load(Relaxed));
+    let (r1, c1) = (
+        ca_testkit::allocations_all_threads(),
+        CXX_NEWS.load(Relaxed),
+    );
     ((r1 - r0) as f64 / n as f64, (c1 - c0) as f64 / n as f64)
 }
 

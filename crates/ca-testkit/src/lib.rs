@@ -1,0 +1,86 @@
+//! Test support shared by the workspace: [`CountingAllocator`], the oracle of the
+//! no-allocation tests ("per-cycle and per-frame calls allocate nothing once built").
+//!
+//! A test binary installs it as its global allocator and reads the counts around the code
+//! under test:
+//!
+//! ```
+//! use ca_testkit::{allocations_this_thread, CountingAllocator};
+//!
+//! #[global_allocator]
+//! static GLOBAL: CountingAllocator = CountingAllocator;
+//!
+//! fn main() {
+//!     let before = allocations_this_thread();
+//!     let v: Vec<u8> = Vec::with_capacity(16);
+//!     assert_eq!(allocations_this_thread() - before, 1);
+//!     drop(v);
+//! }
+//! ```
+//!
+//! Only dev-dependencies use this crate; it is the one place of the workspace with `unsafe`
+//! (implementing [`GlobalAlloc`] requires it).
+#![allow(unsafe_code)]
+#![warn(missing_docs)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+static ALL_THREADS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static THIS_THREAD: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Forwards every call to the system allocator unchanged and counts each allocation,
+/// zeroed allocation and reallocation (frees are not counted), over all threads and per
+/// thread.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CountingAllocator;
+
+fn count() {
+    ALL_THREADS.fetch_add(1, Ordering::Relaxed);
+    // `try_with`: a thread being torn down may still free or allocate.
+    let _ = THIS_THREAD.try_with(|n| n.set(n.get().wrapping_add(1)));
+}
+
+// SAFETY: every method forwards to `System` with the caller's arguments, so it keeps the
+// `GlobalAlloc` contract exactly as `System` does; counting touches only an atomic and a
+// const-initialised thread-local `Cell`, neither of which allocates.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+/// Allocations so far by every thread of the process (rayon's pool and the recorder
+/// included), while [`CountingAllocator`] is the global allocator.
+pub fn allocations_all_threads() -> usize {
+    ALL_THREADS.load(Ordering::SeqCst)
+}
+
+/// Allocations so far by the calling thread, while [`CountingAllocator`] is the global
+/// allocator (unaffected by what other tests or threads do meanwhile).
+pub fn allocations_this_thread() -> usize {
+    THIS_THREAD.with(Cell::get)
+}
