@@ -116,8 +116,8 @@ pub struct DistanceKernel {
     camera: Camera,
     params: RepulsionParams,
     max_points: usize,
-    /// Per row, per aligned segment of `CULL_PX` pixels: the smallest valid depth, metres
-    /// (`FAR_M` if none). Rebuilt from each frame; lets a sphere skip segments lying wholly
+    /// Per row: the row's smallest valid depth, then that of each aligned segment of
+    /// `CULL_PX` pixels, metres (`FAR_M` if none). Rebuilt from each frame; lets a sphere skip segments lying wholly
     /// behind its ball (d > d_P + r + ρ ⇒ out of range) without reading their pixels.
     block_min_m: Vec<f32>,
     /// Accumulators of the parallel tasks: `BANDS` row bands per sphere.
@@ -132,7 +132,7 @@ impl DistanceKernel {
         max_points: usize,
     ) -> Result<DistanceKernel, DepthError> {
         params.validate()?;
-        let blocks = (camera.width() as usize).div_ceil(CULL_PX) * camera.height() as usize;
+        let blocks = ((camera.width() as usize).div_ceil(CULL_PX) + 1) * camera.height() as usize;
         Ok(DistanceKernel {
             camera: camera.clone(),
             params,
@@ -200,7 +200,7 @@ impl DistanceKernel {
         }
         let depth = frame.depth_m();
         let w = w as usize;
-        let per_row = w.div_ceil(CULL_PX);
+        let per_row = w.div_ceil(CULL_PX) + 1;
         self.block_min_m
             .par_chunks_mut(per_row)
             .zip(depth.par_chunks(w))
@@ -297,7 +297,7 @@ fn scan_band(
 ) -> LaneAcc {
     let (ray_x, ray_y) = camera.ray_factors();
     let width = camera.width() as usize;
-    let per_row = width.div_ceil(CULL_PX);
+    let per_row = width.div_ceil(CULL_PX) + 1;
     let p = s.center_in_camera_m;
     let reach = f64::from(s.radius_m) + f64::from(params.rho_m);
     let consts = Consts::new(p, s.radius_m, params.rho_m, params.alpha);
@@ -308,8 +308,14 @@ fn scan_band(
     };
     let rows = v1 + 1 - v0;
     let (b0, b1) = (v0 + rows * band / BANDS, v0 + rows * (band + 1) / BANDS);
+    let spans = RowSpans::new(camera, p64, reach + SPAN_PAD_M);
     for (v, &yf) in ray_y.iter().enumerate().take(b1).skip(b0) {
-        let Some((u0, u1)) = row_span(camera, p64, reach + SPAN_PAD_M, v) else {
+        // Slot 0: the row's nearest depth; then its segments'.
+        let cull = &block_min_m[v * per_row..(v + 1) * per_row];
+        if cull[0] > consts.far_cull_m {
+            continue; // the whole row lies behind the ball
+        }
+        let Some((u0, u1)) = spans.span(v) else {
             continue;
         };
         // Start on the block grid (the extra pixels are outside the span, hence out of
@@ -318,12 +324,11 @@ fn scan_band(
         let base = v * width;
         let row = &depth[base + u0..=base + u1];
         let xs = &ray_x[u0..=u1];
-        let mins = &block_min_m[v * per_row..(v + 1) * per_row];
         scan_row(
             &mut acc,
             row,
             xs,
-            (mins, u0),
+            (&cull[1..], u0),
             yf,
             (base + u0) as u32,
             &consts,
@@ -332,12 +337,15 @@ fn scan_band(
     acc
 }
 
-/// Nearest valid depth of each aligned segment of [`CULL_PX`] pixels of `row` (`FAR_M` if
-/// none). The segment's `LANES`-wide vectors fold with vertical mins, then one tree
+/// Into `cull[0]` the nearest valid depth of `row`, into `cull[1 + i]` that of its aligned
+/// segment i of [`CULL_PX`] pixels (`FAR_M` if none). The segment's `LANES`-wide vectors fold with vertical mins, then one tree
 /// reduction (halves, quarters, …) per segment; the values are never NaN, so the order
 /// does not change the result.
-fn block_mins(row: &[f32], mins: &mut [f32]) {
+fn block_mins(row: &[f32], cull: &mut [f32]) {
     let sanitize = |d: f32| fmin(if d > 0.0 { d } else { FAR_M }, FAR_M);
+    let Some((row_min, mins)) = cull.split_first_mut() else {
+        return;
+    };
     for (m, segment) in mins.iter_mut().zip(row.chunks(CULL_PX)) {
         let mut t = [FAR_M; LANES];
         let mut vectors = segment.chunks_exact(LANES);
@@ -358,6 +366,7 @@ fn block_mins(row: &[f32], mins: &mut [f32]) {
         }
         *m = t[0];
     }
+    *row_min = mins.iter().fold(FAR_M, |acc, &m| fmin(acc, m));
 }
 
 fn norm3(a: [f32; 3]) -> f32 {
@@ -403,41 +412,82 @@ pub(crate) fn row_range(camera: &Camera, p: [f64; 3], reach: f64) -> Option<(usi
     (v0 <= v1).then_some((v0 as usize, v1 as usize))
 }
 
-/// Columns (inclusive) of row `v` whose rays meet the ball of radius `reach` around `p`.
-///
-/// For the ray direction d = (x, y_v, 1) (y_v = (v − cy)/fy), the line distance from P is
-/// at most R iff (‖P‖² − R²)(x² + y_v² + 1) − (P·d)² ≤ 0, a quadratic a·x² + 2b·x + c ≤ 0
-/// with a = P_y² + P_z² − R² > 0 while the ball is in front of the near limit (then only
-/// the forward half of the line can meet it). Whole rows when the ball reaches the near limit.
+/// Columns (inclusive) of row `v` whose rays meet the ball of radius `reach` around `p`
+/// (see [`RowSpans`]).
+#[cfg(test)]
 pub(crate) fn row_span(
     camera: &Camera,
     p: [f64; 3],
     reach: f64,
     v: usize,
 ) -> Option<(usize, usize)> {
-    let k = camera.intrinsics();
-    let w_max = f64::from(k.width) - 1.0;
-    if p[2] - reach <= NEAR_LIMIT_M {
-        return Some((0, k.width as usize - 1));
+    RowSpans::new(camera, p, reach).span(v)
+}
+
+/// The columns of each row whose rays meet the ball of radius `reach` around `p` (camera
+/// frame, metres), with the per-ball terms computed once.
+///
+/// For the ray direction d = (x, y_v, 1) (y_v = (v − cy)/fy), the line distance from P is
+/// at most R iff (‖P‖² − R²)(x² + y_v² + 1) − (P·d)² ≤ 0, a quadratic a·x² + 2b·x + c ≤ 0
+/// with a = P_y² + P_z² − R² > 0 while the ball is in front of the near limit (then only
+/// the forward half of the line can meet it). Whole rows when the ball reaches the near limit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RowSpans {
+    whole_rows: bool,
+    p: [f64; 3],
+    /// ‖P‖² − R², m²; a = P_y² + P_z² − R² and 1/a.
+    p2_minus_r2: f64,
+    a: f64,
+    inv_a: f64,
+    fx: f64,
+    cx: f64,
+    cy: f64,
+    inv_fy: f64,
+    width: usize,
+}
+
+impl RowSpans {
+    pub(crate) fn new(camera: &Camera, p: [f64; 3], reach: f64) -> RowSpans {
+        let k = camera.intrinsics();
+        let r2 = reach * reach;
+        let a = p[1] * p[1] + p[2] * p[2] - r2;
+        RowSpans {
+            whole_rows: p[2] - reach <= NEAR_LIMIT_M,
+            p,
+            p2_minus_r2: p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - r2,
+            a,
+            inv_a: 1.0 / a,
+            fx: k.fx,
+            cx: k.cx,
+            cy: k.cy,
+            inv_fy: 1.0 / k.fy,
+            width: k.width as usize,
+        }
     }
-    let y = (v as f64 - k.cy) / k.fy;
-    let r2 = reach * reach;
-    let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-    let kk = p[1] * y + p[2];
-    let a = p[1] * p[1] + p[2] * p[2] - r2;
-    let b = -p[0] * kk;
-    let c = (p2 - r2) * (y * y + 1.0) - kk * kk;
-    let disc = b * b - a * c;
-    if !(disc >= 0.0) {
-        return None;
+
+    /// Columns (inclusive) of row `v`; `None` if the row misses the ball.
+    pub(crate) fn span(&self, v: usize) -> Option<(usize, usize)> {
+        let p = &self.p;
+        let w_max = self.width as f64 - 1.0;
+        if self.whole_rows {
+            return Some((0, self.width - 1));
+        }
+        let y = (v as f64 - self.cy) * self.inv_fy;
+        let kk = p[1] * y + p[2];
+        let b = -p[0] * kk;
+        let c = self.p2_minus_r2 * (y * y + 1.0) - kk * kk;
+        let disc = b * b - self.a * c;
+        if !(disc >= 0.0) {
+            return None;
+        }
+        let sq = disc.sqrt();
+        let x_lo = (-b - sq) * self.inv_a;
+        let x_hi = (-b + sq) * self.inv_a;
+        // Half a pixel of slack on each side against rounding; extra pixels are harmless.
+        let u0 = (self.fx * x_lo + self.cx - 0.5).ceil().max(0.0);
+        let u1 = (self.fx * x_hi + self.cx + 0.5).floor().min(w_max);
+        (u0 <= u1).then_some((u0 as usize, u1 as usize))
     }
-    let sq = disc.sqrt();
-    let x_lo = (-b - sq) / a;
-    let x_hi = (-b + sq) / a;
-    // Half a pixel of slack on each side against rounding; extra pixels are harmless.
-    let u0 = (k.fx * x_lo + k.cx - 0.5).ceil().max(0.0);
-    let u1 = (k.fx * x_hi + k.cx + 0.5).floor().min(w_max);
-    (u0 <= u1).then_some((u0 as usize, u1 as usize))
 }
 
 /// Per-sphere constants of the inner loop.
@@ -530,6 +580,7 @@ fn exp2_approx(t: f32) -> f32 {
 /// Scans one row span: `row` and `xs` are the depths and x ray factors of consecutive
 /// pixels, the first at linear index `first_idx` and column `cull.1` (a multiple of
 /// `LANES`); `cull.0` holds the row's segment nearest depths; `yf` is the row's y ray factor.
+/// Segments lying wholly behind the ball are skipped with one comparison each.
 #[inline(always)]
 fn scan_row(
     acc: &mut LaneAcc,
@@ -540,18 +591,30 @@ fn scan_row(
     first_idx: u32,
     k: &Consts,
 ) {
-    let (segment_mins, mut u) = cull;
+    let (segment_mins, u0) = cull;
+    let n = row.len().min(xs.len());
+    let mut off = 0;
+    while off < n {
+        let segment = (u0 + off) / CULL_PX;
+        let end = ((segment + 1) * CULL_PX - u0).min(n);
+        let nearest = segment_mins.get(segment).copied().unwrap_or(0.0);
+        if nearest <= k.far_cull_m {
+            let idx = first_idx.wrapping_add(off as u32);
+            scan_blocks(acc, &row[off..end], &xs[off..end], yf, idx, k);
+        }
+        off = end;
+    }
+}
+
+/// Scans consecutive pixels (see [`scan_row`]) block by block, the last block padded.
+#[inline(always)]
+fn scan_blocks(acc: &mut LaneAcc, row: &[f32], xs: &[f32], yf: f32, first_idx: u32, k: &Consts) {
     let mut idx = first_idx;
     let mut rows = row.chunks_exact(LANES);
     let mut xcs = xs.chunks_exact(LANES);
     for (dch, xch) in (&mut rows).zip(&mut xcs) {
-        // The whole segment lies behind the ball: no pixel of it can be in range.
-        let nearest = segment_mins.get(u / CULL_PX).copied().unwrap_or(0.0);
-        if nearest <= k.far_cull_m {
-            scan_block(acc, dch, xch, yf, idx, k);
-        }
+        scan_block(acc, dch, xch, yf, idx, k);
         idx = idx.wrapping_add(LANES as u32);
-        u += LANES;
     }
     let (dr, xr) = (rows.remainder(), xcs.remainder());
     if !dr.is_empty() {
