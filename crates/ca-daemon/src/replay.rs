@@ -230,7 +230,7 @@ impl Replay {
                     JointTopic::Command => command = Some(j),
                 },
                 InputMessage::Distances(d) => self.recorded_distances.push_back(d),
-                InputMessage::ControlState(c) => frame_stamp = Some(c.frame_stamp_ns),
+                InputMessage::ControlState(c) => frame_stamp = Some(c.state.frame_stamp_ns),
                 _ => {}
             }
         }

@@ -177,43 +177,20 @@ pub struct FaultInput {
     pub active: bool,
 }
 
-/// A decoded `ca_msgs/ControlState` (`/ca/control_state`); fields as in
-/// [`ControlStateRecord`].
+/// A decoded `ca_msgs/ControlState` (`/ca/control_state`): the record as written, with the
+/// MCAP log time it was written at.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlStateInput {
     /// MCAP log time, ns.
     pub log_time_ns: u64,
-    /// Header stamp (control cycle time), ns.
-    pub stamp_ns: u64,
-    /// Capture time of the depth frame whose result the cycle used, ns; 0 = none yet.
-    pub frame_stamp_ns: u64,
-    /// Arm stopping or held because of a fault.
-    pub hold: bool,
-    /// Active faults, bits `ControlStateRecord::FAULT_*`.
-    pub fault_bits: u32,
-    /// Repulsive velocity at the end effector, world frame, m/s.
-    pub repulsive_ee_in_world_m_s: [f64; 3],
-    /// Tool point, world frame, m.
-    pub tool_in_world_m: [f64; 3],
-    /// Tool distance from its held position, m.
-    pub tool_displacement_m: f64,
-    /// Joint velocities the control law asked for, rad/s.
-    pub desired_velocity_rad_s: [f64; 7],
+    /// The message (its `stamp_ns` is the header stamp: the control cycle time, ns).
+    pub state: ControlStateRecord,
 }
 
 impl ControlStateInput {
     /// The record that would write this message again.
     pub fn to_record(&self) -> ControlStateRecord {
-        ControlStateRecord {
-            stamp_ns: self.stamp_ns,
-            frame_stamp_ns: self.frame_stamp_ns,
-            hold: self.hold,
-            fault_bits: self.fault_bits,
-            repulsive_ee_in_world_m_s: self.repulsive_ee_in_world_m_s,
-            tool_in_world_m: self.tool_in_world_m,
-            tool_displacement_m: self.tool_displacement_m,
-            desired_velocity_rad_s: self.desired_velocity_rad_s,
-        }
+        self.state
     }
 }
 
@@ -464,8 +441,7 @@ pub(crate) fn fault(data: &[u8], log_time_ns: u64) -> Result<FaultInput, CdrFaul
 pub(crate) fn control_state(data: &[u8], log_time_ns: u64) -> Result<ControlStateInput, CdrFault> {
     let mut r = CdrReader::new(data)?;
     let (stamp_ns, _) = r.header()?;
-    Ok(ControlStateInput {
-        log_time_ns,
+    let state = ControlStateRecord {
         stamp_ns,
         frame_stamp_ns: r.time()?,
         hold: r.u8()? != 0,
@@ -474,7 +450,8 @@ pub(crate) fn control_state(data: &[u8], log_time_ns: u64) -> Result<ControlStat
         tool_in_world_m: r.f64_array()?,
         tool_displacement_m: r.f64()?,
         desired_velocity_rad_s: r.f64_array()?,
-    })
+    };
+    Ok(ControlStateInput { log_time_ns, state })
 }
 
 pub(crate) fn mask(data: &[u8], log_time_ns: u64) -> Result<MaskInput, DecodeFault> {

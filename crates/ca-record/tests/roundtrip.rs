@@ -97,7 +97,7 @@ fn reader_returns_what_the_writer_wrote_in_log_time_order() {
             }
             (InputMessage::ControlState(g), Record::ControlState(w)) => {
                 assert_eq!(&g.to_record(), w);
-                assert_eq!(g.frame_stamp_ns, w.frame_stamp_ns);
+                assert_eq!(g.state.frame_stamp_ns, w.frame_stamp_ns);
             }
             (InputMessage::Mask(g), Record::Mask(w)) => {
                 let on: Vec<u8> = w
@@ -280,7 +280,7 @@ fn send_blocking_never_drops_even_through_a_one_slot_queue() {
     let got: Vec<f64> = SessionReader::open(&path, &TopicSelection::default())
         .unwrap()
         .filter_map(|m| match m.unwrap() {
-            InputMessage::ControlState(c) => Some(c.tool_displacement_m),
+            InputMessage::ControlState(c) => Some(c.state.tool_displacement_m),
             _ => None,
         })
         .collect();

@@ -219,7 +219,7 @@ impl<'a> Accumulator<'a> {
             }
             InputMessage::ControlState(c) => {
                 self.states += 1;
-                let r = c.repulsive_ee_in_world_m_s;
+                let (c, r) = (&c.state, c.state.repulsive_ee_in_world_m_s);
                 self.data.control.push(ControlSample {
                     t_s: t,
                     repulsive_speed_m_s: (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt(),
