@@ -63,11 +63,11 @@ impl SupportFilter {
             return 0;
         }
         // Row by row in parallel, with selects instead of branches so each row vectorises.
-        let width = frame_width(depth.len(), self.width);
+        // `width` > 0: it comes from a validated `Camera`.
         depth
-            .par_chunks_mut(width)
-            .zip(self.threshold_m.par_chunks(width))
-            .zip(mask.par_chunks_mut(width))
+            .par_chunks_mut(self.width)
+            .zip(self.threshold_m.par_chunks(self.width))
+            .zip(mask.par_chunks_mut(self.width))
             .map(|((depth, threshold), mask)| {
                 let mut removed = 0u32;
                 for ((d, t), m) in depth.iter_mut().zip(threshold).zip(mask.iter_mut()) {
@@ -79,16 +79,6 @@ impl SupportFilter {
                 removed as usize
             })
             .sum()
-    }
-}
-
-/// The row length to split `len` pixels by: `width`, or the whole buffer as one row if
-/// `width` is 0 (never for a real camera).
-fn frame_width(len: usize, width: usize) -> usize {
-    if width == 0 {
-        len.max(1)
-    } else {
-        width
     }
 }
 

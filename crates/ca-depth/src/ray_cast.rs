@@ -24,28 +24,11 @@ impl Ball {
         }
     }
 
-    /// First positive hit of the ray (x, y, 1); `dd` = ‖d‖², `yc` = y·c_y.
-    #[inline]
-    fn hit(&self, x: f64, dd: f64, yc: f64) -> Option<f64> {
-        let b = (x * self.c[0] + yc) + self.c[2];
-        let disc = b * b - dd * self.cc;
-        if !(disc >= 0.0) {
-            return None;
-        }
-        let sq = disc.sqrt();
-        // The far root only when needed (same value as computing it eagerly).
-        let t0 = (b - sq) / dd;
-        if t0 > 0.0 {
-            return Some(t0);
-        }
-        let t1 = (b + sq) / dd;
-        (t1 > 0.0).then_some(t1)
-    }
-
-    /// [`Self::hit`] as a value, +inf for a miss, with selects instead of branches (both
-    /// roots always computed; a negative discriminant's NaN root is masked).
+    /// First positive hit of the ray (x, y, 1), +inf for a miss; `dd` = ‖d‖², `yc` = y·c_y.
+    /// Both roots are always computed and chosen with selects (no branches, so loops over
+    /// it vectorise); a negative discriminant's NaN roots are masked.
     #[inline(always)]
-    fn hit_or_inf(&self, x: f64, dd: f64, yc: f64) -> f64 {
+    fn hit(&self, x: f64, dd: f64, yc: f64) -> f64 {
         let b = (x * self.c[0] + yc) + self.c[2];
         let disc = b * b - dd * self.cc;
         let sq = disc.sqrt();
@@ -99,40 +82,11 @@ impl Body {
         })
     }
 
-    /// First positive hit of the ray (x, y, 1) within the axial range; `yw` = y·w_y.
-    #[inline]
-    /// First hit with the side and whether it is the entry into the infinite cylinder (as
-    /// `geometry::ray_cylinder_body`).
-    fn hit(&self, x: f64, y: f64, yw: f64) -> Option<(f64, bool)> {
-        let (w, m, mp) = (&self.w, &self.m, &self.m_perp);
-        let dw = (x * w[0] + yw) + w[2];
-        let dp = [x - w[0] * dw, y - w[1] * dw, 1.0 - w[2] * dw];
-        let qa = (dp[0] * dp[0] + dp[1] * dp[1]) + dp[2] * dp[2];
-        if !(qa > 1e-18) {
-            return None;
-        }
-        let qb = (mp[0] * dp[0] + mp[1] * dp[1]) + mp[2] * dp[2];
-        let disc = qb * qb - qa * self.qc;
-        if !(disc >= 0.0) {
-            return None;
-        }
-        let sq = disc.sqrt();
-        let on_side = |t: f64| {
-            let s = ((m[0] + x * t) * w[0] + (m[1] + y * t) * w[1]) + (m[2] + t) * w[2];
-            t > 0.0 && (0.0..=self.len).contains(&s)
-        };
-        let t0 = (-qb - sq) / qa;
-        if on_side(t0) {
-            return Some((t0, true));
-        }
-        let t1 = (-qb + sq) / qa;
-        on_side(t1).then_some((t1, false))
-    }
-
-    /// [`Self::hit`] as values: the hit (+inf for a miss) and whether it is the entry, with
-    /// selects instead of branches.
+    /// First positive hit of the ray (x, y, 1) within the axial range (+inf for a miss) and
+    /// whether it is the entry into the infinite cylinder (as `geometry::ray_cylinder_body`);
+    /// `yw` = y·w_y. Selects instead of branches.
     #[inline(always)]
-    fn hit_or_inf(&self, x: f64, y: f64, yw: f64) -> (f64, bool) {
+    fn hit(&self, x: f64, y: f64, yw: f64) -> (f64, bool) {
         let (w, m, mp) = (&self.w, &self.m, &self.m_perp);
         let dw = (x * w[0] + yw) + w[2];
         let dp = [x - w[0] * dw, y - w[1] * dw, 1.0 - w[2] * dw];
@@ -249,28 +203,17 @@ impl RowCaster<'_> {
         match &self.caster.shape {
             Shape::Sphere(s) => {
                 for (cell, &x) in pixels {
-                    let dd = (x * x + self.yy) + 1.0;
-                    apply(cell, s.hit_or_inf(x, dd, self.yc0));
+                    apply(cell, s.hit(x, self.dd(x), self.yc0));
                 }
             }
             Shape::Capsule(a, b, None) => {
                 for (cell, &x) in pixels {
-                    let dd = (x * x + self.yy) + 1.0;
-                    let ta = a.hit_or_inf(x, dd, self.yc0);
-                    let tb = b.hit_or_inf(x, dd, self.yc1);
-                    apply(cell, if ta < tb { ta } else { tb });
+                    apply(cell, self.capsule(a, b, None, x));
                 }
             }
             Shape::Capsule(a, b, Some(body)) => {
                 for (cell, &x) in pixels {
-                    let dd = (x * x + self.yy) + 1.0;
-                    let (ts, entry) = body.hit_or_inf(x, self.y, self.yw);
-                    let ta = a.hit_or_inf(x, dd, self.yc0);
-                    let tb = b.hit_or_inf(x, dd, self.yc1);
-                    let ends = if ta < tb { ta } else { tb };
-                    let nearest = if ends < ts { ends } else { ts };
-                    // Entering through the side: that hit (as `hit`).
-                    apply(cell, if entry { ts } else { nearest });
+                    apply(cell, self.capsule(a, b, Some(body), x));
                 }
             }
         }
@@ -282,27 +225,33 @@ impl RowCaster<'_> {
     /// exit point if the camera is inside).
     #[inline]
     pub fn hit(&self, xf: f64) -> Option<f64> {
-        let x = xf;
-        let dd = (x * x + self.yy) + 1.0;
-        match &self.caster.shape {
-            Shape::Sphere(s) => s.hit(x, dd, self.yc0),
-            Shape::Capsule(a, b, body) => {
-                let side = body.and_then(|c| c.hit(x, self.y, self.yw));
-                if let Some((t, true)) = side {
-                    // Entry through the side: the first hit (as `ray_hit_depth`).
-                    return Some(t);
-                }
-                let mut best = f64::INFINITY;
-                let hits = [
-                    a.hit(x, dd, self.yc0),
-                    b.hit(x, dd, self.yc1),
-                    side.map(|(t, _)| t),
-                ];
-                for hit in hits.into_iter().flatten() {
-                    best = best.min(hit);
-                }
-                best.is_finite().then_some(best)
-            }
+        let z = match &self.caster.shape {
+            Shape::Sphere(s) => s.hit(xf, self.dd(xf), self.yc0),
+            Shape::Capsule(a, b, body) => self.capsule(a, b, body.as_ref(), xf),
+        };
+        z.is_finite().then_some(z)
+    }
+
+    /// ‖d‖² of the ray (x, y, 1).
+    #[inline(always)]
+    fn dd(&self, x: f64) -> f64 {
+        (x * x + self.yy) + 1.0
+    }
+
+    /// A capsule's first hit (+inf for a miss): the side's if the ray enters through it (as
+    /// `ray_hit_depth`), else the nearest of the end spheres and the side.
+    #[inline(always)]
+    fn capsule(&self, a: &Ball, b: &Ball, body: Option<&Body>, x: f64) -> f64 {
+        let dd = self.dd(x);
+        let (ts, entry) = body.map_or((f64::INFINITY, false), |c| c.hit(x, self.y, self.yw));
+        let ta = a.hit(x, dd, self.yc0);
+        let tb = b.hit(x, dd, self.yc1);
+        let ends = if ta < tb { ta } else { tb };
+        let nearest = if ends < ts { ends } else { ts };
+        if entry {
+            ts
+        } else {
+            nearest
         }
     }
 }
