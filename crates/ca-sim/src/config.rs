@@ -301,6 +301,23 @@ pub struct Keyframe {
     pub xyz_m: [f64; 3],
 }
 
+/// Straight-line passes between two points at constant speed, alternating direction
+/// (`mode = "pass"` of a [`PathScript`] or [`HandScript`]).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PassScript {
+    /// Start of the first pass, world frame, metres.
+    pub from_m: [f64; 3],
+    /// End of the first pass, world frame, metres.
+    pub to_m: [f64; 3],
+    /// Speed along the line, m/s.
+    pub speed_m_s: f64,
+    /// Scene time the first pass starts, seconds.
+    pub start_s: f64,
+    /// Number of passes (2 = there and back).
+    pub count: u32,
+}
+
 /// A scripted path of a point (the ball, or the human's hand), world frame.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(tag = "mode", rename_all = "lowercase", deny_unknown_fields)]
@@ -312,18 +329,7 @@ pub enum PathScript {
         keyframes: Vec<Keyframe>,
     },
     /// Straight-line passes between two points at constant speed, alternating direction.
-    Pass {
-        /// Start of the first pass, world frame, metres.
-        from_m: [f64; 3],
-        /// End of the first pass, world frame, metres.
-        to_m: [f64; 3],
-        /// Speed along the line, m/s.
-        speed_m_s: f64,
-        /// Scene time the first pass starts, seconds.
-        start_s: f64,
-        /// Number of passes (2 = there and back).
-        count: u32,
-    },
+    Pass(PassScript),
 }
 
 /// How the human's active hand moves.
@@ -338,18 +344,7 @@ pub enum HandScript {
         keyframes: Vec<Keyframe>,
     },
     /// Straight-line passes (world frame); at rest outside their time range.
-    Pass {
-        /// Start of the first pass, world frame, metres.
-        from_m: [f64; 3],
-        /// End of the first pass, world frame, metres.
-        to_m: [f64; 3],
-        /// Speed along the line, m/s.
-        speed_m_s: f64,
-        /// Scene time the first pass starts, seconds.
-        start_s: f64,
-        /// Number of passes (2 = there and back).
-        count: u32,
-    },
+    Pass(PassScript),
     /// Tries to touch the robot's tool point (paper §VI) between `start_s` and `end_s`, and
     /// returns to rest otherwise, with bounded speed and acceleration (relative to the body).
     /// The target is clamped to the arm's reach.
@@ -496,13 +491,13 @@ impl Default for BallConfig {
         Self {
             enabled: false,
             radius_m: 0.08,
-            path: PathScript::Pass {
+            path: PathScript::Pass(PassScript {
                 from_m: [-0.6, -1.0, 0.45],
                 to_m: [-0.6, 1.0, 0.45],
                 speed_m_s: 1.0,
                 start_s: 2.0,
                 count: 2,
-            },
+            }),
         }
     }
 }

@@ -305,20 +305,7 @@ fn hand_mode(hand: &HandScript) -> Result<HandMode, SimError> {
         HandScript::Keyframes { keyframes } => {
             HandMode::Path(Path::keyframes("human.hand.keyframes", keyframes)?)
         }
-        HandScript::Pass {
-            from_m,
-            to_m,
-            speed_m_s,
-            start_s,
-            count,
-        } => HandMode::Path(Path::pass(
-            "human.hand",
-            from_m,
-            to_m,
-            *speed_m_s,
-            *start_s,
-            *count,
-        )?),
+        HandScript::Pass(pass) => HandMode::Path(Path::pass("human.hand", pass)?),
         HandScript::Pursuit {
             start_s,
             end_s,

@@ -58,7 +58,7 @@ mod world;
 
 pub use config::{
     BallConfig, BodyConfig, BoxConfig, CapsuleConfig, HandScript, HumanConfig, Keyframe,
-    KinectConfig, PathScript, PlaneConfig, SceneConfig, Side, SphereConfig,
+    KinectConfig, PassScript, PathScript, PlaneConfig, SceneConfig, Side, SphereConfig,
 };
 pub use error::{SimError, SimFault};
 pub use human::HUMAN_PRIMITIVES;

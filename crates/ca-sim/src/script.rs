@@ -2,7 +2,7 @@
 
 use nalgebra::Point3;
 
-use crate::config::{check_finite3, check_positive, Keyframe};
+use crate::config::{check_finite3, check_positive, Keyframe, PassScript};
 use crate::error::SimError;
 
 /// A validated scripted path, world frame.
@@ -41,17 +41,17 @@ impl Path {
         Ok(Self::Keyframes(keyframes.to_vec()))
     }
 
-    pub(crate) fn pass(
-        key: &str,
-        from_m: &[f64; 3],
-        to_m: &[f64; 3],
-        speed_m_s: f64,
-        start_s: f64,
-        count: u32,
-    ) -> Result<Self, SimError> {
+    pub(crate) fn pass(key: &str, script: &PassScript) -> Result<Self, SimError> {
+        let PassScript {
+            from_m,
+            to_m,
+            speed_m_s,
+            start_s,
+            count,
+        } = script;
         check_finite3(&format!("{key}.from_m"), from_m)?;
         check_finite3(&format!("{key}.to_m"), to_m)?;
-        check_positive(&format!("{key}.speed_m_s"), speed_m_s)?;
+        check_positive(&format!("{key}.speed_m_s"), *speed_m_s)?;
         if !start_s.is_finite() {
             return Err(SimError::config(format!("{key}.start_s"), "must be finite"));
         }
@@ -61,9 +61,9 @@ impl Path {
         Ok(Self::Pass {
             from: Point3::from(*from_m),
             to: Point3::from(*to_m),
-            speed_m_s,
-            start_s,
-            count,
+            speed_m_s: *speed_m_s,
+            start_s: *start_s,
+            count: *count,
         })
     }
 
@@ -117,7 +117,14 @@ mod tests {
 
     #[test]
     fn pass_moves_at_the_given_speed_and_alternates() {
-        let p = Path::pass("p", &[0.0, 0.0, 0.0], &[2.0, 0.0, 0.0], 1.0, 1.0, 2).unwrap();
+        let script = PassScript {
+            from_m: [0.0, 0.0, 0.0],
+            to_m: [2.0, 0.0, 0.0],
+            speed_m_s: 1.0,
+            start_s: 1.0,
+            count: 2,
+        };
+        let p = Path::pass("p", &script).unwrap();
         assert!(p.position_at(0.99).is_none());
         assert!((p.position_at(1.5).unwrap().x - 0.5).abs() < 1e-12);
         assert!((p.position_at(3.5).unwrap().x - 1.5).abs() < 1e-12);

@@ -146,13 +146,7 @@ impl World {
                 PathScript::Keyframes { keyframes } => {
                     Path::keyframes("ball.path.keyframes", keyframes)?
                 }
-                PathScript::Pass {
-                    from_m,
-                    to_m,
-                    speed_m_s,
-                    start_s,
-                    count,
-                } => Path::pass("ball.path", from_m, to_m, *speed_m_s, *start_s, *count)?,
+                PathScript::Pass(pass) => Path::pass("ball.path", pass)?,
             };
             Some(Ball {
                 radius_m: ball.radius_m,

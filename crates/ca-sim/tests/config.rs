@@ -1,7 +1,7 @@
 //! Config parsing (config/lab.toml spells out the defaults) and the camera pose.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use ca_sim::{BallConfig, HandScript, HumanConfig, KinectConfig, SceneConfig};
+use ca_sim::{BallConfig, HandScript, HumanConfig, KinectConfig, PathScript, SceneConfig};
 use nalgebra::{Point3, Vector3};
 use serde::Deserialize;
 
@@ -34,6 +34,10 @@ fn unknown_keys_and_bad_modes_are_rejected() {
     assert!(toml::from_str::<KinectConfig>("fx = 500.0\nfocal = 1.0").is_err());
     assert!(toml::from_str::<HumanConfig>("[hand]\nmode = \"pursuit\"\nstart_s = 1.0\nend_s = 2.0\nmax_speed_m_s = 1.0\nmax_accel_m_s2 = 1.0\nspeed = 3.0").is_err());
     assert!(toml::from_str::<HumanConfig>("[hand]\nmode = \"teleport\"").is_err());
+    let pass = "mode = \"pass\"\nfrom_m = [0.0, 0.0, 0.0]\nto_m = [1.0, 0.0, 0.0]\nspeed_m_s = 1.0\nstart_s = 0.0\ncount = 1";
+    assert!(toml::from_str::<PathScript>(pass).is_ok());
+    assert!(toml::from_str::<PathScript>(&format!("{pass}\nspeed = 2.0")).is_err());
+    assert!(toml::from_str::<HandScript>(&format!("{pass}\nspeed = 2.0")).is_err());
     let rest: HumanConfig = toml::from_str("[hand]\nmode = \"rest\"").unwrap();
     assert_eq!(rest.hand, HandScript::Rest);
     // Serialisation round-trips (the daemon prints its default config).
@@ -41,6 +45,11 @@ fn unknown_keys_and_bad_modes_are_rejected() {
     assert_eq!(
         toml::from_str::<HumanConfig>(&text).unwrap(),
         HumanConfig::default()
+    );
+    let text = toml::to_string(&BallConfig::default()).unwrap();
+    assert_eq!(
+        toml::from_str::<BallConfig>(&text).unwrap(),
+        BallConfig::default()
     );
 }
 

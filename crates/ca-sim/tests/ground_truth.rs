@@ -4,7 +4,8 @@
 use ca_depth::{Capsule, Primitive, Sphere};
 use ca_sim::{
     distance_primitive_primitive, distance_primitive_shape, ground_truth, BallConfig, HandScript,
-    HumanConfig, OrientedBox, PathScript, SceneConfig, SceneShape, World, HUMAN_PRIMITIVES,
+    HumanConfig, OrientedBox, PassScript, PathScript, SceneConfig, SceneShape, World,
+    HUMAN_PRIMITIVES,
 };
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
@@ -240,13 +241,13 @@ fn scripted_hand_and_ball_follow_their_paths_and_exist_only_while_active() {
     let ball = BallConfig {
         enabled: true,
         radius_m: 0.1,
-        path: PathScript::Pass {
+        path: PathScript::Pass(PassScript {
             from_m: [-0.6, -1.0, 0.45],
             to_m: [-0.6, 1.0, 0.45],
             speed_m_s: 2.0,
             start_s: 5.0,
             count: 1,
-        },
+        }),
     };
     let mut world = World::new(&SceneConfig::default(), &human, &ball).unwrap();
     let any = Point3::origin();
