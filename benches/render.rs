@@ -8,7 +8,7 @@
 use std::hint::black_box;
 use std::path::PathBuf;
 
-use ca_depth::{Camera, DepthFrame, Primitive, Sphere};
+use ca_depth::{Camera, DepthFrame, Primitive};
 use ca_kin::{Chain, LinkPoses};
 use ca_sim::{
     BallConfig, DepthRenderer, HumanConfig, KinectConfig, KinectNoise, SceneConfig, SceneShape,
@@ -34,13 +34,7 @@ fn lab() -> Option<Lab> {
             .ok()?;
     let mut poses = LinkPoses::new(&chain);
     chain.forward(&START_Q_RAD, &mut poses);
-    let mut robot = vec![
-        Primitive::Sphere(Sphere {
-            center: Point3::origin(),
-            radius_m: 0.0
-        });
-        chain.num_primitives()
-    ];
+    let mut robot = chain.primitive_buffer();
     chain.collision_primitives(&poses, &Isometry3::identity(), &mut robot);
     let tool = Point3::from(poses.world_from_tool().translation.vector);
     let kinect = KinectConfig::default();

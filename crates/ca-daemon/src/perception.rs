@@ -142,13 +142,7 @@ impl Perception {
         });
         Ok(Self {
             poses: LinkPoses::new(&chain),
-            primitives: vec![
-                Primitive::Sphere(ca_depth::Sphere {
-                    center: Point3::origin(),
-                    radius_m: 0.0
-                });
-                chain.num_primitives()
-            ],
+            primitives: chain.primitive_buffer(),
             chain,
             points,
             world_from_camera,

@@ -3,7 +3,7 @@
 //! controller never sees it.
 
 use anyhow::{Context, Result};
-use ca_depth::{Primitive, Sphere};
+use ca_depth::Primitive;
 use ca_kin::{Chain, LinkPoses};
 use ca_sim::{ground_truth, GroundTruthSample, LwrLimits, SimFault, SimLwr, World};
 use nalgebra::{Isometry3, Point3};
@@ -45,18 +45,12 @@ impl Plant {
         let lwr = backend(config, &chain)?;
         let world = World::new(&config.scene, &config.human, &config.ball)
             .context("cannot build the simulated scene")?;
-        let mounted_primitives = (0..chain.num_primitives())
-            .take_while(|i| chain.primitive_link(*i).is_some_and(|l| l <= 1))
-            .count();
-        let placeholder = Primitive::Sphere(Sphere {
-            center: Point3::origin(),
-            radius_m: 0.0,
-        });
+        let mounted_primitives = chain.mounted_primitives();
         let mut plant = Self {
             lwr,
             world,
             poses: LinkPoses::new(&chain),
-            robot_in_world: vec![placeholder; chain.num_primitives()],
+            robot_in_world: chain.primitive_buffer(),
             chain,
             mounted_primitives,
         };

@@ -11,7 +11,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
-use ca_depth::{Camera, DepthFrame, Primitive, Sphere};
+use ca_depth::{Camera, DepthFrame, Primitive};
 use ca_kin::{Chain, LinkPoses};
 use ca_sim::{DepthRenderer, KinectConfig, KinectNoise, World};
 use nalgebra::{Isometry3, Point3};
@@ -27,11 +27,7 @@ fn robot_at(urdf: &Path, q: &[f64; 7]) -> Result<(Vec<Primitive>, Point3<f64>)> 
     }
     let mut poses = LinkPoses::new(&chain);
     chain.forward(q, &mut poses);
-    let placeholder = Primitive::Sphere(Sphere {
-        center: Point3::origin(),
-        radius_m: 0.0,
-    });
-    let mut prims = vec![placeholder; chain.num_primitives()];
+    let mut prims = chain.primitive_buffer();
     let written = chain.collision_primitives(&poses, &Isometry3::identity(), &mut prims);
     prims.truncate(written);
     let tool = Point3::from(poses.world_from_tool().translation.vector);

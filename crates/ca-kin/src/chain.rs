@@ -198,6 +198,26 @@ impl Chain {
         self.primitives_in_link.len()
     }
 
+    /// A buffer for [`Self::collision_primitives`]: one zero-radius placeholder per
+    /// primitive. Allocates: build it once, outside the per-cycle path.
+    pub fn primitive_buffer(&self) -> Vec<Primitive> {
+        let placeholder = Primitive::Sphere(ca_depth::Sphere {
+            center: Point3::origin(),
+            radius_m: 0.0,
+        });
+        vec![placeholder; self.num_primitives()]
+    }
+
+    /// How many of the first primitives belong to the base and link 1, which sit on the
+    /// mount (primitives are ordered by link): they touch the table by construction, so
+    /// table and floor checks skip them.
+    pub fn mounted_primitives(&self) -> usize {
+        self.primitives_in_link
+            .iter()
+            .take_while(|(link, _)| *link <= 1)
+            .count()
+    }
+
     /// Link index that collision primitive `i` is attached to (`None` if out of range).
     pub fn primitive_link(&self, i: usize) -> Option<usize> {
         self.primitives_in_link.get(i).map(|(link, _)| *link)

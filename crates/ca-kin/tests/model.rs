@@ -102,6 +102,15 @@ fn lwr4_has_one_capsule_or_sphere_per_link() {
     let chain = common::lwr4();
     assert_eq!(chain.num_primitives(), 8);
     assert_eq!(chain.ignored_collision_elements(), 0);
+    assert_eq!(chain.primitive_buffer().len(), 8);
+    // The base and link 1 carry one capsule each (the URDF), listed first.
+    let links: Vec<_> = (0..8).map(|i| chain.primitive_link(i).unwrap()).collect();
+    assert_eq!(
+        chain.mounted_primitives(),
+        2,
+        "links per primitive: {links:?}"
+    );
+    assert!(links[..2].iter().all(|&l| l <= 1) && links[2..].iter().all(|&l| l > 1));
     let mut poses = LinkPoses::new(&chain);
     chain.forward(&[0.0; DOF], &mut poses);
     let mut prims = [Primitive::Sphere(ca_depth::Sphere {

@@ -3,7 +3,6 @@
 
 mod common;
 
-use ca_depth::{Primitive, Sphere};
 use ca_kin::{
     default_control_points, dls_inverse_6x7, null_space_projector, ControlPoints, DampingParams,
     LinkPoses, TableAvoidance, TableAvoidanceParams,
@@ -24,11 +23,7 @@ fn per_cycle_calls_do_not_allocate() {
     let table = TableAvoidance::new(&chain, &TableAvoidanceParams::default()).unwrap();
     let mut poses = LinkPoses::new(&chain);
     let mut centres = vec![Point3::origin(); points.len()];
-    let zero = Primitive::Sphere(Sphere {
-        center: Point3::origin(),
-        radius_m: 0.0,
-    });
-    let mut prims = vec![zero; chain.num_primitives()];
+    let mut prims = chain.primitive_buffer();
     let camera_from_world =
         Isometry3::new(Vector3::new(0.0, 0.5, 2.0), Vector3::new(1.2, 0.0, 0.0));
     let damping = DampingParams::default();

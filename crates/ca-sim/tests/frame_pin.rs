@@ -6,7 +6,7 @@
 //! result must equal what a fresh renderer gives.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use ca_depth::{Camera, DepthFrame, Primitive, Sphere};
+use ca_depth::{Camera, DepthFrame, Primitive};
 use ca_sim::{
     BallConfig, BoxConfig, DepthRenderer, HumanConfig, KinectConfig, KinectNoise, SceneConfig,
     World,
@@ -34,13 +34,7 @@ fn robot() -> (Vec<Primitive>, Point3<f64>) {
     let chain = ca_kin::Chain::from_urdf_path(std::path::Path::new(urdf)).unwrap();
     let mut poses = ca_kin::LinkPoses::new(&chain);
     chain.forward(&START_Q_RAD, &mut poses);
-    let mut robot = vec![
-        Primitive::Sphere(Sphere {
-            center: Point3::origin(),
-            radius_m: 0.0
-        });
-        chain.num_primitives()
-    ];
+    let mut robot = chain.primitive_buffer();
     chain.collision_primitives(&poses, &Isometry3::identity(), &mut robot);
     let tool = Point3::from(poses.world_from_tool().translation.vector);
     (robot, tool)

@@ -284,17 +284,9 @@ fn lab_start_pose_is_collision_free_until_the_hand_arrives() {
     let chain = ca_kin::Chain::from_urdf_path(std::path::Path::new(urdf)).unwrap();
     let mut poses = ca_kin::LinkPoses::new(&chain);
     chain.forward(&[0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0], &mut poses);
-    let mut robot = vec![
-        Primitive::Sphere(Sphere {
-            center: Point3::origin(),
-            radius_m: 0.0
-        });
-        chain.num_primitives()
-    ];
+    let mut robot = chain.primitive_buffer();
     chain.collision_primitives(&poses, &Isometry3::identity(), &mut robot);
-    let mounted = (0..chain.num_primitives())
-        .take_while(|&i| chain.primitive_link(i).is_some_and(|l| l <= 1))
-        .count();
+    let mounted = chain.mounted_primitives();
     let tool = Point3::from(poses.world_from_tool().translation.vector);
     let mut world = World::new(
         &SceneConfig::default(),
