@@ -166,7 +166,7 @@ fn check_against_reference(
         (Some(w), Some(g)) => {
             assert!((w - f64::from(g)).abs() < 2e-4, "min dist {g} vs {w}");
             let mag = norm(got.repulsive_in_camera_m_s);
-            let want_mag = f64::from(repulsive_magnitude(w as f32, p));
+            let want_mag = paper_magnitude(w, p);
             assert!((mag - want_mag).abs() < 1e-3 * f64::from(p.v_max_m_s) + 1e-6);
             // The direction is only well defined when the weighted sum does not cancel.
             if want.sum_norm > 1e-2 && mag > 1e-6 {
@@ -436,4 +436,33 @@ fn bad_input_is_an_error_not_a_panic() {
         ..RepulsionParams::default()
     };
     assert!(DistanceKernel::new(&cam, bad, 1).is_err());
+}
+
+/// The paper's magnitude (Fig. 1), in f64 from its definition, as the oracle:
+/// v(d) = v_max / (1 + exp((2·max(d, 0)/ρ − 1)·α)).
+fn paper_magnitude(d: f64, p: &RepulsionParams) -> f64 {
+    let (rho, alpha, v_max) = (
+        f64::from(p.rho_m),
+        f64::from(p.alpha),
+        f64::from(p.v_max_m_s),
+    );
+    v_max / (1.0 + ((2.0 * d.max(0.0) / rho - 1.0) * alpha).exp())
+}
+
+/// The magnitude function against its definition and its published shape: v_max/2 at half
+/// the surveillance distance, v_max/(1 + e^−α) on contact, v_max/(1 + e^α) at ρ.
+#[test]
+fn magnitude_follows_the_paper_curve() {
+    let p = RepulsionParams::default(); // ρ 0.4 m, α 6, v_max 0.5 m/s
+    let at = |d: f32| f64::from(repulsive_magnitude(d, &p));
+    assert!((at(0.2) - 0.25).abs() < 1e-7);
+    assert!((at(0.0) - 0.5 / (1.0 + (-6.0f64).exp())).abs() < 1e-7);
+    assert!((at(0.4) - 0.5 / (1.0 + 6.0f64.exp())).abs() < 1e-7);
+    for i in 0..=100 {
+        let d = -0.1 + f64::from(i) * 0.006;
+        assert!(
+            (at(d as f32) - paper_magnitude(d, &p)).abs() < 1e-6,
+            "d = {d}"
+        );
+    }
 }
