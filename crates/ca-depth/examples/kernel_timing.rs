@@ -13,7 +13,11 @@ use ca_depth::{
 
 fn main() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/depth_frames");
-    let frame = DepthFrame::load_png_mm(&dir.join("lab_person_vga.png")).unwrap();
+    // `KT_FRAME=path.png` times another 16-bit PNG frame (same camera and query).
+    let frame_path = std::env::var("KT_FRAME")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| dir.join("lab_person_vga.png"));
+    let frame = DepthFrame::load_png_mm(&frame_path).unwrap();
     let q: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("lab_person_vga_query.json")).unwrap(),
     )
@@ -54,17 +58,21 @@ fn main() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let mut times = Vec::new();
-        for _ in 0..200 {
-            let t = Instant::now();
-            pool.install(|| kernel.compute(&frame, &spheres, &mut out))
-                .unwrap();
-            times.push(t.elapsed().as_secs_f64() * 1e6);
-        }
+        // Timed inside the pool, so a call does not include the hand-over to the workers.
+        let times = pool.install(|| {
+            (0..1000)
+                .map(|_| {
+                    let t = Instant::now();
+                    kernel.compute(&frame, &spheres, &mut out).unwrap();
+                    t.elapsed().as_secs_f64() * 1e6
+                })
+                .collect::<Vec<_>>()
+        });
+        let mut times = times;
         times.sort_by(f64::total_cmp);
         println!(
-            "{threads} thread(s): min {:.1} us, median {:.1} us",
-            times[0], times[100]
+            "{threads} thread(s): min {:.1} us, p10 {:.1} us, median {:.1} us",
+            times[0], times[100], times[500]
         );
     }
     let t = Instant::now();

@@ -8,11 +8,13 @@
 //! range whatever its depth.
 //!
 //! Inner loop: contiguous `f32` rows processed in lanes of [`LANES`] pixels with selects
-//! instead of branches, so the compiler emits SIMD code; a lane block whose pixels are all
-//! out of range skips the weight computation (one well-predicted branch per block). Before
-//! the per-sphere pass, one parallel pass over the frame stores the nearest depth of every
-//! aligned segment of [`CULL_PX`] pixels; a sphere skips, without reading them, the segments
-//! lying wholly behind its ball (nearest depth > d_P + r + ρ), typically the walls and floor.
+//! instead of branches, so the compiler emits SIMD code. Two passes per sphere: the distance
+//! pass (d², minimum, count) runs over every block of the span; the blocks holding a pixel in
+//! range are set aside without a branch and weighed (square root, exponential, division)
+//! [`PENDING`] at a time in a straight loop. Before the per-sphere passes, one parallel pass
+//! over the frame stores the nearest depth of every aligned segment of [`CULL_PX`] pixels; a
+//! sphere skips, without reading them, the segments lying wholly behind its ball (nearest
+//! depth > d_P + r + ρ), typically the walls and floor.
 
 use rayon::prelude::*;
 
@@ -116,10 +118,11 @@ pub struct DistanceKernel {
     camera: Camera,
     params: RepulsionParams,
     max_points: usize,
-    /// Per row: the row's smallest valid depth, then that of each aligned segment of
-    /// `CULL_PX` pixels, metres (`FAR_M` if none). Rebuilt from each frame; lets a sphere skip segments lying wholly
-    /// behind its ball (d > d_P + r + ρ ⇒ out of range) without reading their pixels.
-    block_min_m: Vec<f32>,
+    /// Per row: the key ([`depth_key`]) of the row's smallest valid depth, then that of each
+    /// aligned segment of `CULL_PX` pixels (`u32::MAX` if none). Rebuilt from each frame;
+    /// lets a sphere skip segments lying wholly behind its ball (d > d_P + r + ρ ⇒ out of
+    /// range) without reading their pixels.
+    block_key: Vec<u32>,
     /// Accumulators of the parallel tasks: `BANDS` row bands per sphere.
     band_acc: Vec<LaneAcc>,
 }
@@ -137,7 +140,7 @@ impl DistanceKernel {
             camera: camera.clone(),
             params,
             max_points,
-            block_min_m: vec![FAR_M; blocks],
+            block_key: vec![u32::MAX; blocks],
             band_acc: vec![LaneAcc::new(); max_points * BANDS],
         })
     }
@@ -201,28 +204,30 @@ impl DistanceKernel {
         let depth = frame.depth_m();
         let w = w as usize;
         let per_row = w.div_ceil(CULL_PX) + 1;
-        self.block_min_m
-            .par_chunks_mut(per_row)
-            .zip(depth.par_chunks(w))
-            .for_each(|(mins, row)| block_mins(row, mins));
-        // Parallel tasks: each sphere's rows split into `BANDS` bands, so a few spheres with
-        // unequal windows still keep every core busy; the bands are merged in a fixed order,
-        // so the result does not depend on the thread count.
         let n = spheres.len();
-        let (camera, params, mins) = (&self.camera, &self.params, &self.block_min_m);
-        self.band_acc[..n * BANDS]
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(task, acc)| {
+        let (camera, params) = (&self.camera, &self.params);
+        let (keys, band_acc) = (&mut self.block_key, &mut self.band_acc[..n * BANDS]);
+        // One hand-over to the pool for both parallel passes (a caller outside the pool
+        // would otherwise wait for the workers twice).
+        rayon::scope(|_| {
+            keys.par_chunks_mut(per_row)
+                .zip(depth.par_chunks(w))
+                .for_each(|(mins, row)| block_mins(row, mins));
+            // Parallel tasks: each sphere's rows split into `BANDS` bands, so a few spheres
+            // with unequal windows still keep every core busy; the bands are merged in a
+            // fixed order, so the result does not depend on the thread count.
+            let keys = &*keys;
+            band_acc.par_iter_mut().enumerate().for_each(|(task, acc)| {
                 *acc = scan_band(
                     camera,
                     params,
-                    mins,
+                    keys,
                     depth,
                     &spheres[task / BANDS],
                     task % BANDS,
                 );
             });
+        });
         for (i, (s, o)) in spheres.iter().zip(out.iter_mut()).enumerate() {
             let mut acc = self.band_acc[i * BANDS];
             for band in &self.band_acc[i * BANDS + 1..(i + 1) * BANDS] {
@@ -290,7 +295,7 @@ const BANDS: usize = 4;
 fn scan_band(
     camera: &Camera,
     params: &RepulsionParams,
-    block_min_m: &[f32],
+    block_key: &[u32],
     depth: &[f32],
     s: &ControlSphere,
     band: usize,
@@ -300,7 +305,7 @@ fn scan_band(
     let per_row = width.div_ceil(CULL_PX) + 1;
     let p = s.center_in_camera_m;
     let reach = f64::from(s.radius_m) + f64::from(params.rho_m);
-    let consts = Consts::new(p, s.radius_m, params.rho_m, params.alpha);
+    let k = Consts::new(p, s.radius_m, params.rho_m, params.alpha);
     let mut acc = LaneAcc::new();
     let p64 = [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
     let Some((v0, v1)) = row_range(camera, p64, reach + SPAN_PAD_M) else {
@@ -309,64 +314,51 @@ fn scan_band(
     let rows = v1 + 1 - v0;
     let (b0, b1) = (v0 + rows * band / BANDS, v0 + rows * (band + 1) / BANDS);
     let spans = RowSpans::new(camera, p64, reach + SPAN_PAD_M);
+    let mut held = Held::new();
     for (v, &yf) in ray_y.iter().enumerate().take(b1).skip(b0) {
         // Slot 0: the row's nearest depth; then its segments'.
-        let cull = &block_min_m[v * per_row..(v + 1) * per_row];
-        if cull[0] > consts.far_cull_m {
+        let cull = &block_key[v * per_row..(v + 1) * per_row];
+        if cull[0] > k.far_cull_key {
             continue; // the whole row lies behind the ball
         }
         let Some((u0, u1)) = spans.span(v) else {
             continue;
         };
-        // Start on the block grid (the extra pixels are outside the span, hence out of
-        // range: harmless).
-        let u0 = u0 - u0 % LANES;
-        let base = v * width;
-        let row = &depth[base + u0..=base + u1];
-        let xs = &ray_x[u0..=u1];
-        scan_row(
-            &mut acc,
-            row,
-            xs,
-            (&cull[1..], u0),
+        let row = RowView {
+            depth: &depth[v * width..(v + 1) * width],
+            xs: ray_x,
             yf,
-            (base + u0) as u32,
-            &consts,
-        );
+            first_idx: (v * width) as u32,
+            segment_keys: &cull[1..],
+        };
+        scan_row(&mut acc, &mut held, &row, (u0 / LANES, u1 / LANES), &k);
     }
+    held.flush(&mut acc, &k);
     acc
 }
 
-/// Into `cull[0]` the nearest valid depth of `row`, into `cull[1 + i]` that of its aligned
-/// segment i of [`CULL_PX`] pixels (`FAR_M` if none). The segment's `LANES`-wide vectors fold with vertical mins, then one tree
-/// reduction (halves, quarters, …) per segment; the values are never NaN, so the order
-/// does not change the result.
-fn block_mins(row: &[f32], cull: &mut [f32]) {
-    let sanitize = |d: f32| fmin(if d > 0.0 { d } else { FAR_M }, FAR_M);
+/// Into `cull[0]` the nearest valid depth key ([`depth_key`]) of `row`, into `cull[1 + i]`
+/// that of its aligned segment i of [`CULL_PX`] pixels (`u32::MAX` if none). Integer minima
+/// are associative, so the compiler vectorises each segment's reduction.
+fn block_mins(row: &[f32], cull: &mut [u32]) {
     let Some((row_min, mins)) = cull.split_first_mut() else {
         return;
     };
     for (m, segment) in mins.iter_mut().zip(row.chunks(CULL_PX)) {
-        let mut t = [FAR_M; LANES];
-        let mut vectors = segment.chunks_exact(LANES);
-        for vector in &mut vectors {
-            for (t, &d) in t.iter_mut().zip(vector) {
-                *t = fmin(*t, sanitize(d));
-            }
-        }
-        for (t, &d) in t.iter_mut().zip(vectors.remainder()) {
-            *t = fmin(*t, sanitize(d));
-        }
-        let mut n = LANES;
-        while n > 1 {
-            n /= 2;
-            for i in 0..n {
-                t[i] = fmin(t[i], t[i + n]);
-            }
-        }
-        *m = t[0];
+        *m = segment
+            .iter()
+            .fold(u32::MAX, |acc, &d| acc.min(depth_key(d)));
     }
-    *row_min = mins.iter().fold(FAR_M, |acc, &m| fmin(acc, m));
+    *row_min = mins.iter().fold(u32::MAX, |acc, &m| acc.min(m));
+}
+
+/// An order-preserving integer key of a depth for culling: for positive finite depths
+/// a < b ⇔ key(a) < key(b) (IEEE bit patterns of positive floats are ordered like integers);
+/// 0, negative depths and NaN map above every finite positive depth, +∞ to the key of
+/// `f32::MAX`. So "no valid depth ≤ far" ⇔ min key > key(far), for any far > 0.
+#[inline(always)]
+fn depth_key(d: f32) -> u32 {
+    d.to_bits().wrapping_sub(1)
 }
 
 fn norm3(a: [f32; 3]) -> f32 {
@@ -501,8 +493,8 @@ struct Consts {
     /// e = dist·e_slope + e_offset is the exponent (2·dist/ρ − 1)·α, pre-multiplied by log2 e.
     e_slope: f32,
     e_offset: f32,
-    /// d_P + r + ρ, metres: blocks whose nearest depth exceeds it are skipped.
-    far_cull_m: f32,
+    /// Key ([`depth_key`]) of d_P + r + ρ: segments whose nearest depth exceeds it are skipped.
+    far_cull_key: u32,
 }
 
 impl Consts {
@@ -516,7 +508,7 @@ impl Consts {
             reach2: reach * reach,
             e_slope: 2.0 * alpha / rho * std::f32::consts::LOG2_E,
             e_offset: -alpha * std::f32::consts::LOG2_E,
-            far_cull_m: p[2] + reach,
+            far_cull_key: depth_key(p[2] + reach),
         }
     }
 }
@@ -577,59 +569,107 @@ fn exp2_approx(t: f32) -> f32 {
     p * f32::from_bits(n_bits.wrapping_add(127) << 23)
 }
 
-/// Scans one row span: `row` and `xs` are the depths and x ray factors of consecutive
-/// pixels, the first at linear index `first_idx` and column `cull.1` (a multiple of
-/// `LANES`); `cull.0` holds the row's segment nearest depths; `yf` is the row's y ray factor.
-/// Segments lying wholly behind the ball are skipped with one comparison each.
-#[inline(always)]
-fn scan_row(
-    acc: &mut LaneAcc,
-    row: &[f32],
-    xs: &[f32],
-    cull: (&[f32], usize),
+/// Blocks held back for the weight pass (a power of two): filled branch-free by the
+/// distance pass, weighed `PENDING` at a time in one straight loop, so the long
+/// sqrt–exp–division chains of successive blocks overlap instead of waiting on a
+/// data-dependent branch per block.
+const PENDING: usize = 32;
+
+/// Lane blocks per culling segment.
+const SEGMENT_BLOCKS: usize = CULL_PX / LANES;
+
+/// A lane block with at least one pixel in range: D per lane and d² (∞ out of range).
+#[derive(Debug, Clone, Copy)]
+struct InRange {
+    dx: [f32; LANES],
+    dy: [f32; LANES],
+    dz: [f32; LANES],
+    d2m: [f32; LANES],
+}
+
+/// The blocks awaiting their weights, in scan order.
+struct Held {
+    blocks: [InRange; PENDING],
+    len: usize,
+}
+
+impl Held {
+    fn new() -> Held {
+        let zero = [0.0; LANES];
+        Held {
+            blocks: [InRange {
+                dx: zero,
+                dy: zero,
+                dz: zero,
+                d2m: [f32::INFINITY; LANES],
+            }; PENDING],
+            len: 0,
+        }
+    }
+
+    /// Writes `block` into the next slot and keeps it if `keep`; weighs the whole buffer
+    /// into `acc` once it is full.
+    #[inline(always)]
+    fn push(&mut self, block: InRange, keep: bool, acc: &mut LaneAcc, k: &Consts) {
+        self.blocks[self.len % PENDING] = block;
+        self.len += usize::from(keep);
+        if self.len == PENDING {
+            weigh_blocks(acc, &self.blocks, k);
+            self.len = 0;
+        }
+    }
+
+    /// Weighs the blocks still held into `acc`.
+    fn flush(&mut self, acc: &mut LaneAcc, k: &Consts) {
+        weigh_blocks(acc, &self.blocks[..self.len.min(PENDING)], k);
+        self.len = 0;
+    }
+}
+
+/// One image row as the scan sees it: its depths and ray factors, the linear index of its
+/// first pixel and the nearest-depth keys of its segments.
+struct RowView<'a> {
+    depth: &'a [f32],
+    xs: &'a [f32],
     yf: f32,
     first_idx: u32,
-    k: &Consts,
-) {
-    let (segment_mins, u0) = cull;
-    let n = row.len().min(xs.len());
-    let mut off = 0;
-    while off < n {
-        let segment = (u0 + off) / CULL_PX;
-        let end = ((segment + 1) * CULL_PX - u0).min(n);
-        let nearest = segment_mins.get(segment).copied().unwrap_or(0.0);
-        if nearest <= k.far_cull_m {
-            let idx = first_idx.wrapping_add(off as u32);
-            scan_blocks(acc, &row[off..end], &xs[off..end], yf, idx, k);
+    segment_keys: &'a [u32],
+}
+
+/// Scans lane blocks `blocks.0..=blocks.1` of `row` (the span's pixels lie in them; the
+/// other pixels of those blocks are outside the span, hence out of range: harmless).
+/// Segments lying wholly behind the ball are skipped with one comparison each.
+#[inline(always)]
+fn scan_row(acc: &mut LaneAcc, held: &mut Held, row: &RowView, blocks: (usize, usize), k: &Consts) {
+    let (mut b, last) = blocks;
+    while b <= last {
+        let segment = b / SEGMENT_BLOCKS;
+        let end = ((segment + 1) * SEGMENT_BLOCKS - 1).min(last);
+        let nearest = row.segment_keys.get(segment).copied().unwrap_or(0);
+        if nearest <= k.far_cull_key {
+            for block in b..=end {
+                scan_block(acc, held, row, block, k);
+            }
         }
-        off = end;
+        b = end + 1;
     }
 }
 
-/// Scans consecutive pixels (see [`scan_row`]) block by block, the last block padded.
+/// The distance pass over lane block `block` of `row`: minimum, its index and the count,
+/// then the block joins the held ones if any pixel is in range. A block running past the
+/// row's end is padded with invalid pixels (depth 0), which are never counted.
 #[inline(always)]
-fn scan_blocks(acc: &mut LaneAcc, row: &[f32], xs: &[f32], yf: f32, first_idx: u32, k: &Consts) {
-    let mut idx = first_idx;
-    let mut rows = row.chunks_exact(LANES);
-    let mut xcs = xs.chunks_exact(LANES);
-    for (dch, xch) in (&mut rows).zip(&mut xcs) {
-        scan_block(acc, dch, xch, yf, idx, k);
-        idx = idx.wrapping_add(LANES as u32);
-    }
-    let (dr, xr) = (rows.remainder(), xcs.remainder());
-    if !dr.is_empty() {
-        let mut dpad = [0.0f32; LANES];
-        let mut xpad = [0.0f32; LANES];
-        dpad[..dr.len()].copy_from_slice(dr);
-        xpad[..xr.len()].copy_from_slice(xr);
-        // Padding pixels have depth 0 (invalid) and are never counted.
-        scan_block(acc, &dpad, &xpad, yf, idx, k);
-    }
-}
-
-/// One block of `LANES` pixels (slices of exactly that length).
-#[inline(always)]
-fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k: &Consts) {
+fn scan_block(acc: &mut LaneAcc, held: &mut Held, row: &RowView, block: usize, k: &Consts) {
+    let start = block * LANES;
+    let idx = row.first_idx.wrapping_add(start as u32);
+    let full = row
+        .depth
+        .get(start..start + LANES)
+        .zip(row.xs.get(start..start + LANES));
+    let (d, x) = match full {
+        Some((d, x)) => (lanes(d), lanes(x)),
+        None => (padded(row.depth, start), padded(row.xs, start)),
+    };
     let mut dx = [0.0f32; LANES];
     let mut dy = [0.0f32; LANES];
     let mut dz = [0.0f32; LANES];
@@ -638,46 +678,63 @@ fn scan_block(acc: &mut LaneAcc, dch: &[f32], xch: &[f32], yf: f32, idx: u32, k:
     // NaN, ±inf) are moved to a finite far depth, where they are out of range for any
     // sphere the kernel accepts, so no separate validity mask is needed.
     for l in 0..LANES {
-        let d = dch[l];
-        let d = fmin(if d > 0.0 { d } else { FAR_M }, FAR_M);
+        let d = fmin(if d[l] > 0.0 { d[l] } else { FAR_M }, FAR_M);
         let de = fmax(d, k.pz); // the occlusion rule
-        dx[l] = xch[l] * de - k.px;
-        dy[l] = yf * de - k.py;
+        dx[l] = x[l] * de - k.px;
+        dy[l] = row.yf * de - k.py;
         dz[l] = de - k.pz;
         let d2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
         d2m[l] = if d2 < k.reach2 { d2 } else { f32::INFINITY };
     }
-    // Tree reduction (halves, quarters, …): a few SIMD mins instead of a serial chain.
-    let mut t = d2m;
-    let mut n = LANES;
-    while n > 1 {
-        n /= 2;
-        for i in 0..n {
-            t[i] = fmin(t[i], t[i + n]);
-        }
-    }
-    let block_min = t[0];
-    if block_min == f32::INFINITY {
-        return;
-    }
-    for l in 0..LANES {
-        // Unit direction −D/‖D‖ weighted by v(dist)/v_max = 1/(1 + e^…), one division and
-        // no selects: out-of-range lanes carry d² = ∞, so n = ∞ and their weight is 1/∞ = 0
-        // (D is finite); D = 0 gives n = 1e-20 and contributes 0.
-        let n = fmax(d2m[l].sqrt(), 1e-20);
-        let dist = fmax(n - k.r, 0.0);
-        let wn = 1.0 / ((1.0 + exp2_approx(dist * k.e_slope + k.e_offset)) * n);
-        acc.sx[l] -= wn * dx[l];
-        acc.sy[l] -= wn * dy[l];
-        acc.sz[l] -= wn * dz[l];
-        acc.count[l] = acc.count[l].wrapping_add(u32::from(d2m[l] < f32::INFINITY));
-        let better = d2m[l] < acc.min_d2[l];
-        acc.min_d2[l] = fmin(d2m[l], acc.min_d2[l]);
+    for (l, &d2) in d2m.iter().enumerate() {
+        acc.count[l] = acc.count[l].wrapping_add(u32::from(d2 < f32::INFINITY));
+        let better = d2 < acc.min_d2[l];
+        acc.min_d2[l] = fmin(d2, acc.min_d2[l]);
         acc.min_idx[l] = if better {
             idx.wrapping_add(l as u32)
         } else {
             acc.min_idx[l]
         };
+    }
+    // An OR over the lanes' flags: one mask test, no shuffles.
+    let keep = d2m
+        .iter()
+        .fold(false, |any, &d2| any | (d2 < f32::INFINITY));
+    held.push(InRange { dx, dy, dz, d2m }, keep, acc, k);
+}
+
+/// Exactly `LANES` values as an array (the caller passes a slice of that length).
+#[inline(always)]
+fn lanes(values: &[f32]) -> [f32; LANES] {
+    let mut out = [0.0; LANES];
+    out.copy_from_slice(values);
+    out
+}
+
+/// The values from `start` to the end of `values`, padded with zeros to `LANES`.
+fn padded(values: &[f32], start: usize) -> [f32; LANES] {
+    let mut out = [0.0; LANES];
+    let tail = values.get(start..).unwrap_or(&[]);
+    let n = tail.len().min(LANES);
+    out[..n].copy_from_slice(&tail[..n]);
+    out
+}
+
+/// The weight pass: adds each in-range pixel's unit direction −D/‖D‖ weighted by
+/// v(dist)/v_max = 1/(1 + e^…), with one division and no selects: out-of-range lanes carry
+/// d² = ∞, so n = ∞ and their weight is 1/∞ = 0 (D is finite); D = 0 gives n = 1e-20 and
+/// contributes 0.
+#[inline(always)]
+fn weigh_blocks(acc: &mut LaneAcc, blocks: &[InRange], k: &Consts) {
+    for b in blocks {
+        for l in 0..LANES {
+            let n = fmax(b.d2m[l].sqrt(), 1e-20);
+            let dist = fmax(n - k.r, 0.0);
+            let wn = 1.0 / ((1.0 + exp2_approx(dist * k.e_slope + k.e_offset)) * n);
+            acc.sx[l] -= wn * b.dx[l];
+            acc.sy[l] -= wn * b.dy[l];
+            acc.sz[l] -= wn * b.dz[l];
+        }
     }
 }
 
