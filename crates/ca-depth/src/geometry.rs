@@ -217,7 +217,7 @@ pub(crate) struct Extent {
 }
 
 impl Extent {
-    fn union(&self, o: &Extent) -> Extent {
+    pub(crate) fn union(&self, o: &Extent) -> Extent {
         Extent {
             u_lo: self.u_lo.min(o.u_lo),
             u_hi: self.u_hi.max(o.u_hi),

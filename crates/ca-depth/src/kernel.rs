@@ -16,6 +16,9 @@
 //! sphere skips, without reading them, the segments lying wholly behind its ball (nearest
 //! depth > d_P + r + ρ), typically the walls and floor.
 
+use std::ops::Range;
+
+use nalgebra::Point3;
 use rayon::prelude::*;
 
 use crate::camera::Camera;
@@ -205,14 +208,18 @@ impl DistanceKernel {
         let w = w as usize;
         let per_row = w.div_ceil(CULL_PX) + 1;
         let n = spheres.len();
+        let (rows, segments) = self.read_region(spheres);
         let (camera, params) = (&self.camera, &self.params);
         let (keys, band_acc) = (&mut self.block_key, &mut self.band_acc[..n * BANDS]);
         // One hand-over to the pool for both parallel passes (a caller outside the pool
         // would otherwise wait for the workers twice).
         rayon::scope(|_| {
-            keys.par_chunks_mut(per_row)
-                .zip(depth.par_chunks(w))
-                .for_each(|(mins, row)| block_mins(row, mins));
+            let region_keys = &mut keys[rows.start * per_row..rows.end * per_row];
+            let region_depth = &depth[rows.start * w..rows.end * w];
+            region_keys
+                .par_chunks_mut(per_row)
+                .zip(region_depth.par_chunks(w))
+                .for_each(|(mins, row)| block_mins(row, mins, segments.clone()));
             // Parallel tasks: each sphere's rows split into `BANDS` bands, so a few spheres
             // with unequal windows still keep every core busy; the bands are merged in a
             // fixed order, so the result does not depend on the thread count.
@@ -236,6 +243,33 @@ impl DistanceKernel {
             *o = self.finish(depth, s, &acc);
         }
         Ok(())
+    }
+
+    /// The rows and culling segments any sphere's scan can read: the union of the balls'
+    /// projected extents (radius r + ρ plus the span pad, one pixel of slack), clipped to
+    /// the image. The culling keys elsewhere are left stale: no scan reads them.
+    fn read_region(&self, spheres: &[ControlSphere]) -> (Range<usize>, Range<usize>) {
+        let rho = f64::from(self.params.rho_m);
+        let union = spheres
+            .iter()
+            .filter_map(|s| {
+                let c = s.center_in_camera_m.map(f64::from);
+                let reach = f64::from(s.radius_m) + rho + SPAN_PAD_M;
+                sphere_extent(&self.camera, &Point3::from(c), reach, NEAR_LIMIT_M)
+            })
+            .reduce(|a, b| a.union(&b));
+        let Some(e) = union else {
+            return (0..0, 0..0);
+        };
+        let (w, h) = (self.camera.width() as f64, self.camera.height() as f64);
+        let clip = |lo: f64, hi: f64, n: f64| {
+            let lo = (lo - 1.0).floor().clamp(0.0, n);
+            let hi = (hi + 2.0).floor().clamp(0.0, n);
+            lo as usize..(hi as usize).max(lo as usize)
+        };
+        let rows = clip(e.v_lo, e.v_hi, h);
+        let cols = clip(e.u_lo, e.u_hi, w);
+        (rows, cols.start / CULL_PX..cols.end.div_ceil(CULL_PX))
     }
 
     /// Reduces the lane accumulators to the result.
@@ -337,19 +371,23 @@ fn scan_band(
     acc
 }
 
-/// Into `cull[0]` the nearest valid depth key ([`depth_key`]) of `row`, into `cull[1 + i]`
-/// that of its aligned segment i of [`CULL_PX`] pixels (`u32::MAX` if none). Integer minima
-/// are associative, so the compiler vectorises each segment's reduction.
-fn block_mins(row: &[f32], cull: &mut [u32]) {
+/// Into `cull[1 + i]` the nearest valid depth key ([`depth_key`]) of the aligned segment i
+/// of [`CULL_PX`] pixels of `row` (`u32::MAX` if none), for i in `segments`; into `cull[0]`
+/// the least of those. Integer minima are associative, so the compiler vectorises each
+/// segment's reduction.
+fn block_mins(row: &[f32], cull: &mut [u32], segments: Range<usize>) {
     let Some((row_min, mins)) = cull.split_first_mut() else {
         return;
     };
-    for (m, segment) in mins.iter_mut().zip(row.chunks(CULL_PX)) {
+    let mut least = u32::MAX;
+    let chunks = mins.iter_mut().zip(row.chunks(CULL_PX));
+    for (m, segment) in chunks.skip(segments.start).take(segments.len()) {
         *m = segment
             .iter()
             .fold(u32::MAX, |acc, &d| acc.min(depth_key(d)));
+        least = least.min(*m);
     }
-    *row_min = mins.iter().fold(u32::MAX, |acc, &m| acc.min(m));
+    *row_min = least;
 }
 
 /// An order-preserving integer key of a depth for culling: for positive finite depths
@@ -396,7 +434,7 @@ fn fmax(a: f32, b: f32) -> f32 {
 /// Rows (inclusive) whose rays can meet the ball of radius `reach` around `p` (camera frame,
 /// metres): the exact projected extent, or every row if the ball reaches the near limit.
 pub(crate) fn row_range(camera: &Camera, p: [f64; 3], reach: f64) -> Option<(usize, usize)> {
-    let center = nalgebra::Point3::new(p[0], p[1], p[2]);
+    let center = Point3::new(p[0], p[1], p[2]);
     let e = sphere_extent(camera, &center, reach, NEAR_LIMIT_M)?;
     let h = f64::from(camera.height()) - 1.0;
     let v0 = e.v_lo.ceil().max(0.0);
@@ -638,38 +676,50 @@ struct RowView<'a> {
 
 /// Scans lane blocks `blocks.0..=blocks.1` of `row` (the span's pixels lie in them; the
 /// other pixels of those blocks are outside the span, hence out of range: harmless).
-/// Segments lying wholly behind the ball are skipped with one comparison each.
+/// Segments lying wholly behind the ball are skipped with one comparison each. A block
+/// running past the row's end is padded with invalid pixels (depth 0), never counted.
 #[inline(always)]
 fn scan_row(acc: &mut LaneAcc, held: &mut Held, row: &RowView, blocks: (usize, usize), k: &Consts) {
     let (mut b, last) = blocks;
+    let n = row.depth.len().min(row.xs.len());
     while b <= last {
         let segment = b / SEGMENT_BLOCKS;
-        let end = ((segment + 1) * SEGMENT_BLOCKS - 1).min(last);
+        let end = ((segment + 1) * SEGMENT_BLOCKS).min(last + 1);
         let nearest = row.segment_keys.get(segment).copied().unwrap_or(0);
         if nearest <= k.far_cull_key {
-            for block in b..=end {
-                scan_block(acc, held, row, block, k);
+            let (start, stop) = ((b * LANES).min(n), (end * LANES).min(n));
+            let (ds, xs) = (&row.depth[start..stop], &row.xs[start..stop]);
+            let (mut ds, mut xs) = (ds.chunks_exact(LANES), xs.chunks_exact(LANES));
+            let mut idx = row.first_idx.wrapping_add(start as u32);
+            for (d, x) in (&mut ds).zip(&mut xs) {
+                let (Ok(d), Ok(x)) = (d.try_into(), x.try_into()) else {
+                    continue; // unreachable: exact chunks of LANES
+                };
+                scan_block(acc, held, (d, x, row.yf), idx, k);
+                idx = idx.wrapping_add(LANES as u32);
+            }
+            let (d_tail, x_tail) = (ds.remainder(), xs.remainder());
+            if !d_tail.is_empty() {
+                let (d, x) = (padded(d_tail), padded(x_tail));
+                scan_block(acc, held, (&d, &x, row.yf), idx, k);
             }
         }
-        b = end + 1;
+        b = end;
     }
 }
 
-/// The distance pass over lane block `block` of `row`: minimum, its index and the count,
-/// then the block joins the held ones if any pixel is in range. A block running past the
-/// row's end is padded with invalid pixels (depth 0), which are never counted.
+/// The distance pass over one lane block (depths, x ray factors, the row's y ray factor;
+/// its first pixel at linear index `idx`): minimum, its index and the count, then the
+/// block joins the held ones if any pixel is in range.
 #[inline(always)]
-fn scan_block(acc: &mut LaneAcc, held: &mut Held, row: &RowView, block: usize, k: &Consts) {
-    let start = block * LANES;
-    let idx = row.first_idx.wrapping_add(start as u32);
-    let full = row
-        .depth
-        .get(start..start + LANES)
-        .zip(row.xs.get(start..start + LANES));
-    let (d, x) = match full {
-        Some((d, x)) => (lanes(d), lanes(x)),
-        None => (padded(row.depth, start), padded(row.xs, start)),
-    };
+fn scan_block(
+    acc: &mut LaneAcc,
+    held: &mut Held,
+    pixels: (&[f32; LANES], &[f32; LANES], f32),
+    idx: u32,
+    k: &Consts,
+) {
+    let (d, x, yf) = pixels;
     let mut dx = [0.0f32; LANES];
     let mut dy = [0.0f32; LANES];
     let mut dz = [0.0f32; LANES];
@@ -681,7 +731,7 @@ fn scan_block(acc: &mut LaneAcc, held: &mut Held, row: &RowView, block: usize, k
         let d = fmin(if d[l] > 0.0 { d[l] } else { FAR_M }, FAR_M);
         let de = fmax(d, k.pz); // the occlusion rule
         dx[l] = x[l] * de - k.px;
-        dy[l] = row.yf * de - k.py;
+        dy[l] = yf * de - k.py;
         dz[l] = de - k.pz;
         let d2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
         d2m[l] = if d2 < k.reach2 { d2 } else { f32::INFINITY };
@@ -703,20 +753,11 @@ fn scan_block(acc: &mut LaneAcc, held: &mut Held, row: &RowView, block: usize, k
     held.push(InRange { dx, dy, dz, d2m }, keep, acc, k);
 }
 
-/// Exactly `LANES` values as an array (the caller passes a slice of that length).
-#[inline(always)]
-fn lanes(values: &[f32]) -> [f32; LANES] {
+/// Up to `LANES` values padded with zeros to `LANES`.
+fn padded(values: &[f32]) -> [f32; LANES] {
     let mut out = [0.0; LANES];
-    out.copy_from_slice(values);
-    out
-}
-
-/// The values from `start` to the end of `values`, padded with zeros to `LANES`.
-fn padded(values: &[f32], start: usize) -> [f32; LANES] {
-    let mut out = [0.0; LANES];
-    let tail = values.get(start..).unwrap_or(&[]);
-    let n = tail.len().min(LANES);
-    out[..n].copy_from_slice(&tail[..n]);
+    let n = values.len().min(LANES);
+    out[..n].copy_from_slice(&values[..n]);
     out
 }
 

@@ -93,6 +93,26 @@ fn reference(
     out
 }
 
+/// A frame whose every pixel lies at its ray's closest approach to `c` (planar depth), so
+/// the projected ball is in range right up to its edge: a scan, or a culling pass, that
+/// stops one pixel short loses pixels in range.
+fn frame_hugging(cam: &Camera, c: [f64; 3]) -> DepthFrame {
+    let k = cam.intrinsics();
+    let mut m = vec![0.0f32; (k.width * k.height) as usize];
+    for v in 0..k.height {
+        for u in 0..k.width {
+            let d = [
+                (f64::from(u) - k.cx) / k.fx,
+                (f64::from(v) - k.cy) / k.fy,
+                1.0,
+            ];
+            let t = (c[0] * d[0] + c[1] * d[1] + c[2]) / (d[0] * d[0] + d[1] * d[1] + 1.0);
+            m[(v * k.width + u) as usize] = t.max(0.01) as f32;
+        }
+    }
+    DepthFrame::from_m_f32(k.width, k.height, &m).unwrap()
+}
+
 /// A random scene: a tilted plane, a few blobs, noise, and invalid pixels.
 fn random_frame(cam: &Camera, rng: &mut ChaCha8Rng) -> DepthFrame {
     let k = cam.intrinsics();
@@ -202,6 +222,37 @@ proptest! {
         for (s, got) in spheres.iter().zip(&out) {
             check_against_reference(&cam, &frame, s, &params, got);
         }
+    }
+
+    /// Every pixel up to the edge of the ball's window counts, also when the kernel was
+    /// last run on another frame with another sphere (its culling data is then stale
+    /// outside the new sphere's window, and "everything is far" where it was computed).
+    #[test]
+    fn window_edges_count_and_stale_culling_data_is_never_read(seed in any::<u64>()) {
+        let cam = small_camera();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let params = RepulsionParams {
+            rho_m: rng.gen_range(0.05..0.5),
+            ..RepulsionParams::default()
+        };
+        let s = random_sphere(&cam, &mut rng);
+        let frame = frame_hugging(&cam, s.center_in_camera_m.map(f64::from));
+        let k = cam.intrinsics();
+        let far = DepthFrame::from_m_f32(k.width, k.height, &vec![20.0; (k.width * k.height) as usize]).unwrap();
+        let mut kernel = DistanceKernel::new(&cam, params, 1).unwrap();
+        let mut out = [PointDistance::default()];
+        // First a frame of far pixels with a ball reaching the near limit (all culled).
+        let near = sphere_on_pixel(&cam, 5, 5, 0.2, 0.05);
+        kernel.compute(&far, &[near], &mut out).unwrap();
+        kernel.compute(&frame, &[s], &mut out).unwrap();
+        check_against_reference(&cam, &frame, &s, &params, &out[0]);
+        let fresh = {
+            let mut kernel = DistanceKernel::new(&cam, params, 1).unwrap();
+            let mut fresh = [PointDistance::default()];
+            kernel.compute(&frame, &[s], &mut fresh).unwrap();
+            fresh
+        };
+        prop_assert_eq!(out, fresh);
     }
 
     #[test]
