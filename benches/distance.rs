@@ -6,7 +6,10 @@
 //! `crates/ca-depth/examples/make_fixture.rs`). Query: `lab_person_vga_query.json`, nine
 //! control spheres along the whole arm, ρ = 0.4 m, α = 6.
 //!
-//! - `distance/depth_space`: `DistanceKernel::compute` for all control points.
+//! - `distance/depth_space`: `DistanceKernel::compute` for all control points, called from a
+//!   worker of a rayon pool (one per core), as the daemon's perception loop calls it (the
+//!   loop runs inside its own pool); a call from a thread outside any pool would also time
+//!   the hand-over to the pool's workers and back, each way a thread wake-up.
 //! - `distance/cartesian_kdtree`: back-project every valid pixel to a point cloud, build a
 //!   kiddo KD-tree (built every frame, as the classical route must), one nearest-neighbour
 //!   query per control point. It does less than the kernel (no occlusion rule, no repulsion
@@ -15,7 +18,10 @@
 //!   compiler vectorises it).
 //! - `distance/self_filter`: `SelfFilter::apply` (margin 0.04 m, the daemon's default) on the
 //!   same frame with the arm's four capsules at the fixture's pose, built exactly as
-//!   `make_fixture.rs` builds them (the arm is in the frame, so its pixels are removed).
+//!   `make_fixture.rs` builds them (the arm is in the frame, so its pixels are removed); in
+//!   the pool like the kernel.
+//! - `distance/depth_space_filtered`: the kernel on the self-filtered frame, which is what
+//!   perception runs it on (the arm's own pixels, within ρ of every control point, are gone).
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -166,14 +172,18 @@ fn bench(c: &mut Criterion) {
         );
     }
 
+    // The perception loop's setting: parallel calls made from a worker of the pool.
+    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
     let mut g = c.benchmark_group("distance");
     g.throughput(Throughput::Elements(pixels));
     g.bench_function("depth_space", |b| {
-        b.iter(|| {
-            kernel
-                .compute(black_box(&fx.frame), black_box(&fx.spheres), &mut out)
-                .unwrap();
-            black_box(&out);
+        pool.install(|| {
+            b.iter(|| {
+                kernel
+                    .compute(black_box(&fx.frame), black_box(&fx.spheres), &mut out)
+                    .unwrap();
+                black_box(&out);
+            })
         })
     });
     g.bench_function("cartesian_kdtree", |b| {
@@ -194,16 +204,18 @@ fn bench(c: &mut Criterion) {
         .unwrap();
     eprintln!("  self-filter: {robot} robot pixels of {pixels}");
     g.bench_function("self_filter", |b| {
-        b.iter(|| {
-            let n = filter
-                .apply(
-                    black_box(&fx.frame),
-                    black_box(&arm),
-                    &mut filtered,
-                    &mut mask,
-                )
-                .unwrap();
-            black_box((n, &filtered, &mask));
+        pool.install(|| {
+            b.iter(|| {
+                let n = filter
+                    .apply(
+                        black_box(&fx.frame),
+                        black_box(&arm),
+                        &mut filtered,
+                        &mut mask,
+                    )
+                    .unwrap();
+                black_box((n, &filtered, &mask));
+            })
         })
     });
     // The kernel as perception runs it: on the self-filtered frame (the arm's own pixels
@@ -219,15 +231,17 @@ fn bench(c: &mut Criterion) {
         );
     }
     g.bench_function("depth_space_filtered", |b| {
-        b.iter(|| {
-            kernel
-                .compute(
-                    black_box(&filtered),
-                    black_box(&fx.spheres),
-                    &mut filtered_out,
-                )
-                .unwrap();
-            black_box(&filtered_out);
+        pool.install(|| {
+            b.iter(|| {
+                kernel
+                    .compute(
+                        black_box(&filtered),
+                        black_box(&fx.spheres),
+                        &mut filtered_out,
+                    )
+                    .unwrap();
+                black_box(&filtered_out);
+            })
         })
     });
     g.finish();
