@@ -11,10 +11,14 @@
 //! instead of branches, so the compiler emits SIMD code. Two passes per sphere: the distance
 //! pass (d², minimum, count) runs over every block of the span; the blocks holding a pixel in
 //! range are set aside without a branch and weighed (square root, exponential, division)
-//! [`PENDING`] at a time in a straight loop. Before the per-sphere passes, one parallel pass
-//! over the frame stores the nearest depth of every aligned segment of [`CULL_PX`] pixels; a
-//! sphere skips, without reading them, the segments lying wholly behind its ball (nearest
-//! depth > d_P + r + ρ), typically the walls and floor.
+//! [`PENDING`] at a time in a straight loop. Before the spheres' passes over a row, the row's
+//! nearest depth per aligned segment of [`CULL_PX`] pixels is stored; a sphere skips, without
+//! reading them, the segments lying wholly behind its ball (nearest depth > d_P + r + ρ),
+//! typically the walls and floor.
+//!
+//! Parallel tasks are bands of [`BAND_ROWS`] image rows: a task finds its rows' segment
+//! depths, then runs every sphere over them while they are in the core's cache. Each sphere
+//! sums its bands in band order, so the result does not depend on the thread count.
 
 use std::ops::Range;
 
@@ -126,7 +130,10 @@ pub struct DistanceKernel {
     /// lets a sphere skip segments lying wholly behind its ball (d > d_P + r + ρ ⇒ out of
     /// range) without reading their pixels.
     block_key: Vec<u32>,
-    /// Accumulators of the parallel tasks: `BANDS` row bands per sphere.
+    /// Per sphere of the current call: its constants, rows and spans.
+    plans: Vec<SpherePlan>,
+    /// Accumulators of the parallel tasks: per band of [`BAND_ROWS`] image rows, one per
+    /// sphere (`max_points` apart).
     band_acc: Vec<LaneAcc>,
 }
 
@@ -144,7 +151,8 @@ impl DistanceKernel {
             params,
             max_points,
             block_key: vec![u32::MAX; blocks],
-            band_acc: vec![LaneAcc::new(); max_points * BANDS],
+            plans: vec![SpherePlan::EMPTY; max_points],
+            band_acc: vec![LaneAcc::new(); max_points * bands(camera)],
         })
     }
 
@@ -158,7 +166,7 @@ impl DistanceKernel {
         &self.camera
     }
 
-    /// Computes `out[i]` for every `spheres[i]` (parallel over spheres with rayon).
+    /// Computes `out[i]` for every `spheres[i]` (parallel over bands of rows with rayon).
     ///
     /// Errors (nothing is written): the frame size differs from the camera's, more spheres
     /// than `max_points` or than `out` holds, a sphere with a non-finite centre or a negative
@@ -205,42 +213,38 @@ impl DistanceKernel {
             }
         }
         let depth = frame.depth_m();
-        let w = w as usize;
-        let per_row = w.div_ceil(CULL_PX) + 1;
         let n = spheres.len();
+        for (plan, s) in self.plans.iter_mut().zip(spheres) {
+            *plan = SpherePlan::new(&self.camera, &self.params, s);
+        }
         let (rows, segments) = self.read_region(spheres);
-        let (camera, params) = (&self.camera, &self.params);
-        let (keys, band_acc) = (&mut self.block_key, &mut self.band_acc[..n * BANDS]);
-        // One hand-over to the pool for both parallel passes (a caller outside the pool
-        // would otherwise wait for the workers twice).
-        rayon::scope(|_| {
-            let region_keys = &mut keys[rows.start * per_row..rows.end * per_row];
-            let region_depth = &depth[rows.start * w..rows.end * w];
-            region_keys
-                .par_chunks_mut(per_row)
-                .zip(region_depth.par_chunks(w))
-                .for_each(|(mins, row)| block_mins(row, mins, segments.clone()));
-            // Parallel tasks: each sphere's rows split into `BANDS` bands, so a few spheres
-            // with unequal windows still keep every core busy; the bands are merged in a
-            // fixed order, so the result does not depend on the thread count.
-            let keys = &*keys;
-            band_acc.par_iter_mut().enumerate().for_each(|(task, acc)| {
-                *acc = scan_band(
-                    camera,
-                    params,
-                    keys,
-                    depth,
-                    &spheres[task / BANDS],
-                    task % BANDS,
-                );
-            });
-        });
-        for (i, (s, o)) in spheres.iter().zip(out.iter_mut()).enumerate() {
-            let mut acc = self.band_acc[i * BANDS];
-            for band in &self.band_acc[i * BANDS + 1..(i + 1) * BANDS] {
-                acc.merge(band);
+        let (w, mp) = (w as usize, self.max_points);
+        let per_row = w.div_ceil(CULL_PX) + 1;
+        let scan = BandScan {
+            camera: &self.camera,
+            plans: &self.plans[..n],
+            rows,
+            segments,
+        };
+        // One task per band of rows (see the module doc); the bands are merged in band order.
+        self.block_key
+            .par_chunks_mut(BAND_ROWS * per_row)
+            .zip(depth.par_chunks(BAND_ROWS * w))
+            .zip(self.band_acc.par_chunks_mut(mp))
+            .with_max_len(1)
+            .enumerate()
+            .for_each(|(band, ((keys, depth), accs))| scan.band(band, keys, depth, accs));
+        for (i, o) in out.iter_mut().enumerate().take(n) {
+            let plan = &self.plans[i];
+            let mut acc = LaneAcc::new();
+            if let Some((v0, v1)) = plan.rows {
+                for band in v0 / BAND_ROWS..=v1 / BAND_ROWS {
+                    if let Some(b) = self.band_acc.get(band * mp + i) {
+                        acc.merge(b);
+                    }
+                }
             }
-            *o = self.finish(depth, s, &acc);
+            *o = self.finish(depth, &spheres[i], &acc);
         }
         Ok(())
     }
@@ -322,53 +326,116 @@ impl DistanceKernel {
 
 use crate::frame::DepthFrame;
 
-/// Parallel tasks per sphere (row bands).
-const BANDS: usize = 4;
+/// Image rows per parallel task.
+const BAND_ROWS: usize = 16;
 
-/// Scans row band `band` (of `BANDS`) of one validated sphere's window.
-fn scan_band(
-    camera: &Camera,
-    params: &RepulsionParams,
-    block_key: &[u32],
-    depth: &[f32],
-    s: &ControlSphere,
-    band: usize,
-) -> LaneAcc {
-    let (ray_x, ray_y) = camera.ray_factors();
-    let width = camera.width() as usize;
-    let per_row = width.div_ceil(CULL_PX) + 1;
-    let p = s.center_in_camera_m;
-    let reach = f64::from(s.radius_m) + f64::from(params.rho_m);
-    let k = Consts::new(p, s.radius_m, params.rho_m, params.alpha);
-    let mut acc = LaneAcc::new();
-    let p64 = [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
-    let Some((v0, v1)) = row_range(camera, p64, reach + SPAN_PAD_M) else {
-        return acc;
+/// Bands of [`BAND_ROWS`] rows in the camera's image.
+fn bands(camera: &Camera) -> usize {
+    (camera.height() as usize).div_ceil(BAND_ROWS)
+}
+
+/// One validated sphere's scan: inner-loop constants, the rows its ball can reach and
+/// their spans.
+#[derive(Debug, Clone, Copy)]
+struct SpherePlan {
+    k: Consts,
+    rows: Option<(usize, usize)>,
+    spans: RowSpans,
+}
+
+impl SpherePlan {
+    /// A placeholder (no rows), overwritten before use.
+    const EMPTY: SpherePlan = SpherePlan {
+        k: Consts::EMPTY,
+        rows: None,
+        spans: RowSpans::EMPTY,
     };
-    let rows = v1 + 1 - v0;
-    let (b0, b1) = (v0 + rows * band / BANDS, v0 + rows * (band + 1) / BANDS);
-    let spans = RowSpans::new(camera, p64, reach + SPAN_PAD_M);
-    let mut held = Held::new();
-    for (v, &yf) in ray_y.iter().enumerate().take(b1).skip(b0) {
-        // Slot 0: the row's nearest depth; then its segments'.
-        let cull = &block_key[v * per_row..(v + 1) * per_row];
-        if cull[0] > k.far_cull_key {
-            continue; // the whole row lies behind the ball
+
+    fn new(camera: &Camera, params: &RepulsionParams, s: &ControlSphere) -> SpherePlan {
+        let p = s.center_in_camera_m;
+        let p64 = p.map(f64::from);
+        let reach = f64::from(s.radius_m) + f64::from(params.rho_m) + SPAN_PAD_M;
+        SpherePlan {
+            k: Consts::new(p, s.radius_m, params.rho_m, params.alpha),
+            rows: row_range(camera, p64, reach),
+            spans: RowSpans::new(camera, p64, reach),
         }
-        let Some((u0, u1)) = spans.span(v) else {
-            continue;
-        };
-        let row = RowView {
-            depth: &depth[v * width..(v + 1) * width],
-            xs: ray_x,
-            yf,
-            first_idx: (v * width) as u32,
-            segment_keys: &cull[1..],
-        };
-        scan_row(&mut acc, &mut held, &row, (u0 / LANES, u1 / LANES), &k);
     }
-    held.flush(&mut acc, &k);
-    acc
+}
+
+/// What every band task reads: the camera, the spheres' plans and the region whose culling
+/// keys are needed.
+struct BandScan<'a> {
+    camera: &'a Camera,
+    plans: &'a [SpherePlan],
+    rows: Range<usize>,
+    segments: Range<usize>,
+}
+
+impl BandScan<'_> {
+    /// Band `band`: `keys` and `depth` are its rows' culling keys and depths, `accs` its
+    /// accumulator per sphere. Fills the keys of the rows in the region, then scans every
+    /// sphere's rows of the band.
+    fn band(&self, band: usize, keys: &mut [u32], depth: &[f32], accs: &mut [LaneAcc]) {
+        let width = self.camera.width() as usize;
+        let per_row = width.div_ceil(CULL_PX) + 1;
+        let first = band * BAND_ROWS;
+        let keyed = self.rows.start.max(first)..self.rows.end.min(first + BAND_ROWS);
+        for v in keyed {
+            let local = v - first;
+            block_mins(
+                &depth[local * width..(local + 1) * width],
+                &mut keys[local * per_row..(local + 1) * per_row],
+                self.segments.clone(),
+            );
+        }
+        let rows_here = first..first + depth.len() / width;
+        for (plan, acc) in self.plans.iter().zip(accs.iter_mut()) {
+            *acc = LaneAcc::new();
+            if let Some((v0, v1)) = plan.rows {
+                let rows = v0.max(rows_here.start)..(v1 + 1).min(rows_here.end);
+                *acc = self.scan_rows(plan, rows, first, keys, depth);
+            }
+        }
+    }
+
+    /// One sphere over image rows `rows` of the band starting at row `first`.
+    fn scan_rows(
+        &self,
+        plan: &SpherePlan,
+        rows: Range<usize>,
+        first: usize,
+        keys: &[u32],
+        depth: &[f32],
+    ) -> LaneAcc {
+        let (ray_x, ray_y) = self.camera.ray_factors();
+        let width = self.camera.width() as usize;
+        let per_row = width.div_ceil(CULL_PX) + 1;
+        let k = &plan.k;
+        let mut acc = LaneAcc::new();
+        let mut held = Held::new();
+        for v in rows {
+            let local = v - first;
+            // Slot 0: the row's nearest depth; then its segments'.
+            let cull = &keys[local * per_row..(local + 1) * per_row];
+            if cull[0] > k.far_cull_key {
+                continue; // the whole row lies behind the ball
+            }
+            let Some((u0, u1)) = plan.spans.span(v) else {
+                continue;
+            };
+            let row = RowView {
+                depth: &depth[local * width..(local + 1) * width],
+                xs: ray_x,
+                yf: ray_y[v],
+                first_idx: (v * width) as u32,
+                segment_keys: &cull[1..],
+            };
+            scan_row(&mut acc, &mut held, &row, (u0 / LANES, u1 / LANES), k);
+        }
+        held.flush(&mut acc, k);
+        acc
+    }
 }
 
 /// Into `cull[1 + i]` the nearest valid depth key ([`depth_key`]) of the aligned segment i
@@ -477,6 +544,20 @@ pub(crate) struct RowSpans {
 }
 
 impl RowSpans {
+    /// A placeholder, overwritten before use.
+    const EMPTY: RowSpans = RowSpans {
+        whole_rows: false,
+        p: [0.0, 0.0, 1.0],
+        p2_minus_r2: 1.0,
+        a: 1.0,
+        inv_a: 1.0,
+        fx: 1.0,
+        cx: 0.0,
+        cy: 0.0,
+        inv_fy: 1.0,
+        width: 0,
+    };
+
     pub(crate) fn new(camera: &Camera, p: [f64; 3], reach: f64) -> RowSpans {
         let k = camera.intrinsics();
         let r2 = reach * reach;
@@ -536,6 +617,18 @@ struct Consts {
 }
 
 impl Consts {
+    /// A placeholder, overwritten before use.
+    const EMPTY: Consts = Consts {
+        px: 0.0,
+        py: 0.0,
+        pz: 1.0,
+        r: 0.0,
+        reach2: 0.0,
+        e_slope: 0.0,
+        e_offset: 0.0,
+        far_cull_key: 0,
+    };
+
     fn new(p: [f32; 3], r: f32, rho: f32, alpha: f32) -> Consts {
         let reach = r + rho;
         Consts {
