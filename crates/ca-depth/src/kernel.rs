@@ -693,10 +693,12 @@ fn exp2_approx(t: f32) -> f32 {
     let y = t + MAGIC;
     let n = y - MAGIC; // round(t), exactly
     let n_bits = y.to_bits().wrapping_sub(MAGIC.to_bits()); // round(t) as two's complement
-    let f = (t - n) * std::f32::consts::LN_2; // |f| ≤ ln2/2
-                                              // Taylor series of e^f to degree 5: relative error < 5e-6 (only weights of the
-                                              // direction sum use it; the magnitude uses `f32::exp`).
-    let p = 1.0 + f * (1.0 + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0)))));
+    let f = t - n; // |f| ≤ 1/2
+                   // 2^f by a degree-4 polynomial fitted for least relative error on [−1/2, 1/2]:
+                   // < 2.7e-6 in f32 (only weights of the direction sum use it; the magnitude uses
+                   // `f32::exp`).
+    let p = 0.999_999_3
+        + f * (0.693_121_8 + f * (0.240_247_44 + f * (0.055_917_86 + f * 0.009_570_101)));
     p * f32::from_bits(n_bits.wrapping_add(127) << 23)
 }
 
@@ -704,7 +706,7 @@ fn exp2_approx(t: f32) -> f32 {
 /// distance pass, weighed `PENDING` at a time in one straight loop, so the long
 /// sqrt–exp–division chains of successive blocks overlap instead of waiting on a
 /// data-dependent branch per block.
-const PENDING: usize = 32;
+const PENDING: usize = 16;
 
 /// Lane blocks per culling segment.
 const SEGMENT_BLOCKS: usize = CULL_PX / LANES;
