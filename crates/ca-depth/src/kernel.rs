@@ -394,20 +394,23 @@ impl BandScan<'_> {
             *acc = LaneAcc::new();
             if let Some((v0, v1)) = plan.rows {
                 let rows = v0.max(rows_here.start)..(v1 + 1).min(rows_here.end);
-                *acc = self.scan_rows(plan, rows, first, keys, depth);
+                if !rows.is_empty() {
+                    *acc = self.scan_rows(plan, rows, first, (keys, depth));
+                }
             }
         }
     }
 
-    /// One sphere over image rows `rows` of the band starting at row `first`.
+    /// One sphere over image rows `rows` of the band starting at row `first` (`band`: its
+    /// culling keys and depths).
     fn scan_rows(
         &self,
         plan: &SpherePlan,
         rows: Range<usize>,
         first: usize,
-        keys: &[u32],
-        depth: &[f32],
+        band: (&[u32], &[f32]),
     ) -> LaneAcc {
+        let (keys, depth) = band;
         let (ray_x, ray_y) = self.camera.ray_factors();
         let width = self.camera.width() as usize;
         let per_row = width.div_ceil(CULL_PX) + 1;
@@ -819,6 +822,7 @@ fn scan_block(
     let mut dy = [0.0f32; LANES];
     let mut dz = [0.0f32; LANES];
     let mut d2m = [f32::INFINITY; LANES];
+    let mut inside = [false; LANES];
     // Selects rather than branches, so this loop vectorises. Invalid pixels (0, negative,
     // NaN, ±inf) are moved to a finite far depth, where they are out of range for any
     // sphere the kernel accepts, so no separate validity mask is needed.
@@ -829,10 +833,11 @@ fn scan_block(
         dy[l] = yf * de - k.py;
         dz[l] = de - k.pz;
         let d2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
-        d2m[l] = if d2 < k.reach2 { d2 } else { f32::INFINITY };
+        inside[l] = d2 < k.reach2;
+        d2m[l] = if inside[l] { d2 } else { f32::INFINITY };
     }
     for (l, &d2) in d2m.iter().enumerate() {
-        acc.count[l] = acc.count[l].wrapping_add(u32::from(d2 < f32::INFINITY));
+        acc.count[l] = acc.count[l].wrapping_add(u32::from(inside[l]));
         let better = d2 < acc.min_d2[l];
         acc.min_d2[l] = fmin(d2, acc.min_d2[l]);
         acc.min_idx[l] = if better {
@@ -842,9 +847,7 @@ fn scan_block(
         };
     }
     // An OR over the lanes' flags: one mask test, no shuffles.
-    let keep = d2m
-        .iter()
-        .fold(false, |any, &d2| any | (d2 < f32::INFINITY));
+    let keep = inside.iter().fold(false, |any, &i| any | i);
     held.push(InRange { dx, dy, dz, d2m }, keep, acc, k);
 }
 
