@@ -610,11 +610,13 @@ struct Consts {
     px: f32,
     py: f32,
     pz: f32,
-    r: f32,
     reach2: f32,
-    /// e = dist·e_slope + e_offset is the exponent (2·dist/ρ − 1)·α, pre-multiplied by log2 e.
+    /// The exponent (2·dist/ρ − 1)·α of the weight, pre-multiplied by log2 e, as a function
+    /// of ‖D‖ with dist = max(‖D‖ − r, 0): max(‖D‖·e_slope + e_at_centre, e_floor), where
+    /// e_floor is its value at dist = 0, floored at −126 (the range of `exp2_approx`).
     e_slope: f32,
-    e_offset: f32,
+    e_at_centre: f32,
+    e_floor: f32,
     /// Key ([`depth_key`]) of d_P + r + ρ: segments whose nearest depth exceeds it are skipped.
     far_cull_key: u32,
 }
@@ -625,23 +627,25 @@ impl Consts {
         px: 0.0,
         py: 0.0,
         pz: 1.0,
-        r: 0.0,
         reach2: 0.0,
         e_slope: 0.0,
-        e_offset: 0.0,
+        e_at_centre: 0.0,
+        e_floor: 0.0,
         far_cull_key: 0,
     };
 
     fn new(p: [f32; 3], r: f32, rho: f32, alpha: f32) -> Consts {
         let reach = r + rho;
+        let e_slope = 2.0 * alpha / rho * std::f32::consts::LOG2_E;
+        let e_offset = -alpha * std::f32::consts::LOG2_E;
         Consts {
             px: p[0],
             py: p[1],
             pz: p[2],
-            r,
             reach2: reach * reach,
-            e_slope: 2.0 * alpha / rho * std::f32::consts::LOG2_E,
-            e_offset: -alpha * std::f32::consts::LOG2_E,
+            e_slope,
+            e_at_centre: e_offset - r * e_slope,
+            e_floor: fmax(e_offset, -126.0),
             far_cull_key: depth_key(p[2] + reach),
         }
     }
@@ -686,20 +690,20 @@ impl LaneAcc {
     }
 }
 
-/// 2^t for t in [−126, 126] (clamped), relative error < 5e-6; branch-free and vectorisable.
+/// 2^t for t ≥ −126 (the caller keeps it there), relative error < 5e-6; above 126 (also
+/// +∞) it is clamped to 126. Branch-free and vectorisable.
 #[inline(always)]
 fn exp2_approx(t: f32) -> f32 {
-    let t = fmax(-126.0, if t < 126.0 { t } else { 126.0 });
+    let t = if t < 126.0 { t } else { 126.0 };
     // Round to nearest with the 1.5·2²³ trick: the integer lands in the low mantissa bits,
     // so no (scalar, saturating) float-to-int cast is needed.
     const MAGIC: f32 = 12_582_912.0;
     let y = t + MAGIC;
     let n = y - MAGIC; // round(t), exactly
     let n_bits = y.to_bits().wrapping_sub(MAGIC.to_bits()); // round(t) as two's complement
+                                                            // 2^f by a degree-4 polynomial fitted for least relative error on [−1/2, 1/2]: < 2.7e-6
+                                                            // in f32 (only weights of the direction sum use it; the magnitude uses `f32::exp`).
     let f = t - n; // |f| ≤ 1/2
-                   // 2^f by a degree-4 polynomial fitted for least relative error on [−1/2, 1/2]:
-                   // < 2.7e-6 in f32 (only weights of the direction sum use it; the magnitude uses
-                   // `f32::exp`).
     let p = 0.999_999_3
         + f * (0.693_121_8 + f * (0.240_247_44 + f * (0.055_917_86 + f * 0.009_570_101)));
     p * f32::from_bits(n_bits.wrapping_add(127) << 23)
@@ -868,8 +872,8 @@ fn weigh_blocks(acc: &mut LaneAcc, blocks: &[InRange], k: &Consts) {
     for b in blocks {
         for l in 0..LANES {
             let n = fmax(b.d2m[l].sqrt(), 1e-20);
-            let dist = fmax(n - k.r, 0.0);
-            let wn = 1.0 / ((1.0 + exp2_approx(dist * k.e_slope + k.e_offset)) * n);
+            let e = fmax(n * k.e_slope + k.e_at_centre, k.e_floor);
+            let wn = 1.0 / ((1.0 + exp2_approx(e)) * n);
             acc.sx[l] -= wn * b.dx[l];
             acc.sy[l] -= wn * b.dy[l];
             acc.sz[l] -= wn * b.dz[l];
@@ -924,6 +928,7 @@ mod tests {
             let got = f64::from(exp2_approx(t));
             assert!(((got - want) / want).abs() < 5e-6, "2^{t}: {got} vs {want}");
         }
-        assert!(exp2_approx(1e9).is_finite() && exp2_approx(-1e9) > 0.0);
+        assert!(exp2_approx(-126.0) > 0.0);
+        assert!(exp2_approx(1e9).is_finite() && exp2_approx(f32::INFINITY).is_finite());
     }
 }
