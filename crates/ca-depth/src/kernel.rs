@@ -417,16 +417,19 @@ impl BandScan<'_> {
         let k = &plan.k;
         let mut acc = LaneAcc::new();
         let mut held = Held::new();
-        for v in rows {
+        // The rows' spans in one branch-free batch.
+        let mut bounds = [(1.0, 0.0); BAND_ROWS];
+        for (b, v) in bounds.iter_mut().zip(rows.clone()) {
+            *b = plan.spans.bounds(v as f64);
+        }
+        for (v, (u0, u1)) in rows.zip(bounds) {
             let local = v - first;
             // Slot 0: the row's nearest depth; then its segments'.
             let cull = &keys[local * per_row..(local + 1) * per_row];
-            if cull[0] > k.far_cull_key {
-                continue; // the whole row lies behind the ball
+            if cull[0] > k.far_cull_key || u0 > u1 {
+                continue; // the whole row lies behind the ball, or misses it
             }
-            let Some((u0, u1)) = plan.spans.span(v) else {
-                continue;
-            };
+            let (u0, u1) = (u0 as usize, u1 as usize);
             let row = RowView {
                 depth: &depth[local * width..(local + 1) * width],
                 xs: ray_x,
@@ -580,27 +583,38 @@ impl RowSpans {
     }
 
     /// Columns (inclusive) of row `v`; `None` if the row misses the ball.
+    #[cfg(test)]
     pub(crate) fn span(&self, v: usize) -> Option<(usize, usize)> {
+        let (u0, u1) = self.bounds(v as f64);
+        (u0 <= u1).then_some((u0 as usize, u1 as usize))
+    }
+
+    /// The columns of row `v` as whole numbers in floating point, `u0 > u1` if the row
+    /// misses the ball. Branch-free, so a batch of rows vectorises.
+    #[inline(always)]
+    fn bounds(&self, v: f64) -> (f64, f64) {
         let p = &self.p;
         let w_max = self.width as f64 - 1.0;
-        if self.whole_rows {
-            return Some((0, self.width - 1));
-        }
-        let y = (v as f64 - self.cy) * self.inv_fy;
+        let y = (v - self.cy) * self.inv_fy;
         let kk = p[1] * y + p[2];
         let b = -p[0] * kk;
         let c = self.p2_minus_r2 * (y * y + 1.0) - kk * kk;
         let disc = b * b - self.a * c;
-        if !(disc >= 0.0) {
-            return None;
-        }
-        let sq = disc.sqrt();
+        let sq = (if disc > 0.0 { disc } else { 0.0 }).sqrt();
         let x_lo = (-b - sq) * self.inv_a;
         let x_hi = (-b + sq) * self.inv_a;
         // Half a pixel of slack on each side against rounding; extra pixels are harmless.
-        let u0 = (self.fx * x_lo + self.cx - 0.5).ceil().max(0.0);
-        let u1 = (self.fx * x_hi + self.cx + 0.5).floor().min(w_max);
-        (u0 <= u1).then_some((u0 as usize, u1 as usize))
+        let u0 = (self.fx * x_lo + self.cx - 0.5).ceil();
+        let u1 = (self.fx * x_hi + self.cx + 0.5).floor();
+        let (u0, u1) = (
+            if u0 > 0.0 { u0 } else { 0.0 },
+            if u1 < w_max { u1 } else { w_max },
+        );
+        match (self.whole_rows, disc >= 0.0) {
+            (true, _) => (0.0, w_max),
+            (false, true) => (u0, u1),
+            (false, false) => (1.0, 0.0),
+        }
     }
 }
 
