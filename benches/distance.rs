@@ -1,27 +1,30 @@
 //! Distance kernel bench (SPEC §9): the depth-space kernel against the classical Cartesian
-//! route and a memory floor, on the same committed VGA frame.
+//! route and a memory floor, on the same VGA frame.
 //!
-//! Frame: `fixtures/depth_frames/lab_person_vga.png` (lab scene, arm left in the image, a
-//! person beside the table with a hand ≈ 0.1 m from the end effector; see
-//! `crates/ca-depth/examples/make_fixture.rs`). Query: `lab_person_vga_query.json`, nine
-//! control spheres along the whole arm, ρ = 0.4 m, α = 6.
+//! Frame: the committed `fixtures/depth_frames/lab_person_vga.png` (lab scene, arm left in
+//! the image, a person beside the table with a hand ≈ 0.1 m from the end effector; see
+//! `crates/ca-depth/examples/make_fixture.rs`) after the robot self-filter, as perception
+//! hands it to the kernel: `SelfFilter::apply` (margin 0.04 m, the daemon's default) with the
+//! arm's four capsules at the fixture's pose, built exactly as `make_fixture.rs` builds them.
+//! Query: `lab_person_vga_query.json`, nine control spheres along the whole arm, ρ = 0.4 m,
+//! α = 6.
 //!
-//! - `distance/depth_space`: `DistanceKernel::compute` for all control points, called from a
-//!   worker of a rayon pool (one per core), as the daemon's perception loop calls it (the
-//!   loop runs inside its own pool); a call from a thread outside any pool would also time
-//!   the hand-over to the pool's workers and back, each way a thread wake-up.
-//! - `distance/cartesian_kdtree`: back-project every valid pixel to a point cloud, build a
-//!   kiddo KD-tree (built every frame, as the classical route must), one nearest-neighbour
-//!   query per control point. It does less than the kernel (no occlusion rule, no repulsion
-//!   sum), so the ratio is conservative.
+//! - `distance/depth_space`: `DistanceKernel::compute` for all control points on that frame,
+//!   called from a worker of a rayon pool (one per core), as the daemon's perception loop
+//!   calls it (the loop runs inside its own pool); a call from a thread outside any pool
+//!   would also time the hand-over to the pool's workers and back, each way a thread wake-up.
+//! - `distance/cartesian_kdtree`: on the same frame, back-project every valid pixel to a
+//!   point cloud, build a kiddo KD-tree (built every frame, as the classical route must), one
+//!   nearest-neighbour query per control point. It does less than the kernel (no occlusion
+//!   rule, no repulsion sum), so the ratio is conservative.
 //! - `distance/memory_floor`: one pass reading and summing every pixel (8 accumulators so the
 //!   compiler vectorises it).
-//! - `distance/self_filter`: `SelfFilter::apply` (margin 0.04 m, the daemon's default) on the
-//!   same frame with the arm's four capsules at the fixture's pose, built exactly as
-//!   `make_fixture.rs` builds them (the arm is in the frame, so its pixels are removed); in
-//!   the pool like the kernel.
-//! - `distance/depth_space_filtered`: the kernel on the self-filtered frame, which is what
-//!   perception runs it on (the arm's own pixels, within ρ of every control point, are gone).
+//! - `distance/depth_space_unfiltered`: the kernel on the raw fixture, the arm's own pixels
+//!   still in it: every control point then sees its own link within ρ (171k pixel–sphere
+//!   pairs in range instead of 72k), an input perception never produces (SPEC §9: no
+//!   repulsion from the robot's own image). Kept to show the cost of that work.
+//! - `distance/self_filter`: the self-filter above, on the raw fixture; in the pool like the
+//!   kernel.
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -108,12 +111,12 @@ fn fixture_arm_in_camera() -> Vec<Primitive> {
     .collect()
 }
 
-/// The classical route: point cloud, KD-tree, nearest neighbour per control point.
-fn cartesian(fx: &Fixture, cloud: &mut Vec<[f32; 3]>, out: &mut [f32]) {
+/// The classical route on `frame`: point cloud, KD-tree, nearest neighbour per control point.
+fn cartesian(fx: &Fixture, frame: &DepthFrame, cloud: &mut Vec<[f32; 3]>, out: &mut [f32]) {
     let (xs, ys) = fx.camera.ray_factors();
     let w = fx.camera.width() as usize;
     cloud.clear();
-    for (i, &d) in fx.frame.depth_m().iter().enumerate() {
+    for (i, &d) in frame.depth_m().iter().enumerate() {
         if d > 0.0 {
             cloud.push([xs[i % w] * d, ys[i / w] * d, d]);
         }
@@ -139,9 +142,20 @@ fn memory_floor(depth: &[f32]) -> f32 {
 fn bench(c: &mut Criterion) {
     let fx = load_fixture();
     let pixels = fx.frame.depth_m().len() as u64;
+    let arm = fixture_arm_in_camera();
+    let mut filter = SelfFilter::new(&fx.camera, 0.04).unwrap();
+    let mut filtered = DepthFrame::new(fx.camera.width(), fx.camera.height());
+    let mut mask = vec![0u8; pixels as usize];
+    let robot = filter
+        .apply(&fx.frame, &arm, &mut filtered, &mut mask)
+        .unwrap();
     let mut kernel = DistanceKernel::new(&fx.camera, fx.params, fx.spheres.len()).unwrap();
     let mut out = vec![PointDistance::default(); fx.spheres.len()];
-    kernel.compute(&fx.frame, &fx.spheres, &mut out).unwrap();
+    let mut raw_out = out.clone();
+    kernel.compute(&filtered, &fx.spheres, &mut out).unwrap();
+    kernel
+        .compute(&fx.frame, &fx.spheres, &mut raw_out)
+        .unwrap();
 
     // Context for the report: scanned area (upper bound: the balls' bounding boxes).
     let windows: usize = fx
@@ -158,17 +172,19 @@ fn bench(c: &mut Criterion) {
         .sum();
     let mut cloud = Vec::with_capacity(pixels as usize);
     let mut cart = vec![0.0f32; fx.spheres.len()];
-    cartesian(&fx, &mut cloud, &mut cart);
+    cartesian(&fx, &filtered, &mut cloud, &mut cart);
     eprintln!(
-        "distance bench: {} control points, windows ≤ {windows} px ({:.2} frames), cloud {} points",
+        "distance bench: {} control points, windows ≤ {windows} px ({:.2} frames), \
+         self-filter: {robot} robot pixels of {pixels}, cloud {} points",
         fx.spheres.len(),
         windows as f64 / pixels as f64,
         cloud.len()
     );
-    for (o, k) in out.iter().zip(&cart) {
+    for ((o, raw), k) in out.iter().zip(&raw_out).zip(&cart) {
         eprintln!(
-            "  depth-space min {:?} m, {} px in range; cartesian nearest {k:.3} m",
-            o.min_distance_m, o.pixels_in_range
+            "  depth-space min {:?} m, {} px in range (unfiltered: {:?} m, {} px); \
+             cartesian nearest {k:.3} m",
+            o.min_distance_m, o.pixels_in_range, raw.min_distance_m, raw.pixels_in_range
         );
     }
 
@@ -180,7 +196,7 @@ fn bench(c: &mut Criterion) {
         pool.install(|| {
             b.iter(|| {
                 kernel
-                    .compute(black_box(&fx.frame), black_box(&fx.spheres), &mut out)
+                    .compute(black_box(&filtered), black_box(&fx.spheres), &mut out)
                     .unwrap();
                 black_box(&out);
             })
@@ -188,21 +204,24 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("cartesian_kdtree", |b| {
         b.iter(|| {
-            cartesian(black_box(&fx), &mut cloud, &mut cart);
+            cartesian(black_box(&fx), black_box(&filtered), &mut cloud, &mut cart);
             black_box(&cart);
         })
     });
     g.bench_function("memory_floor", |b| {
-        b.iter(|| black_box(memory_floor(black_box(fx.frame.depth_m()))))
+        b.iter(|| black_box(memory_floor(black_box(filtered.depth_m()))))
     });
-    let arm = fixture_arm_in_camera();
-    let mut filter = SelfFilter::new(&fx.camera, 0.04).unwrap();
-    let mut filtered = DepthFrame::new(fx.camera.width(), fx.camera.height());
-    let mut mask = vec![0u8; pixels as usize];
-    let robot = filter
-        .apply(&fx.frame, &arm, &mut filtered, &mut mask)
-        .unwrap();
-    eprintln!("  self-filter: {robot} robot pixels of {pixels}");
+    g.bench_function("depth_space_unfiltered", |b| {
+        pool.install(|| {
+            b.iter(|| {
+                kernel
+                    .compute(black_box(&fx.frame), black_box(&fx.spheres), &mut raw_out)
+                    .unwrap();
+                black_box(&raw_out);
+            })
+        })
+    });
+    let mut scratch = DepthFrame::new(fx.camera.width(), fx.camera.height());
     g.bench_function("self_filter", |b| {
         pool.install(|| {
             b.iter(|| {
@@ -210,37 +229,11 @@ fn bench(c: &mut Criterion) {
                     .apply(
                         black_box(&fx.frame),
                         black_box(&arm),
-                        &mut filtered,
+                        &mut scratch,
                         &mut mask,
                     )
                     .unwrap();
-                black_box((n, &filtered, &mask));
-            })
-        })
-    });
-    // The kernel as perception runs it: on the self-filtered frame (the arm's own pixels
-    // removed), with the same spheres.
-    let mut filtered_out = vec![PointDistance::default(); fx.spheres.len()];
-    kernel
-        .compute(&filtered, &fx.spheres, &mut filtered_out)
-        .unwrap();
-    for o in &filtered_out {
-        eprintln!(
-            "  filtered: depth-space min {:?} m, {} px in range",
-            o.min_distance_m, o.pixels_in_range
-        );
-    }
-    g.bench_function("depth_space_filtered", |b| {
-        pool.install(|| {
-            b.iter(|| {
-                kernel
-                    .compute(
-                        black_box(&filtered),
-                        black_box(&fx.spheres),
-                        &mut filtered_out,
-                    )
-                    .unwrap();
-                black_box(&filtered_out);
+                black_box((n, &scratch, &mask));
             })
         })
     });
