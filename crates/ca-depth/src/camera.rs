@@ -156,7 +156,7 @@ impl Camera {
     }
 
     /// Ray factors: per column (u − cx)/fx, per row (v − cy)/fy. The camera-frame point of
-    /// pixel (u, v) at depth d is (x[u]·d, y[v]·d, d).
+    /// pixel (u, v) at depth d is (x\[u\]·d, y\[v\]·d, d).
     pub fn ray_factors(&self) -> (&[f32], &[f32]) {
         (&self.ray_x, &self.ray_y)
     }

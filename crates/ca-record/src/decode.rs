@@ -57,13 +57,13 @@ pub struct CameraInfoInput {
     pub width: u32,
     /// Height, pixels.
     pub height: u32,
-    /// K[0], pixels.
+    /// `K[0]`, pixels.
     pub fx: f64,
-    /// K[4], pixels.
+    /// `K[4]`, pixels.
     pub fy: f64,
-    /// K[2], pixels.
+    /// `K[2]`, pixels.
     pub cx: f64,
-    /// K[5], pixels.
+    /// `K[5]`, pixels.
     pub cy: f64,
     /// Distortion model name (e.g. `plumb_bob`).
     pub distortion_model: String,
