@@ -1,6 +1,9 @@
 //! Quick timing of the kernel on the bench fixture (for profiling; the real numbers come
 //! from `cargo bench --bench distance`):
 //! `cargo run --release -p ca-depth --example kernel_timing`
+//! prints min / p10 / median of 1000 calls on 1 and 2 threads, each timed from a worker of
+//! the pool. `KT_FRAME=other.png` times another 16-bit PNG with the same query; `KT_RUNS=n`
+//! only runs n single-threaded calls (to sample with `perf record`).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
