@@ -22,6 +22,20 @@ fn small_camera() -> Camera {
     .unwrap()
 }
 
+/// A camera whose width is no multiple of the kernel's lane blocks or culling segments and
+/// whose height is no multiple of its bands of rows (every short-block path runs).
+fn odd_camera() -> Camera {
+    Camera::new(CameraIntrinsics {
+        width: 101,
+        height: 77,
+        fx: 92.0,
+        fy: 91.0,
+        cx: 50.3,
+        cy: 38.6,
+    })
+    .unwrap()
+}
+
 /// The reference: every pixel of the image, f64, straight from SPEC §3.
 struct Reference {
     min_dist: Option<f64>,
@@ -206,8 +220,8 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
 
     #[test]
-    fn kernel_equals_brute_force_reference_on_random_frames(seed in any::<u64>()) {
-        let cam = small_camera();
+    fn kernel_equals_brute_force_reference_on_random_frames(seed in any::<u64>(), odd: bool) {
+        let cam = if odd { odd_camera() } else { small_camera() };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let frame = random_frame(&cam, &mut rng);
         let params = RepulsionParams {
@@ -228,8 +242,8 @@ proptest! {
     /// last run on another frame with another sphere (its culling data is then stale
     /// outside the new sphere's window, and "everything is far" where it was computed).
     #[test]
-    fn window_edges_count_and_stale_culling_data_is_never_read(seed in any::<u64>()) {
-        let cam = small_camera();
+    fn window_edges_count_and_stale_culling_data_is_never_read(seed in any::<u64>(), odd: bool) {
+        let cam = if odd { odd_camera() } else { small_camera() };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let params = RepulsionParams {
             rho_m: rng.gen_range(0.05..0.5),
