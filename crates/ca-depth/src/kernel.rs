@@ -27,6 +27,7 @@ use rayon::prelude::*;
 
 use crate::camera::Camera;
 use crate::error::DepthError;
+use crate::frame::DepthFrame;
 use crate::geometry::sphere_extent;
 
 mod lanes;
@@ -321,8 +322,6 @@ impl DistanceKernel {
         }
     }
 }
-
-use crate::frame::DepthFrame;
 
 /// Image rows per parallel task.
 const BAND_ROWS: usize = 16;

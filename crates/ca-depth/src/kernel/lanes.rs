@@ -159,10 +159,11 @@ fn exp2_approx(t: f32) -> f32 {
     const MAGIC: f32 = 12_582_912.0;
     let y = t + MAGIC;
     let n = y - MAGIC; // round(t), exactly
-    let n_bits = y.to_bits().wrapping_sub(MAGIC.to_bits()); // round(t) as two's complement
-                                                            // 2^f by a degree-4 polynomial fitted for least relative error on [−1/2, 1/2]: < 2.7e-6
-                                                            // in f32 (only weights of the direction sum use it; the magnitude uses `f32::exp`).
+                       // round(t) as two's complement:
+    let n_bits = y.to_bits().wrapping_sub(MAGIC.to_bits());
     let f = t - n; // |f| ≤ 1/2
+                   // 2^f by a degree-4 polynomial fitted for least relative error on [−1/2, 1/2]: < 2.7e-6
+                   // in f32 (only weights of the direction sum use it; the magnitude uses `f32::exp`).
     let p = 0.999_999_3
         + f * (0.693_121_8 + f * (0.240_247_44 + f * (0.055_917_86 + f * 0.009_570_101)));
     p * f32::from_bits(n_bits.wrapping_add(127) << 23)
@@ -179,7 +180,7 @@ const SEGMENT_BLOCKS: usize = CULL_PX / LANES;
 
 /// A lane block with at least one pixel in range: D per lane and d² (∞ out of range).
 #[derive(Debug, Clone, Copy)]
-pub(super) struct InRange {
+struct InRange {
     dx: [f32; LANES],
     dy: [f32; LANES],
     dz: [f32; LANES],
