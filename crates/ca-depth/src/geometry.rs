@@ -304,6 +304,61 @@ pub(crate) fn sphere_window(
     clip_extent(camera, sphere_extent(camera, center, r, near_m)?)
 }
 
+/// The rays t·(x, y, 1) of an image row (y = (v − cy)/fy) that pass within `reach` of the
+/// point `p` (camera frame, metres), with the per-ball terms computed once.
+///
+/// For d = (x, y, 1) the line distance from P is at most R iff
+/// (‖P‖² − R²)(x² + y² + 1) − (P·d)² ≤ 0, a quadratic a·x² + 2b·x + c ≤ 0 with
+/// a = P_y² + P_z² − R² > 0 while the ball lies in front of the plane z = `near_m` (then only
+/// the forward half of the line can meet it). A ball reaching that plane is `whole`: treat
+/// every ray as meeting it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BallRows {
+    pub(crate) whole: bool,
+    p: [f64; 3],
+    /// ‖P‖² − R², m²; a = P_y² + P_z² − R² and 1/a.
+    p2_minus_r2: f64,
+    a: f64,
+    inv_a: f64,
+}
+
+impl BallRows {
+    /// A placeholder, overwritten before use.
+    pub(crate) const EMPTY: BallRows = BallRows {
+        whole: false,
+        p: [0.0, 0.0, 1.0],
+        p2_minus_r2: 1.0,
+        a: 1.0,
+        inv_a: 1.0,
+    };
+
+    pub(crate) fn new(p: [f64; 3], reach: f64, near_m: f64) -> BallRows {
+        let r2 = reach * reach;
+        let a = p[1] * p[1] + p[2] * p[2] - r2;
+        BallRows {
+            whole: !(p[2] - reach > near_m),
+            p,
+            p2_minus_r2: p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - r2,
+            a,
+            inv_a: 1.0 / a,
+        }
+    }
+
+    /// The ray-factor interval [x_lo, x_hi] of the row with ray factor `y`, and whether the
+    /// row meets the ball (the interval is meaningless when it does not, and for a `whole`
+    /// ball). Branch-free, so a batch of rows vectorises.
+    #[inline(always)]
+    pub(crate) fn x_range(&self, y: f64) -> (f64, f64, bool) {
+        let p = &self.p;
+        let kk = p[1] * y + p[2];
+        let b = -p[0] * kk;
+        let c = self.p2_minus_r2 * (y * y + 1.0) - kk * kk;
+        let disc = b * b - self.a * c;
+        let sq = (if disc > 0.0 { disc } else { 0.0 }).sqrt();
+        ((-b - sq) * self.inv_a, (-b + sq) * self.inv_a, disc >= 0.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]

@@ -22,19 +22,18 @@
 
 use std::ops::Range;
 
-use nalgebra::Point3;
 use rayon::prelude::*;
 
 use crate::camera::Camera;
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
-use crate::geometry::sphere_extent;
+use crate::geometry::Extent;
 
 mod lanes;
 mod spans;
 
 use lanes::{block_mins, fmax, scan_row, Consts, Held, LaneAcc, RowView, CULL_PX, FAR_M, LANES};
-pub(crate) use spans::{row_range, RowSpans};
+use spans::{ball_extent, extent_rows, RowSpans};
 
 /// When the ball of radius r + ρ reaches this depth (metres, camera frame) the whole image
 /// is scanned.
@@ -216,7 +215,7 @@ impl DistanceKernel {
         for (plan, s) in self.plans.iter_mut().zip(spheres) {
             *plan = SpherePlan::new(&self.camera, &self.params, s);
         }
-        let (rows, segments) = self.read_region(spheres);
+        let (rows, segments) = self.read_region(&self.plans[..n]);
         let (w, mp) = (w as usize, self.max_points);
         let per_row = w.div_ceil(CULL_PX) + 1;
         let scan = BandScan {
@@ -251,15 +250,10 @@ impl DistanceKernel {
     /// The rows and culling segments any sphere's scan can read: the union of the balls'
     /// projected extents (radius r + ρ plus the span pad, one pixel of slack), clipped to
     /// the image. The culling keys elsewhere are left stale: no scan reads them.
-    fn read_region(&self, spheres: &[ControlSphere]) -> (Range<usize>, Range<usize>) {
-        let rho = f64::from(self.params.rho_m);
-        let union = spheres
+    fn read_region(&self, plans: &[SpherePlan]) -> (Range<usize>, Range<usize>) {
+        let union = plans
             .iter()
-            .filter_map(|s| {
-                let c = s.center_in_camera_m.map(f64::from);
-                let reach = f64::from(s.radius_m) + rho + SPAN_PAD_M;
-                sphere_extent(&self.camera, &Point3::from(c), reach, NEAR_LIMIT_M)
-            })
+            .filter_map(|p| p.extent)
             .reduce(|a, b| a.union(&b));
         let Some(e) = union else {
             return (0..0, 0..0);
@@ -331,11 +325,12 @@ fn bands(camera: &Camera) -> usize {
     (camera.height() as usize).div_ceil(BAND_ROWS)
 }
 
-/// One validated sphere's scan: inner-loop constants, the rows its ball can reach and
-/// their spans.
+/// One validated sphere's scan: inner-loop constants, its ball's projected extent (radius
+/// r + ρ plus the span pad), the rows within it and their spans.
 #[derive(Debug, Clone, Copy)]
 struct SpherePlan {
     k: Consts,
+    extent: Option<Extent>,
     rows: Option<(usize, usize)>,
     spans: RowSpans,
 }
@@ -344,6 +339,7 @@ impl SpherePlan {
     /// A placeholder (no rows), overwritten before use.
     const EMPTY: SpherePlan = SpherePlan {
         k: Consts::EMPTY,
+        extent: None,
         rows: None,
         spans: RowSpans::EMPTY,
     };
@@ -352,9 +348,11 @@ impl SpherePlan {
         let p = s.center_in_camera_m;
         let p64 = p.map(f64::from);
         let reach = f64::from(s.radius_m) + f64::from(params.rho_m) + SPAN_PAD_M;
+        let extent = ball_extent(camera, p64, reach);
         SpherePlan {
             k: Consts::new(p, s.radius_m, params.rho_m, params.alpha),
-            rows: row_range(camera, p64, reach),
+            extent,
+            rows: extent.and_then(|e| extent_rows(camera, &e)),
             spans: RowSpans::new(camera, p64, reach),
         }
     }

@@ -3,7 +3,7 @@
 use crate::camera::{Camera, PixelWindow};
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
-use crate::geometry::Primitive;
+use crate::geometry::{BallRows, Primitive};
 use crate::ray_cast::RayCaster;
 use rayon::prelude::*;
 
@@ -45,8 +45,8 @@ pub struct SelfFilter {
     ray_y: Vec<f64>,
     /// This call's inflated primitives that reach the image.
     prepared: Vec<Prepared>,
-    /// Their bounding spheres (centre, radius; camera frame, metres), `Prepared::cover`.
-    cover: Vec<([f64; 3], f64)>,
+    /// Their bounding spheres, `Prepared::cover`.
+    cover: Vec<BallRows>,
 }
 
 /// One inflated primitive ready to be cast: ray caster, exact image window, and the range
@@ -66,7 +66,7 @@ struct Scene<'a> {
     ray_x: &'a [f64],
     ray_y: &'a [f64],
     prepared: &'a [Prepared],
-    cover: &'a [([f64; 3], f64)],
+    cover: &'a [BallRows],
 }
 
 impl SelfFilter {
@@ -275,14 +275,17 @@ fn cast_row(scene: &Scene<'_>, v: usize, robot: &mut [f32]) -> (usize, usize) {
 /// can meet one of the bounding spheres `cover`.
 fn row_span(
     scene: &Scene<'_>,
-    cover: &[([f64; 3], f64)],
+    cover: &[BallRows],
     yf: f64,
     u_min: u32,
     u_max: u32,
 ) -> Option<(usize, usize)> {
     let (mut x_lo, mut x_hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for (p, reach) in cover {
-        if let Some((a, b)) = sphere_row_x(*p, *reach, yf) {
+    for ball in cover {
+        let (a, b, meets) = ball.x_range(yf);
+        if ball.whole {
+            (x_lo, x_hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        } else if meets {
             x_lo = x_lo.min(a);
             x_hi = x_hi.max(b);
         }
@@ -297,17 +300,18 @@ fn row_span(
     (u0 <= u1).then_some((u0 as usize, u1 as usize))
 }
 
-/// Appends spheres (centre, radius; metres) whose union holds `prim`, padded by [`SPAN_PAD_M`]: the
+/// Appends the rows of spheres whose union holds `prim`, padded by [`SPAN_PAD_M`]: the
 /// sphere itself, or a capsule's end spheres plus n spheres of radius √(r² + h²) centred
 /// every 2h = L/n along the axis (a point within r of an inner axis point q lies within
 /// √(r² + h²) of the centre nearest q; cap points are in the end spheres).
-fn bounding_spheres(prim: &Primitive, out: &mut Vec<([f64; 3], f64)>) {
+fn bounding_spheres(prim: &Primitive, out: &mut Vec<BallRows>) {
+    let mut push = |c: [f64; 3], reach: f64| out.push(BallRows::new(c, reach, WINDOW_NEAR_M));
     match prim {
-        Primitive::Sphere(s) => out.push((s.center.coords.into(), s.radius_m + SPAN_PAD_M)),
+        Primitive::Sphere(s) => push(s.center.coords.into(), s.radius_m + SPAN_PAD_M),
         Primitive::Capsule(c) => {
             let r = c.radius_m;
-            out.push((c.a.coords.into(), r + SPAN_PAD_M));
-            out.push((c.b.coords.into(), r + SPAN_PAD_M));
+            push(c.a.coords.into(), r + SPAN_PAD_M);
+            push(c.b.coords.into(), r + SPAN_PAD_M);
             let axis = c.b - c.a;
             let len = axis.norm();
             // Spacing 2h ≤ r/2, i.e. radius ≤ 1.03·r, with at most MAX_COVER spheres.
@@ -318,33 +322,10 @@ fn bounding_spheres(prim: &Primitive, out: &mut Vec<([f64; 3], f64)>) {
             let reach = (r * r + h * h).sqrt() + SPAN_PAD_M;
             for i in 0..n {
                 let c_i = c.a + axis * ((i as f64 + 0.5) / n as f64);
-                out.push((c_i.coords.into(), reach));
+                push(c_i.coords.into(), reach);
             }
         }
     }
-}
-
-/// Ray-factor interval [x_lo, x_hi] of the row with ray factor `y` whose rays t·(x, y, 1)
-/// pass within `reach` of `p` (camera frame, metres): the x with
-/// (‖P‖² − R²)(x² + y² + 1) − (P·d)² ≤ 0, a quadratic a·x² + 2b·x + c ≤ 0 with
-/// a = P_y² + P_z² − R² > 0 while the ball is in front of the camera. The whole row if the
-/// ball reaches the plane z = [`WINDOW_NEAR_M`] (or is not finite); `None` if missed.
-fn sphere_row_x(p: [f64; 3], reach: f64, y: f64) -> Option<(f64, f64)> {
-    if !(p[2] - reach > WINDOW_NEAR_M) {
-        return Some((f64::NEG_INFINITY, f64::INFINITY));
-    }
-    let r2 = reach * reach;
-    let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-    let kk = p[1] * y + p[2];
-    let a = p[1] * p[1] + p[2] * p[2] - r2;
-    let b = -p[0] * kk;
-    let c = (p2 - r2) * (y * y + 1.0) - kk * kk;
-    let disc = b * b - a * c;
-    if !(disc >= 0.0) {
-        return None;
-    }
-    let sq = disc.sqrt();
-    Some(((-b - sq) / a, (-b + sq) / a))
 }
 
 /// The label rule on pixels with robot depth `robot`: a valid depth not in front of it is

@@ -322,7 +322,7 @@ fn scan_block(
 }
 
 /// Up to `LANES` values padded with zeros to `LANES`.
-pub(super) fn padded(values: &[f32]) -> [f32; LANES] {
+fn padded(values: &[f32]) -> [f32; LANES] {
     let mut out = [0.0; LANES];
     let n = values.len().min(LANES);
     out[..n].copy_from_slice(&values[..n]);

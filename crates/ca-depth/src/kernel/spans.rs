@@ -5,17 +5,27 @@ use nalgebra::Point3;
 
 use super::NEAR_LIMIT_M;
 use crate::camera::Camera;
-use crate::geometry::sphere_extent;
+use crate::geometry::{sphere_extent, BallRows, Extent};
 
-/// Rows (inclusive) whose rays can meet the ball of radius `reach` around `p` (camera frame,
-/// metres): the exact projected extent, or every row if the ball reaches the near limit.
-pub(crate) fn row_range(camera: &Camera, p: [f64; 3], reach: f64) -> Option<(usize, usize)> {
-    let center = Point3::new(p[0], p[1], p[2]);
-    let e = sphere_extent(camera, &center, reach, NEAR_LIMIT_M)?;
+/// The projected extent of the ball of radius `reach` around `p` (camera frame, metres), or
+/// the whole image (an infinite extent) if it reaches the near limit.
+pub(crate) fn ball_extent(camera: &Camera, p: [f64; 3], reach: f64) -> Option<Extent> {
+    sphere_extent(camera, &Point3::from(p), reach, NEAR_LIMIT_M)
+}
+
+/// Rows (inclusive) of the image within extent `e`.
+pub(crate) fn extent_rows(camera: &Camera, e: &Extent) -> Option<(usize, usize)> {
     let h = f64::from(camera.height()) - 1.0;
     let v0 = e.v_lo.ceil().max(0.0);
     let v1 = e.v_hi.floor().min(h);
     (v0 <= v1).then_some((v0 as usize, v1 as usize))
+}
+
+/// Rows (inclusive) whose rays can meet the ball of radius `reach` around `p` (camera frame,
+/// metres): the exact projected extent, or every row if the ball reaches the near limit.
+#[cfg(test)]
+pub(crate) fn row_range(camera: &Camera, p: [f64; 3], reach: f64) -> Option<(usize, usize)> {
+    extent_rows(camera, &ball_extent(camera, p, reach)?)
 }
 
 /// Columns (inclusive) of row `v` whose rays meet the ball of radius `reach` around `p`
@@ -31,20 +41,11 @@ pub(crate) fn row_span(
 }
 
 /// The columns of each row whose rays meet the ball of radius `reach` around `p` (camera
-/// frame, metres), with the per-ball terms computed once.
-///
-/// For the ray direction d = (x, y_v, 1) (y_v = (v − cy)/fy), the line distance from P is
-/// at most R iff (‖P‖² − R²)(x² + y_v² + 1) − (P·d)² ≤ 0, a quadratic a·x² + 2b·x + c ≤ 0
-/// with a = P_y² + P_z² − R² > 0 while the ball is in front of the near limit (then only
-/// the forward half of the line can meet it). Whole rows when the ball reaches the near limit.
+/// frame, metres): the ball's ray-factor interval per row ([`BallRows`]) in pixels; whole
+/// rows when the ball reaches the near limit.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct RowSpans {
-    whole_rows: bool,
-    p: [f64; 3],
-    /// ‖P‖² − R², m²; a = P_y² + P_z² − R² and 1/a.
-    p2_minus_r2: f64,
-    a: f64,
-    inv_a: f64,
+    ball: BallRows,
     fx: f64,
     cx: f64,
     cy: f64,
@@ -55,11 +56,7 @@ pub(crate) struct RowSpans {
 impl RowSpans {
     /// A placeholder, overwritten before use.
     pub(crate) const EMPTY: RowSpans = RowSpans {
-        whole_rows: false,
-        p: [0.0, 0.0, 1.0],
-        p2_minus_r2: 1.0,
-        a: 1.0,
-        inv_a: 1.0,
+        ball: BallRows::EMPTY,
         fx: 1.0,
         cx: 0.0,
         cy: 0.0,
@@ -69,14 +66,8 @@ impl RowSpans {
 
     pub(crate) fn new(camera: &Camera, p: [f64; 3], reach: f64) -> RowSpans {
         let k = camera.intrinsics();
-        let r2 = reach * reach;
-        let a = p[1] * p[1] + p[2] * p[2] - r2;
         RowSpans {
-            whole_rows: p[2] - reach <= NEAR_LIMIT_M,
-            p,
-            p2_minus_r2: p[0] * p[0] + p[1] * p[1] + p[2] * p[2] - r2,
-            a,
-            inv_a: 1.0 / a,
+            ball: BallRows::new(p, reach, NEAR_LIMIT_M),
             fx: k.fx,
             cx: k.cx,
             cy: k.cy,
@@ -96,16 +87,8 @@ impl RowSpans {
     /// misses the ball. Branch-free, so a batch of rows vectorises.
     #[inline(always)]
     pub(crate) fn bounds(&self, v: f64) -> (f64, f64) {
-        let p = &self.p;
         let w_max = self.width as f64 - 1.0;
-        let y = (v - self.cy) * self.inv_fy;
-        let kk = p[1] * y + p[2];
-        let b = -p[0] * kk;
-        let c = self.p2_minus_r2 * (y * y + 1.0) - kk * kk;
-        let disc = b * b - self.a * c;
-        let sq = (if disc > 0.0 { disc } else { 0.0 }).sqrt();
-        let x_lo = (-b - sq) * self.inv_a;
-        let x_hi = (-b + sq) * self.inv_a;
+        let (x_lo, x_hi, meets) = self.ball.x_range((v - self.cy) * self.inv_fy);
         // Half a pixel of slack on each side against rounding; extra pixels are harmless.
         let u0 = (self.fx * x_lo + self.cx - 0.5).ceil();
         let u1 = (self.fx * x_hi + self.cx + 0.5).floor();
@@ -113,7 +96,7 @@ impl RowSpans {
             if u0 > 0.0 { u0 } else { 0.0 },
             if u1 < w_max { u1 } else { w_max },
         );
-        match (self.whole_rows, disc >= 0.0) {
+        match (self.ball.whole, meets) {
             (true, _) => (0.0, w_max),
             (false, true) => (u0, u1),
             (false, false) => (1.0, 0.0),
