@@ -37,9 +37,10 @@ use ca_depth::{
     Camera, CameraIntrinsics, Capsule, ControlSphere, DepthFrame, DistanceKernel, PointDistance,
     Primitive, RepulsionParams, SelfFilter, Sphere,
 };
+use ca_sim::KinectConfig;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Point3;
 
 struct Fixture {
     camera: Camera,
@@ -79,18 +80,15 @@ fn load_fixture() -> Fixture {
     }
 }
 
-/// World pose of an optical frame at `eye` looking at `target` (as in `make_fixture.rs`).
-fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Isometry3<f64> {
-    let z = (target - eye).normalize();
-    let x = z.cross(&Vector3::z()).normalize();
-    let y = z.cross(&x);
-    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(Translation3::from(eye.coords), UnitQuaternion::from(rot))
-}
-
 /// The fixture's arm capsules (world pose of `make_fixture.rs`) in the camera frame.
 fn fixture_arm_in_camera() -> Vec<Primitive> {
-    let camera_from_world = look_at(Point3::new(2.0, 0.0, 1.2), Point3::origin()).inverse();
+    // The fixture's camera: at (2, 0, 1.2) m looking at the robot base.
+    let kinect = KinectConfig {
+        position_m: [2.0, 0.0, 1.2],
+        look_at_m: [0.0; 3],
+        ..KinectConfig::default()
+    };
+    let camera_from_world = kinect.world_from_camera().unwrap().inverse();
     let capsule = |a: [f64; 3], b: [f64; 3], r: f64| {
         Primitive::Capsule(Capsule {
             a: Point3::from(a),
