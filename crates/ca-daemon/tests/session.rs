@@ -357,21 +357,23 @@ fn sigterm_ends_a_realtime_session_cleanly() {
     assert!(n > 100, "only {n} messages");
 }
 
+/// `ca-daemon replay RECORDING [flags] --summary-json …`, which must succeed; its summary.
+fn replay_summary(recording: &str, flags: &[&str]) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    let summary_path = dir.path().join("s.json");
+    let mut args = vec!["replay", recording];
+    args.extend_from_slice(flags);
+    args.extend(["--summary-json", summary_path.to_str().unwrap()]);
+    let out = daemon(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    summary(&summary_path)
+}
+
 /// The committed recorded session replays and reproduces every recorded distance and
 /// command (see fixtures/depth_frames/README.md to regenerate it after a deliberate change).
 #[test]
 fn committed_fixture_session_replays_exactly() {
-    let dir = tempfile::tempdir().unwrap();
-    let summary_path = dir.path().join("s.json");
-    let out = daemon(&[
-        "replay",
-        "fixtures/depth_frames/touch_1s.mcap",
-        "--check",
-        "--summary-json",
-        summary_path.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
-    let s = summary(&summary_path);
+    let s = replay_summary("fixtures/depth_frames/touch_1s.mcap", &["--check"]);
     assert_eq!(s["frames"], 29); // captures at k/30 s, k = 1..=29
     assert_eq!(s["cycles"], 1000);
 }
@@ -380,16 +382,7 @@ fn committed_fixture_session_replays_exactly() {
 /// joint states, its own epoch) replays: every frame perceived, no spurious stale fault.
 #[test]
 fn third_party_bag_replays() {
-    let dir = tempfile::tempdir().unwrap();
-    let summary_path = dir.path().join("s.json");
-    let out = daemon(&[
-        "replay",
-        "fixtures/bags/rosbags_depth",
-        "--summary-json",
-        summary_path.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
-    let s = summary(&summary_path);
+    let s = replay_summary("fixtures/bags/rosbags_depth", &[]);
     assert_eq!(s["frames"], 3, "{s}");
     assert_eq!(s["faults"]["total"], 0, "{s}");
     assert!(s["duration_s"].as_f64().unwrap() < 1.0, "{s}");
