@@ -31,8 +31,8 @@ use ca_kin::{
 use ca_traj::{JointLimits, JointSample, Status, TrajectoryStage};
 use nalgebra::{Isometry3, Point3, SVector, Vector3, Vector6};
 
-use crate::config::Config;
 use crate::perception::MAX_POINTS;
+use crate::settings::Settings;
 
 /// Time every control point must have been clear before the joint-space return starts, s.
 const HOME_DELAY_S: f64 = 0.5;
@@ -91,9 +91,9 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// Builds the controller holding the tool pose of `config.robot.start_q_rad`.
-    pub fn new(config: &Config, chain: Chain, period_ns: u64) -> Result<Self> {
-        let q0 = config.robot.start_q_rad;
+    /// Builds the controller holding the tool pose of `config.start_q_rad`.
+    pub fn new(config: &Settings, chain: Chain) -> Result<Self> {
+        let (q0, period_ns) = (config.start_q_rad, config.period_ns);
         let mut poses = LinkPoses::new(&chain);
         chain.forward(&q0, &mut poses);
         let held_tool = *poses.world_from_tool();
@@ -292,7 +292,7 @@ fn least_norm_correction(
 
 /// Joint limits for the trajectory stage: velocity from the URDF (or config), acceleration
 /// and jerk from config, positions from the URDF.
-pub fn joint_limits(config: &Config, chain: &Chain) -> Result<JointLimits> {
+pub fn joint_limits(config: &Settings, chain: &Chain) -> Result<JointLimits> {
     let t = &config.trajectory;
     let max_velocity_rad_s = if t.max_velocity_rad_s.is_empty() {
         chain.max_velocity_rad_s()

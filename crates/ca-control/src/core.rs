@@ -2,18 +2,17 @@
 //! controller, statistics. Shared by the lockstep, realtime and replay drivers so they run
 //! the very same per-cycle code.
 //!
-//! Per cycle: no allocation, no I/O, no lock, no panic (records go to a bounded channel with
-//! `try_send`).
+//! Per cycle: no allocation, no I/O, no lock, no panic (records go to the [`RecordSink`],
+//! fault events to a bounded channel with `try_send`).
 
-use ca_record::{ControlStateRecord, FaultRecord, JointStateRecord, JointTopic, Record};
 use ca_traj::Status;
 use nalgebra::Vector3;
 
-use crate::config::Config;
 use crate::controller::{ControlInput, ControlOutput, Controller};
 use crate::faults::{FaultEdge, FaultKind, FaultMonitor};
+use crate::io::{CycleRecord, RecordSink};
 use crate::perception::{PerceptionResult, MAX_POINTS};
-use crate::records::Sink;
+use crate::settings::Settings;
 
 /// Statistics the summary is made of, updated per cycle.
 #[derive(Debug, Clone, Copy, Default)]
@@ -30,9 +29,9 @@ pub struct CoreStats {
     pub last_tool_displacement_m: f64,
 }
 
-/// The control core.
+/// The control core, recording to `R`.
 #[derive(Debug)]
-pub struct ControlCore {
+pub struct ControlCore<R: RecordSink> {
     controller: Controller,
     faults: FaultMonitor,
     latest: PerceptionResult,
@@ -42,7 +41,7 @@ pub struct ControlCore {
     input: ControlInput,
     out: ControlOutput,
     stats: CoreStats,
-    recorder: Option<Sink>,
+    recorder: R,
     record_every: u64,
     events: crossbeam_channel::Sender<FaultEvent>,
     first_cycle_ns: Option<u64>,
@@ -73,24 +72,24 @@ impl FaultEvent {
     }
 }
 
-impl ControlCore {
+impl<R: RecordSink> ControlCore<R> {
     /// `measure_overrun`: raise perception-overrun faults from measured processing time
     /// (realtime only; lockstep and replay results carry no wall time).
     pub fn new(
-        config: &Config,
+        config: &Settings,
         controller: Controller,
-        recorder: Option<Sink>,
+        recorder: R,
         events: crossbeam_channel::Sender<FaultEvent>,
         measure_overrun: bool,
     ) -> Self {
         let resume = config.faults.resume_after_ms;
-        let q0 = config.robot.start_q_rad;
+        let q0 = config.start_q_rad;
         Self {
             controller,
             faults: FaultMonitor::new((resume >= 0.0).then_some((resume * 1e6) as u64)),
             latest: PerceptionResult::default(),
             stale_ns: (config.faults.stale_frame_ms * 1e6) as u64,
-            frame_period_ns: config.camera.frame_period_ns(),
+            frame_period_ns: config.frame_period_ns,
             measure_overrun,
             input: ControlInput {
                 q_measured_rad: q0,
@@ -101,7 +100,7 @@ impl ControlCore {
             out: ControlOutput::default(),
             stats: CoreStats::default(),
             recorder,
-            record_every: u64::from(config.record.every_n_cycles),
+            record_every: u64::from(config.record_every_n_cycles.max(1)),
             events,
             first_cycle_ns: None,
         }
@@ -224,26 +223,11 @@ impl ControlCore {
         (&self.out, status)
     }
 
-    fn record_cycle(&self, now_ns: u64) {
-        let Some(rec) = &self.recorder else { return };
-        rec.send(Record::JointState(JointStateRecord {
-            topic: JointTopic::Measured,
+    fn record_cycle(&mut self, now_ns: u64) {
+        self.recorder.cycle(&CycleRecord {
             stamp_ns: now_ns,
-            position_rad: self.input.q_measured_rad,
-            velocity_rad_s: [0.0; 7],
-            effort_nm: None,
-        }));
-        rec.send(Record::JointState(JointStateRecord {
-            topic: JointTopic::Command,
-            stamp_ns: now_ns,
-            position_rad: self.out.command.position_rad,
-            velocity_rad_s: self.out.command.velocity_rad_s,
-            effort_nm: None,
-        }));
-        let r = &self.input.repulsive_ee_in_world_m_s;
-        let tool = &self.out.tool_in_world;
-        rec.send(Record::ControlState(ControlStateRecord {
-            stamp_ns: now_ns,
+            q_measured_rad: self.input.q_measured_rad,
+            command: self.out.command,
             frame_stamp_ns: if self.stats.results > 0 {
                 self.latest.stamp_ns
             } else {
@@ -251,29 +235,23 @@ impl ControlCore {
             },
             hold: self.input.hold,
             fault_bits: self.faults.active_bits(),
-            repulsive_ee_in_world_m_s: [r.x, r.y, r.z],
-            tool_in_world_m: [tool.x, tool.y, tool.z],
+            repulsive_ee_in_world_m_s: self.input.repulsive_ee_in_world_m_s,
+            tool_in_world: self.out.tool_in_world,
             tool_displacement_m: self.out.tool_displacement_m,
             desired_velocity_rad_s: self.out.desired_velocity_rad_s,
-        }));
+        });
     }
 
     fn set_fault(&mut self, kind: FaultKind, active: bool, now_ns: u64, why: &'static str) {
         let Some(edge) = self.faults.set(kind, active, now_ns) else {
             return;
         };
-        let _ = self.events.try_send(FaultEvent {
+        let event = FaultEvent {
             t_ns: now_ns,
             edge,
             why,
-        });
-        if let Some(rec) = &self.recorder {
-            rec.send(Record::Fault(FaultRecord {
-                stamp_ns: now_ns,
-                kind: kind.name().into(),
-                message: why.into(),
-                active: edge.active,
-            }));
-        }
+        };
+        let _ = self.events.try_send(event);
+        self.recorder.fault(&event);
     }
 }

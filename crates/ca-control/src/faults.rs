@@ -1,7 +1,7 @@
 //! Fault bookkeeping of SPEC §5 step 6: which causes are active, when they cleared, whether
 //! the arm must hold. Pure state, no I/O, no allocation: the control loop asks it every cycle.
 
-use crate::summary::FaultCounts;
+use serde::Serialize;
 
 /// A cause that stops the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -122,6 +122,21 @@ impl FaultMonitor {
             total: FaultKind::ALL.iter().map(|k| n(*k)).sum(),
         }
     }
+}
+
+/// Fault counts by kind.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct FaultCounts {
+    /// No fresh depth result within the staleness bound.
+    pub stale_sensor: u64,
+    /// Perception took longer than a frame period.
+    pub perception_overrun: u64,
+    /// A NaN or infinite value in a frame result or the command.
+    pub nan: u64,
+    /// The robot backend rejected a command.
+    pub backend: u64,
+    /// Sum of all kinds.
+    pub total: u64,
 }
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ use ca_kin::{Chain, ControlPoints, LinkPoses};
 use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
 
-use crate::config::PerceptionConfig;
+use crate::settings::PerceptionConfig;
 use crate::support::SupportFilter;
 
 /// Largest number of control points a session may configure.

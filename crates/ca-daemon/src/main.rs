@@ -6,26 +6,21 @@
 
 mod cli;
 mod config;
-mod controller;
-mod core;
 mod distance_cmd;
-mod faults;
 mod fk_cmd;
-mod history;
 mod lockstep;
 mod pacer;
-mod perception;
 mod plant;
 mod progress;
 mod realtime;
+mod recording;
 mod records;
 mod render_cmd;
 mod replay;
-mod report;
+mod report_cmd;
 mod sensor;
 mod session;
 mod summary;
-mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -41,7 +36,7 @@ fn main() -> ExitCode {
         Some(cli::Command::Fk(args)) => fk_cmd::run(&args),
         Some(cli::Command::Render(args)) => render_cmd::run(&args),
         Some(cli::Command::Replay(args)) => replay::run(&args),
-        Some(cli::Command::Report(args)) => report::run(&args),
+        Some(cli::Command::Report(args)) => report_cmd::run(&args),
         None => run_session(cli.config.as_deref(), &cli.run),
     };
     match result {

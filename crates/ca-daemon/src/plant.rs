@@ -1,17 +1,18 @@
 //! The simulated plant: the LWR backend, the scene (human, ball) and the ground-truth
 //! monitor, advanced once per control cycle. Ground truth is for evaluation only; the
-//! controller never sees it.
+//! controller never sees it: the plant records it and keeps its statistics itself.
 
 use anyhow::{Context, Result};
+use ca_control::{CommandRejected, RobotBackend, Scene};
 use ca_depth::Primitive;
 use ca_kin::{Chain, LinkPoses};
-use ca_sim::{ground_truth, GroundTruthSample, LwrLimits, SimFault, SimLwr, World};
+use ca_sim::{ground_truth, LwrLimits, SimFault, SimLwr, World};
+use ca_traj::JointSample;
 use nalgebra::{Isometry3, Point3};
 
 use crate::config::Config;
-use crate::core::ControlCore;
 use crate::records::Sink;
-use crate::session::DriverReport;
+use crate::session::TruthStats;
 
 /// The simulated LWR at rest at `robot.start_q_rad`, with the URDF's limits.
 pub fn backend(config: &Config, chain: &Chain) -> Result<SimLwr> {
@@ -28,95 +29,80 @@ pub fn backend(config: &Config, chain: &Chain) -> Result<SimLwr> {
     .context("cannot build the simulated LWR")
 }
 
-/// The simulated arm and its surroundings.
+/// What the simulated Kinect renders: the scene and the arm's collision primitives (world
+/// frame) at one instant.
+#[derive(Debug, Clone)]
+pub struct SimScene {
+    /// Static scene, human and ball.
+    pub world: World,
+    /// Robot collision primitives, world frame.
+    pub robot_in_world: Vec<Primitive>,
+}
+
+impl Scene for SimScene {
+    fn copy_from(&mut self, other: &Self) {
+        self.world.copy_obstacles_from(&other.world);
+        self.robot_in_world.clear();
+        self.robot_in_world.extend_from_slice(&other.robot_in_world);
+    }
+}
+
+/// Why the simulated arm refused a command.
+fn rejection(fault: SimFault) -> CommandRejected {
+    let why = match fault {
+        SimFault::NotFinite { .. } => "non-finite set-point",
+        SimFault::PositionLimit { .. } => "set-point beyond a position limit",
+        SimFault::VelocityLimit { .. } => "set-point step beyond a velocity limit",
+        SimFault::ZeroPeriod => "zero period",
+        _ => "rejected",
+    };
+    CommandRejected { why }
+}
+
+/// The simulated arm and its surroundings: a [`RobotBackend`] whose scene the simulated
+/// Kinect renders.
 #[derive(Debug)]
 pub struct Plant {
     lwr: SimLwr,
-    world: World,
+    scene: SimScene,
     chain: Chain,
     poses: LinkPoses,
-    robot_in_world: Vec<Primitive>,
     mounted_primitives: usize,
+    recorder: Option<Sink>,
+    record_every: u64,
+    cycle: (u64, u64),
+    truth: TruthStats,
 }
 
 impl Plant {
-    /// Builds the plant at session time 0 with the arm at rest at `robot.start_q_rad`.
-    pub fn new(config: &Config, chain: Chain) -> Result<Self> {
+    /// Builds the plant at session time 0 with the arm at rest at `robot.start_q_rad`;
+    /// ground truth goes to `recorder` every `record.every_n_cycles` cycles.
+    pub fn new(config: &Config, chain: Chain, recorder: Option<Sink>) -> Result<Self> {
         let lwr = backend(config, &chain)?;
         let world = World::new(&config.scene, &config.human, &config.ball)
             .context("cannot build the simulated scene")?;
         let mounted_primitives = chain.mounted_primitives();
         let mut plant = Self {
             lwr,
-            world,
+            scene: SimScene {
+                world,
+                robot_in_world: chain.primitive_buffer(),
+            },
             poses: LinkPoses::new(&chain),
-            robot_in_world: chain.primitive_buffer(),
             chain,
             mounted_primitives,
+            recorder,
+            record_every: u64::from(config.record.every_n_cycles),
+            cycle: (0, 0),
+            truth: TruthStats::default(),
         };
         plant.update_robot_geometry();
         Ok(plant)
     }
 
-    /// Measured joint positions, rad.
-    pub fn measured_rad(&self) -> [f64; 7] {
-        self.lwr.measured_rad()
-    }
-
-    /// The scene now.
-    pub fn world(&self) -> &World {
-        &self.world
-    }
-
-    /// Robot collision primitives at the measured joints, world frame.
-    pub fn robot_in_world(&self) -> &[Primitive] {
-        &self.robot_in_world
-    }
-
-    /// Sends one joint-position command to the arm.
-    pub fn command(&mut self, q_cmd_rad: &[f64; 7], period_ns: u64) -> Result<(), SimFault> {
-        self.lwr.command(q_cmd_rad, period_ns)
-    }
-
-    /// Advances the scene to `t_ns` (the pursuing hand aims at `tool_in_world`) and moves the
-    /// robot geometry to the measured joints.
-    pub fn advance(&mut self, t_ns: u64, tool_in_world: &Point3<f64>) {
-        self.world.step(t_ns, tool_in_world);
-        self.update_robot_geometry();
-    }
-
-    /// Exact robot–obstacle distances now.
-    pub fn ground_truth(&self) -> GroundTruthSample {
-        ground_truth(&self.robot_in_world, self.mounted_primitives, &self.world)
-    }
-
-    /// The plant side of control cycle `k` at `t_ns`, shared by the lockstep and realtime
-    /// drivers: run the core's cycle on the measured joints `q`, send its command to the arm
-    /// (a rejection is a backend fault), advance the scene one period, record and count the
-    /// ground truth (every `record_every` cycles).
-    #[allow(clippy::too_many_arguments)] // the cycle's clock, its stages and its sinks
-    pub fn cycle(
-        &mut self,
-        core: &mut ControlCore,
-        q: &[f64; 7],
-        (k, t_ns, period_ns): (u64, u64, u64),
-        record_every: u64,
-        report: &mut DriverReport,
-        recorder: Option<&Sink>,
-    ) {
-        let (out, _status) = core.cycle(t_ns, q);
-        let (command, tool) = (out.command.position_rad, out.tool_in_world);
-        let verdict = self.command(&command, period_ns);
-        core.backend_fault(verdict.is_err(), t_ns);
-        self.advance(t_ns + period_ns, &tool);
-        let truth = self.ground_truth();
-        report.truth.add(&truth);
-        if let Some(rec) = recorder {
-            if k % record_every == 0 {
-                rec.send(crate::records::ground_truth(t_ns, &truth));
-            }
-        }
-        report.end_ns = t_ns + period_ns;
+    /// Ground-truth statistics so far.
+    pub fn truth(&self) -> TruthStats {
+        self.truth
     }
 
     fn update_robot_geometry(&mut self) {
@@ -125,7 +111,51 @@ impl Plant {
         self.chain.collision_primitives(
             &self.poses,
             &Isometry3::identity(),
-            &mut self.robot_in_world,
+            &mut self.scene.robot_in_world,
         );
+    }
+}
+
+impl RobotBackend for Plant {
+    type Scene = SimScene;
+
+    fn measured_rad(&mut self, _t_ns: u64) -> [f64; 7] {
+        self.lwr.measured_rad()
+    }
+
+    /// One joint-position command to the arm; an `Err` is a backend fault (the arm held its
+    /// last accepted set-point).
+    fn command(
+        &mut self,
+        t_ns: u64,
+        command: &JointSample,
+        period_ns: u64,
+    ) -> Result<(), CommandRejected> {
+        self.cycle = (self.cycle.0, t_ns);
+        self.lwr
+            .command(&command.position_rad, period_ns)
+            .map_err(rejection)
+    }
+
+    /// Advances the scene to `t_next_ns` (the pursuing hand aims at `tool_in_world`), moves
+    /// the robot geometry to the measured joints, counts and records the ground truth.
+    fn advance(&mut self, t_next_ns: u64, tool_in_world: &Point3<f64>) {
+        self.scene.world.step(t_next_ns, tool_in_world);
+        self.update_robot_geometry();
+        let truth = ground_truth(
+            &self.scene.robot_in_world,
+            self.mounted_primitives,
+            &self.scene.world,
+        );
+        self.truth.add(&truth);
+        let (k, t_ns) = self.cycle;
+        if let (Some(rec), true) = (&self.recorder, k % self.record_every == 0) {
+            rec.send(crate::records::ground_truth(t_ns, &truth));
+        }
+        self.cycle.0 = k + 1;
+    }
+
+    fn scene(&self) -> &SimScene {
+        &self.scene
     }
 }

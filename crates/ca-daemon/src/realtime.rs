@@ -1,48 +1,35 @@
 //! The realtime driver: the control loop paced by the wall clock on its own thread, the
-//! simulated Kinect and perception on theirs, bounded crossbeam channels between them.
+//! depth source and perception on theirs, bounded crossbeam channels between them.
 //!
 //! ```text
 //!  control (1 kHz) ──snapshot @30 Hz──▶ sensor ──frame──▶ perception ──result──▶ control
 //!        └──────────── joint states @1 kHz ───────────────▶ perception (history)
 //! ```
-//! The control thread only ever `try_send`s and `try_recv`s; snapshot and frame buffers are
-//! recycled through return channels, so it allocates nothing per cycle.
+//! The snapshot is the backend's [`Scene`] at the capture time (what a simulated camera
+//! renders; `()` for real ones). The control thread only ever `try_send`s and `try_recv`s;
+//! snapshot and frame buffers are recycled through return channels, so it allocates nothing
+//! per cycle. Written against `ca_control`'s traits only.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread;
 use std::time::Instant;
 
-use crate::records::Sink;
 use anyhow::{anyhow, Context, Result};
-use ca_depth::{DepthFrame, Primitive};
-use ca_sim::World;
+use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend, Scene, Settings};
+use ca_control::{ControlCore, FaultEvent, JointHistory, Perception, PerceptionResult};
 use crossbeam_channel::{bounded, Receiver, Sender};
 
-use crate::core::{ControlCore, FaultEvent};
-use crate::history::JointHistory;
 use crate::pacer::Pacer;
-use crate::perception::{Perception, PerceptionResult};
-use crate::plant::Plant;
 use crate::progress::Progress;
-use crate::sensor::{Capture, SimSensor};
 use crate::session::{CoreOutcome, DriverReport, RunOptions, Setup};
 use crate::summary::Histogram;
 
-/// What the sensor needs to render one frame: the scene and the arm at capture time.
+/// What the source needs to capture one frame: the backend's scene at capture time.
 #[derive(Debug)]
-struct Snapshot {
+struct Snapshot<W> {
     t_ns: u64,
-    world: World,
-    robot_in_world: Vec<Primitive>,
-}
-
-/// A captured frame on its way to perception.
-#[derive(Debug)]
-struct FrameMsg {
-    t_ns: u64,
-    frame: DepthFrame,
-    mm: Vec<u16>,
+    scene: W,
 }
 
 /// Counters shared with the main thread for the progress line (atomics, no locks).
@@ -55,36 +42,36 @@ struct Shared {
     done: AtomicBool,
 }
 
-/// Runs the session against the wall clock.
-pub fn run(
+/// Runs the session against the wall clock; gives the backend back at the end.
+#[allow(clippy::too_many_arguments)] // the session, its three boundaries and the run's flags
+pub fn run<S, B, R>(
     setup: &Setup,
     perception: Perception,
-    recorder: Option<Sink>,
+    sensor: S,
+    plant: B,
+    recorder: R,
     stop: &Arc<AtomicBool>,
     options: &RunOptions,
-) -> Result<(DriverReport, CoreOutcome)> {
+) -> Result<(DriverReport, CoreOutcome, B)>
+where
+    S: DepthSource + Send + 'static,
+    B: RobotBackend<Scene = S::Scene> + Send + 'static,
+    R: RecordSink + Clone + Send + 'static,
+{
     let (events_tx, events) = bounded::<FaultEvent>(256);
-    let plant = Plant::new(&setup.config, setup.chain.clone())?;
-    let sensor = SimSensor::new(&setup.config, &setup.camera, &setup.world_from_camera)?;
-    let k = *setup.camera.intrinsics();
 
-    let (snap_tx, snap_rx) = bounded::<Snapshot>(2);
-    let (snap_pool_tx, snap_pool_rx) = bounded::<Snapshot>(3);
+    let (snap_tx, snap_rx) = bounded::<Snapshot<S::Scene>>(2);
+    let (snap_pool_tx, snap_pool_rx) = bounded::<Snapshot<S::Scene>>(3);
     for _ in 0..3 {
         let _ = snap_pool_tx.try_send(Snapshot {
             t_ns: 0,
-            world: plant.world().clone(),
-            robot_in_world: plant.robot_in_world().to_vec(),
+            scene: plant.scene().clone(),
         });
     }
-    let (frame_tx, frame_rx) = bounded::<FrameMsg>(2);
-    let (frame_pool_tx, frame_pool_rx) = bounded::<FrameMsg>(3);
+    let (frame_tx, frame_rx) = bounded::<CapturedFrame>(2);
+    let (frame_pool_tx, frame_pool_rx) = bounded::<CapturedFrame>(3);
     for _ in 0..3 {
-        let _ = frame_pool_tx.try_send(FrameMsg {
-            t_ns: 0,
-            frame: DepthFrame::new(k.width, k.height),
-            mm: Vec::with_capacity((k.width * k.height) as usize),
-        });
+        let _ = frame_pool_tx.try_send(CapturedFrame::new(sensor.camera()));
     }
     let (joint_tx, joint_rx) = bounded::<(u64, [f64; 7])>(4096);
     let (result_tx, result_rx) = bounded::<PerceptionResult>(8);
@@ -109,7 +96,6 @@ pub fn run(
             perception_pool.install(|| {
                 perception_loop(
                     perception,
-                    k,
                     frame_rx,
                     frame_pool_tx,
                     joint_rx,
@@ -127,31 +113,25 @@ pub fn run(
         snap_pool_rx,
         joint_tx,
         result_rx,
-        recorder: recorder.clone(),
         shared: Arc::clone(&shared),
         stop: Arc::clone(stop),
     };
     let period_ns = setup.period_ns;
-    let (frame_period_ns, cycles, every) = (
-        setup.frame_period_ns,
-        setup.cycles,
-        u64::from(setup.config.record.every_n_cycles),
-    );
+    let (frame_period_ns, cycles) = (setup.frame_period_ns, setup.cycles);
     let priority = setup.config.session.realtime_priority;
     // The core is built on the control thread: Ruckig's handle is not `Send`.
     let core_setup = CoreSetup {
-        config: setup.config.clone(),
+        settings: setup.settings.clone(),
         chain: setup.chain.clone(),
-        period_ns,
         recorder: recorder.clone(),
         events: events_tx,
     };
     let control_thread = thread::Builder::new()
         .name("control".into())
-        .spawn(move || -> Result<(DriverReport, CoreOutcome)> {
+        .spawn(move || -> Result<(DriverReport, CoreOutcome, B)> {
             raise_priority(priority);
             let core = core_setup.build()?;
-            Ok(ctl.run(core, period_ns, frame_period_ns, cycles, every))
+            Ok(ctl.run(core, period_ns, frame_period_ns, cycles))
         })
         .context("cannot spawn the control thread")?;
 
@@ -191,10 +171,10 @@ pub fn run(
     for ns in perf_rx.try_iter() {
         perception_time.record_us(ns as f64 * 1e-3);
     }
-    let (mut report, outcome) = control??;
+    let (mut report, outcome, plant) = control??;
     report.frames = frames;
     report.perception_time = perception_time;
-    Ok((report, outcome))
+    Ok((report, outcome, plant))
 }
 
 /// Puts the calling thread under SCHED_FIFO at `priority` (0 = leave it alone), so the
@@ -220,45 +200,31 @@ fn raise_priority(priority: u8) {
 }
 
 /// What the control thread needs to build its core.
-struct CoreSetup {
-    config: crate::config::Config,
+struct CoreSetup<R> {
+    settings: Settings,
     chain: ca_kin::Chain,
-    period_ns: u64,
-    recorder: Option<Sink>,
+    recorder: R,
     events: Sender<FaultEvent>,
 }
 
-impl CoreSetup {
-    fn build(self) -> Result<ControlCore> {
-        let controller =
-            crate::controller::Controller::new(&self.config, self.chain, self.period_ns)?;
-        Ok(ControlCore::new(
-            &self.config,
-            controller,
-            self.recorder,
-            self.events,
-            true,
-        ))
+impl<R: RecordSink> CoreSetup<R> {
+    fn build(self) -> Result<ControlCore<R>> {
+        crate::session::core(&self.settings, self.chain, self.recorder, self.events, true)
     }
 }
 
-fn sensor_loop(
-    mut sensor: SimSensor,
-    snapshots: Receiver<Snapshot>,
-    snapshot_pool: Sender<Snapshot>,
-    frame_pool: Receiver<FrameMsg>,
-    frames: Sender<FrameMsg>,
+fn sensor_loop<S: DepthSource>(
+    mut sensor: S,
+    snapshots: Receiver<Snapshot<S::Scene>>,
+    snapshot_pool: Sender<Snapshot<S::Scene>>,
+    frame_pool: Receiver<CapturedFrame>,
+    frames: Sender<CapturedFrame>,
 ) -> Result<()> {
     for snap in snapshots.iter() {
         // No free frame buffer: perception is behind, the frame is dropped (the control
         // loop's staleness check sees it).
         if let Ok(mut msg) = frame_pool.try_recv() {
-            let capture =
-                sensor.capture(snap.t_ns, &snap.world, &snap.robot_in_world, &mut msg.frame)?;
-            if capture == Capture::Frame {
-                msg.t_ns = snap.t_ns;
-                msg.mm.clear();
-                msg.mm.extend_from_slice(sensor.last_mm());
+            if sensor.capture(snap.t_ns, &snap.scene, &mut msg)? {
                 let _ = frames.try_send(msg);
             } else {
                 drop(msg);
@@ -269,16 +235,14 @@ fn sensor_loop(
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)] // one channel end per argument, wired once
-fn perception_loop(
+fn perception_loop<R: RecordSink>(
     mut perception: Perception,
-    k: ca_depth::CameraIntrinsics,
-    frames: Receiver<FrameMsg>,
-    frame_pool: Sender<FrameMsg>,
+    frames: Receiver<CapturedFrame>,
+    frame_pool: Sender<CapturedFrame>,
     joints: Receiver<(u64, [f64; 7])>,
     results: Sender<PerceptionResult>,
     perf: Sender<u64>,
-    recorder: Option<Sink>,
+    mut recorder: R,
 ) -> u64 {
     let mut history = JointHistory::new(4096);
     let mut result = PerceptionResult::default();
@@ -287,19 +251,17 @@ fn perception_loop(
         for (t, q) in joints.try_iter() {
             history.push(t, &q);
         }
-        let Some(q) = history.at(msg.t_ns) else {
+        let Some(q) = history.at(msg.stamp_ns) else {
             let _ = frame_pool.try_send(msg);
             continue;
         };
         let started = Instant::now();
-        perception.process(&msg.frame, msg.t_ns, &q, &mut result);
+        perception.process(&msg.depth, msg.stamp_ns, &q, &mut result);
         result.processing_ns = started.elapsed().as_nanos() as u64;
         let _ = perf.try_send(result.processing_ns);
         let _ = results.try_send(result);
         count += 1;
-        if let Some(rec) = &recorder {
-            crate::records::send_frame(rec, &k, &msg.mm, &perception, &result);
-        }
+        recorder.frame(&msg, &perception, &result);
         let _ = frame_pool.try_send(msg);
     }
     count
@@ -309,33 +271,29 @@ fn perception_loop(
 #[derive(Debug, Clone, Copy)]
 struct CycleClock {
     t: u64,
-    k: u64,
     period_ns: u64,
-    every: u64,
     frame_period_ns: u64,
 }
 
 /// The control thread's state.
-struct ControlThread {
-    plant: Plant,
-    snap_tx: Sender<Snapshot>,
-    snap_pool_rx: Receiver<Snapshot>,
+struct ControlThread<B: RobotBackend> {
+    plant: B,
+    snap_tx: Sender<Snapshot<B::Scene>>,
+    snap_pool_rx: Receiver<Snapshot<B::Scene>>,
     joint_tx: Sender<(u64, [f64; 7])>,
     result_rx: Receiver<PerceptionResult>,
-    recorder: Option<Sink>,
     shared: Arc<Shared>,
     stop: Arc<AtomicBool>,
 }
 
-impl ControlThread {
-    fn run(
+impl<B: RobotBackend> ControlThread<B> {
+    fn run<R: RecordSink>(
         mut self,
-        mut core: ControlCore,
+        mut core: ControlCore<R>,
         period_ns: u64,
         frame_period_ns: u64,
         cycles: u64,
-        every: u64,
-    ) -> (DriverReport, CoreOutcome) {
+    ) -> (DriverReport, CoreOutcome, B) {
         let mut report = DriverReport::default();
         let mut pacer = Pacer::new(period_ns);
         // First capture one period in: no capture time is 0 (see lockstep.rs).
@@ -359,41 +317,34 @@ impl ControlThread {
             let t = k * period_ns;
             let clock = CycleClock {
                 t,
-                k,
                 period_ns,
-                every,
                 frame_period_ns,
             };
             self.cycle(&mut core, &clock, &mut next_frame_ns, &mut report);
         }
         self.shared.done.store(true, Ordering::Release);
-        (report, CoreOutcome::of(&core))
+        (report, CoreOutcome::of(&core), self.plant)
     }
 
-    fn cycle(
+    fn cycle<R: RecordSink>(
         &mut self,
-        core: &mut ControlCore,
+        core: &mut ControlCore<R>,
         clock: &CycleClock,
         next_frame_ns: &mut u64,
         report: &mut DriverReport,
     ) {
         let CycleClock {
             t,
-            k,
             period_ns,
-            every,
             frame_period_ns,
         } = *clock;
-        let q = self.plant.measured_rad();
+        let q = self.plant.measured_rad(t);
         let _ = self.joint_tx.try_send((t, q));
         if t >= *next_frame_ns {
             *next_frame_ns += frame_period_ns;
             if let Ok(mut snap) = self.snap_pool_rx.try_recv() {
                 snap.t_ns = t;
-                snap.world.copy_obstacles_from(self.plant.world());
-                snap.robot_in_world.clear();
-                snap.robot_in_world
-                    .extend_from_slice(self.plant.robot_in_world());
+                snap.scene.copy_from(self.plant.scene());
                 if let Err(e) = self.snap_tx.try_send(snap) {
                     drop(e.into_inner());
                 }
@@ -402,14 +353,7 @@ impl ControlThread {
         while let Ok(r) = self.result_rx.try_recv() {
             core.apply_result(&r, t);
         }
-        self.plant.cycle(
-            core,
-            &q,
-            (k, t, period_ns),
-            every,
-            report,
-            self.recorder.as_ref(),
-        );
+        crate::session::control_cycle(core, &mut self.plant, &q, (t, period_ns), report);
         let s = &self.shared;
         s.t_ns.store(t, Ordering::Relaxed);
         s.frames.store(core.stats().results, Ordering::Relaxed);

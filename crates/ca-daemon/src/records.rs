@@ -1,18 +1,20 @@
 //! Building the recorded messages of SPEC §8 from perception results, ground truth and the
-//! session set-up. Frame-rate records (depth, mask, markers, distances) are built on the
-//! perception side; per-cycle records are fixed-size and built in `core.rs`.
+//! session set-up: the MCAP recorder as the controller's [`RecordSink`]. Frame-rate records
+//! (depth, mask, markers, distances) are built on the perception side; per-cycle records are
+//! fixed-size, from the core's [`CycleRecord`].
 
 use std::borrow::Cow;
 
+use ca_control::{CapturedFrame, CycleRecord, FaultEvent, RecordSink};
+use ca_control::{Perception, PerceptionResult};
+use ca_depth::CameraIntrinsics;
 use ca_record::{
-    CameraInfoRecord, ControlPointDistance, DepthImageRecord, DistancesRecord, GroundTruthRecord,
-    MarkerKind, MarkerRecord, MarkersRecord, MaskRecord, Record, RecordSender, TfRecord,
-    TransformRecord,
+    CameraInfoRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
+    FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
+    MarkersRecord, MaskRecord, Record, RecordSender, TfRecord, TransformRecord,
 };
 use ca_sim::GroundTruthSample;
 use nalgebra::{Isometry3, Point3};
-
-use crate::perception::{Perception, PerceptionResult};
 
 /// Where producers put records: the recorder's sender, blocking in lockstep (nothing may be
 /// dropped there, or two runs would not record the same bytes) and never blocking in
@@ -21,12 +23,17 @@ use crate::perception::{Perception, PerceptionResult};
 pub struct Sink {
     sender: RecordSender,
     blocking: bool,
+    intrinsics: CameraIntrinsics,
 }
 
 impl Sink {
-    /// A sink on `sender`.
-    pub fn new(sender: RecordSender, blocking: bool) -> Self {
-        Self { sender, blocking }
+    /// A sink on `sender` for frames of a camera with `intrinsics`.
+    pub fn new(sender: RecordSender, blocking: bool, intrinsics: CameraIntrinsics) -> Self {
+        Self {
+            sender,
+            blocking,
+            intrinsics,
+        }
     }
 
     /// Sends one record.
@@ -41,6 +48,52 @@ impl Sink {
     /// Records dropped so far.
     pub fn dropped(&self) -> u64 {
         self.sender.dropped()
+    }
+}
+
+impl RecordSink for Sink {
+    /// `/joint_states`, `/ca/joint_command` and `/ca/control_state` of one cycle.
+    fn cycle(&mut self, c: &CycleRecord) {
+        self.send(Record::JointState(JointStateRecord {
+            topic: JointTopic::Measured,
+            stamp_ns: c.stamp_ns,
+            position_rad: c.q_measured_rad,
+            velocity_rad_s: [0.0; 7],
+            effort_nm: None,
+        }));
+        self.send(Record::JointState(JointStateRecord {
+            topic: JointTopic::Command,
+            stamp_ns: c.stamp_ns,
+            position_rad: c.command.position_rad,
+            velocity_rad_s: c.command.velocity_rad_s,
+            effort_nm: None,
+        }));
+        let (r, tool) = (&c.repulsive_ee_in_world_m_s, &c.tool_in_world);
+        self.send(Record::ControlState(ControlStateRecord {
+            stamp_ns: c.stamp_ns,
+            frame_stamp_ns: c.frame_stamp_ns,
+            hold: c.hold,
+            fault_bits: c.fault_bits,
+            repulsive_ee_in_world_m_s: [r.x, r.y, r.z],
+            tool_in_world_m: [tool.x, tool.y, tool.z],
+            tool_displacement_m: c.tool_displacement_m,
+            desired_velocity_rad_s: c.desired_velocity_rad_s,
+        }));
+    }
+
+    /// `/ca/faults`.
+    fn fault(&mut self, e: &FaultEvent) {
+        self.send(Record::Fault(FaultRecord {
+            stamp_ns: e.t_ns,
+            kind: e.edge.kind.name().into(),
+            message: e.why.into(),
+            active: e.edge.active,
+        }));
+    }
+
+    fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
+        let intrinsics = self.intrinsics;
+        send_frame(self, &intrinsics, &frame.mm, perception, result);
     }
 }
 

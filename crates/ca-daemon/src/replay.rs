@@ -11,6 +11,9 @@
 //! Third-party bags (depth + camera info, joint states optional) get cycles at the control
 //! rate from the first frame on; without joint states the simulated arm executes the
 //! commands, with them the recorded arm is followed (the commands are computed, not executed).
+//!
+//! The recording is the cycle's depth source ([`RecordingSource`]) and its joint states the
+//! robot backend ([`ReplayArm`]); records go to the same [`RecordSink`] as a live session's.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -18,6 +21,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
+use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend};
+use ca_control::{ControlCore, FaultEvent, JointHistory, Perception, PerceptionResult};
 use ca_depth::DepthFrame;
 use ca_record::{
     DistancesInput, InputMessage, JointStateInput, JointTopic, Recorder, SessionReader,
@@ -26,9 +31,7 @@ use ca_record::{
 
 use crate::cli::ReplayArgs;
 use crate::config::{self, Config};
-use crate::core::ControlCore;
-use crate::history::JointHistory;
-use crate::perception::{Perception, PerceptionResult};
+use crate::recording::{RecordingSource, ReplayArm};
 use crate::records::Sink;
 use crate::session::{self, CoreOutcome, DriverReport, Setup};
 
@@ -127,23 +130,24 @@ struct Replay {
     record_path: Option<PathBuf>,
     own_recording: bool,
     perception: Option<Perception>,
-    core: Option<ControlCore>,
+    core: Option<ControlCore<Option<Sink>>>,
     recorder: Option<Recorder>,
     sender: Option<Sink>,
-    history: JointHistory,
-    frames: VecDeque<(u64, DepthFrame)>,
+    arm: ReplayArm,
+    source: Option<RecordingSource>,
+    frame: Option<CapturedFrame>,
     results: VecDeque<PerceptionResult>,
     recorded_distances: VecDeque<DistancesInput>,
     report: DriverReport,
     joint_names: Option<[String; 7]>,
-    plant: Option<ca_sim::SimLwr>,
     next_cycle_ns: Option<u64>,
     checked: u64,
-    events: Option<crossbeam_channel::Receiver<crate::core::FaultEvent>>,
+    events: Option<crossbeam_channel::Receiver<FaultEvent>>,
 }
 
 impl Replay {
     fn new(config: Config, args: &ReplayArgs, topics: &TopicSelection) -> Result<Self> {
+        let arm = ReplayArm::new(JointHistory::new(8192), config.robot.start_q_rad);
         Ok(Self {
             setup: None,
             check: args.check,
@@ -154,13 +158,13 @@ impl Replay {
             core: None,
             recorder: None,
             sender: None,
-            history: JointHistory::new(8192),
-            frames: VecDeque::new(),
+            arm,
+            source: None,
+            frame: None,
             results: VecDeque::new(),
             recorded_distances: VecDeque::new(),
             report: DriverReport::default(),
             joint_names: None,
-            plant: None,
             next_cycle_ns: None,
             checked: 0,
             events: None,
@@ -180,7 +184,7 @@ impl Replay {
         let perception = setup.perception()?;
         if let Some(path) = &self.record_path {
             let rec = setup.recorder(path, perception.point_names())?;
-            self.sender = Some(Sink::new(rec.sender(), true));
+            self.sender = Some(Sink::new(rec.sender(), true, *setup.camera.intrinsics()));
             self.recorder = Some(rec);
         }
         let (events_tx, events) = crossbeam_channel::bounded(1024);
@@ -188,8 +192,12 @@ impl Replay {
         self.core = Some(setup.core(self.sender.clone(), events_tx, false)?);
         self.joint_names = Some(setup.chain.joint_names().clone());
         if !self.own_recording {
-            self.plant = Some(crate::plant::backend(&setup.config, &setup.chain)?);
+            self.arm
+                .simulate(crate::plant::backend(&setup.config, &setup.chain)?);
         }
+        let source = RecordingSource::new(setup.camera.clone(), setup.world_from_camera);
+        self.frame = Some(CapturedFrame::new(source.camera()));
+        self.source = Some(source);
         self.perception = Some(perception);
         self.setup = Some(setup);
         Ok(())
@@ -214,7 +222,9 @@ impl Replay {
                     self.ensure_setup(d.width, d.height).map_err(Stop::Error)?;
                     let frame = DepthFrame::from_m_f32(d.width, d.height, &d.depth_m)
                         .map_err(|e| Stop::Error(e.into()))?;
-                    self.frames.push_back((d.stamp_ns, frame));
+                    if let Some(source) = self.source.as_mut() {
+                        source.push(d.stamp_ns, frame);
+                    }
                 }
                 InputMessage::JointState(j) => match j.role {
                     JointTopic::Measured => {
@@ -253,19 +263,20 @@ impl Replay {
     /// Cycles at the control rate up to the newest frame (third-party bags).
     fn synthesized_cycles(&mut self, measured: Option<(u64, [f64; 7])>) -> Result<(), String> {
         if let Some((t, q)) = measured {
-            self.history.push(t, &q);
+            self.arm.history.push(t, &q);
         }
-        let Some(newest) = self.frames.back().map(|f| f.0) else {
+        let Some(newest) = self
+            .source
+            .as_ref()
+            .and_then(RecordingSource::newest_stamp_ns)
+        else {
             return Ok(());
         };
         let period = self.setup.as_ref().map_or(1_000_000, |s| s.period_ns);
         let mut t = *self.next_cycle_ns.get_or_insert(newest);
         // Up to the first cycle at or after the newest frame, which perceives it.
         while t < newest + period {
-            let q = match &self.plant {
-                Some(p) => p.measured_rad(),
-                None => self.history.at(t).unwrap_or(self.config.robot.start_q_rad),
-            };
+            let q = self.arm.measured_rad(t);
             self.cycle(t, q, None, None)?;
             t += period;
         }
@@ -281,35 +292,27 @@ impl Replay {
         frame_stamp: Option<u64>,
         command: Option<&JointStateInput>,
     ) -> Result<(), String> {
-        let (Some(setup), Some(perception), Some(core)) =
-            (&self.setup, self.perception.as_mut(), self.core.as_mut())
-        else {
+        let (Some(setup), Some(perception), Some(core), Some(source), Some(frame)) = (
+            &self.setup,
+            self.perception.as_mut(),
+            self.core.as_mut(),
+            self.source.as_mut(),
+            self.frame.as_mut(),
+        ) else {
             return Ok(());
         };
-        self.history.push(t, &q);
-        while self.frames.front().is_some_and(|f| f.0 <= t) {
-            let Some((stamp, frame)) = self.frames.pop_front() else {
-                break;
-            };
-            let q_capture = self.history.at(stamp).unwrap_or(q);
+        self.arm.history.push(t, &q);
+        while source.capture(t, &(), frame).unwrap_or(false) {
+            let stamp = frame.stamp_ns;
+            let q_capture = self.arm.history.at(stamp).unwrap_or(q);
             let mut result = PerceptionResult::default();
             let started = Instant::now();
-            perception.process(&frame, stamp, &q_capture, &mut result);
+            perception.process(&frame.depth, stamp, &q_capture, &mut result);
             self.report
                 .perception_time
                 .record_us(started.elapsed().as_secs_f64() * 1e6);
             self.report.frames += 1;
-            if let Some(rec) = &self.sender {
-                let mut mm = Vec::new();
-                frame.write_mm_u16(&mut mm);
-                crate::records::send_frame(
-                    rec,
-                    setup.camera.intrinsics(),
-                    &mm,
-                    perception,
-                    &result,
-                );
-            }
+            self.sender.frame(frame, perception, &result);
             if self.check {
                 check_distances(
                     &mut self.recorded_distances,
@@ -334,9 +337,8 @@ impl Replay {
         }
         let (out, _) = core.cycle(t, &q);
         let cmd = out.command;
-        if let Some(plant) = self.plant.as_mut() {
-            let _ = plant.command(&cmd.position_rad, setup.period_ns);
-        }
+        // A replay follows the recording: a simulated arm's verdict is not a fault here.
+        let _ = self.arm.command(t, &cmd, setup.period_ns);
         if self.report.end_ns == 0 {
             self.report.start_ns = t;
         }

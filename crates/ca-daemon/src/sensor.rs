@@ -3,29 +3,23 @@
 //! replaying the recording gives the very frame perception saw).
 
 use anyhow::{Context, Result};
-use ca_depth::{Camera, DepthFrame, Primitive};
-use ca_sim::{DepthRenderer, KinectNoise, World};
+use ca_control::{CapturedFrame, DepthSource};
+use ca_depth::Camera;
+use ca_sim::{DepthRenderer, KinectNoise};
 use nalgebra::Isometry3;
 
 use crate::config::{Config, FaultConfig};
+use crate::plant::SimScene;
 
-/// What one capture produced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Capture {
-    /// A frame is in the output buffer.
-    Frame,
-    /// Injected stall: the sensor delivers nothing.
-    Stalled,
-}
-
-/// Simulated Kinect.
+/// Simulated Kinect: a [`DepthSource`] rendering the simulated plant's scene.
 #[derive(Debug)]
 pub struct SimSensor {
+    camera: Camera,
+    world_from_camera: Isometry3<f64>,
     renderer: DepthRenderer,
     noise: KinectNoise,
     faults: FaultConfig,
     frame_index: u64,
-    mm: Vec<u16>,
 }
 
 impl SimSensor {
@@ -36,24 +30,33 @@ impl SimSensor {
         world_from_camera: &Isometry3<f64>,
     ) -> Result<Self> {
         let noise = KinectNoise::new(&config.camera).context("key `camera`")?;
-        let n = (camera.width() * camera.height()) as usize;
         Ok(Self {
+            camera: camera.clone(),
+            world_from_camera: *world_from_camera,
             renderer: DepthRenderer::new(camera, world_from_camera),
             noise,
             faults: config.faults.clone(),
             frame_index: 0,
-            mm: Vec::with_capacity(n),
         })
     }
+}
 
-    /// Captures the frame at `t_ns` into `out` (same size as the camera).
-    pub fn capture(
-        &mut self,
-        t_ns: u64,
-        world: &World,
-        robot_in_world: &[Primitive],
-        out: &mut DepthFrame,
-    ) -> Result<Capture> {
+impl DepthSource for SimSensor {
+    type Scene = SimScene;
+
+    fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    fn world_from_camera(&self) -> &Isometry3<f64> {
+        &self.world_from_camera
+    }
+
+    /// Captures the frame at `t_ns` of `scene` into `frame` (same size as the camera);
+    /// `false` during an injected stall.
+    fn capture(&mut self, t_ns: u64, scene: &SimScene, frame: &mut CapturedFrame) -> Result<bool> {
+        let (out, mm) = (&mut frame.depth, &mut frame.mm);
+        frame.stamp_ns = t_ns;
         let index = self.frame_index;
         self.frame_index += 1;
         let t_s = t_ns as f64 * 1e-9;
@@ -62,25 +65,21 @@ impl SimSensor {
             self.faults.inject_stall_start_s,
             self.faults.inject_stall_duration_s,
         ) {
-            return Ok(Capture::Stalled);
+            return Ok(false);
         }
-        self.renderer.render(world, robot_in_world, out)?;
+        self.renderer
+            .render(&scene.world, &scene.robot_in_world, out)?;
         // The Kinect model, then whole millimetres exactly as the recording stores the frame.
-        self.noise.apply_quantised_mm(out, index, &mut self.mm)?;
+        self.noise.apply_quantised_mm(out, index, mm)?;
         if in_window(
             t_s,
             self.faults.inject_nan_start_s,
             self.faults.inject_nan_duration_s,
         ) {
             out.depth_m_mut().fill(f32::NAN);
-            out.quantise_mm(&mut self.mm);
+            out.quantise_mm(mm);
         }
-        Ok(Capture::Frame)
-    }
-
-    /// The last frame as millimetres (valid after [`Capture::Frame`]).
-    pub fn last_mm(&self) -> &[u16] {
-        &self.mm
+        Ok(true)
     }
 }
 

@@ -1,5 +1,6 @@
 //! A session: builds every stage from the config, runs the chosen driver (lockstep or
-//! realtime), finishes the recording and assembles the summary.
+//! realtime) on the simulated Kinect and LWR, finishes the recording and assembles the
+//! summary. This is the wiring: the drivers know only the traits of `ca_control::io`.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -7,6 +8,8 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use ca_control::{ControlCore, Controller, FaultEvent, Perception, RecordSink, RobotBackend};
+use ca_control::{FaultPolicy, Settings};
 use ca_depth::Camera;
 use ca_kin::Chain;
 use ca_record::{Recorder, RecorderConfig};
@@ -14,10 +17,9 @@ use ca_sim::GroundTruthSample;
 use nalgebra::Isometry3;
 
 use crate::config::{ClockMode, Config};
-use crate::controller::Controller;
-use crate::core::{ControlCore, FaultEvent};
-use crate::perception::Perception;
+use crate::plant::Plant;
 use crate::records::Sink;
+use crate::sensor::SimSensor;
 use crate::summary::{Histogram, Summary};
 
 /// Frame id of the depth camera in recordings.
@@ -40,6 +42,8 @@ pub struct Setup {
     pub frame_period_ns: u64,
     /// Number of control cycles to run.
     pub cycles: u64,
+    /// The controller's settings (from the config).
+    pub settings: Settings,
 }
 
 impl Setup {
@@ -51,8 +55,10 @@ impl Setup {
         let world_from_camera = config.camera.world_from_camera().context("key `camera`")?;
         let period_ns = (1e9 / config.session.control_rate_hz).round() as u64;
         let cycles = (config.session.duration_s * 1e9 / period_ns as f64).round() as u64;
+        let frame_period_ns = config.camera.frame_period_ns();
         Ok(Self {
-            frame_period_ns: config.camera.frame_period_ns(),
+            settings: settings(&config, period_ns, frame_period_ns),
+            frame_period_ns,
             config,
             chain,
             camera,
@@ -73,20 +79,19 @@ impl Setup {
     }
 
     /// The control core.
-    pub fn core(
+    pub fn core<R: RecordSink>(
         &self,
-        recorder: Option<Sink>,
+        recorder: R,
         events: crossbeam_channel::Sender<FaultEvent>,
         measure_overrun: bool,
-    ) -> Result<ControlCore> {
-        let controller = Controller::new(&self.config, self.chain.clone(), self.period_ns)?;
-        Ok(ControlCore::new(
-            &self.config,
-            controller,
+    ) -> Result<ControlCore<R>> {
+        core(
+            &self.settings,
+            self.chain.clone(),
             recorder,
             events,
             measure_overrun,
-        ))
+        )
     }
 
     /// Starts a recorder at `path` with this session's names.
@@ -107,6 +112,60 @@ impl Setup {
         )];
         Recorder::start(rc).with_context(|| format!("cannot record to {}", path.display()))
     }
+}
+
+/// The controller's settings of `config`: its `[perception]`, `[control]` and `[trajectory]`
+/// sections, the fault policy of `[faults]`, the start pose and the rates.
+fn settings(config: &Config, period_ns: u64, frame_period_ns: u64) -> Settings {
+    Settings {
+        start_q_rad: config.robot.start_q_rad,
+        period_ns,
+        frame_period_ns,
+        perception: config.perception.clone(),
+        control: config.control.clone(),
+        trajectory: config.trajectory.clone(),
+        faults: FaultPolicy {
+            stale_frame_ms: config.faults.stale_frame_ms,
+            resume_after_ms: config.faults.resume_after_ms,
+        },
+        record_every_n_cycles: config.record.every_n_cycles,
+    }
+}
+
+/// Builds a control core (on the thread that runs it: the Ruckig backend is not `Send`).
+pub fn core<R: RecordSink>(
+    settings: &Settings,
+    chain: Chain,
+    recorder: R,
+    events: crossbeam_channel::Sender<FaultEvent>,
+    measure_overrun: bool,
+) -> Result<ControlCore<R>> {
+    let controller = Controller::new(settings, chain)?;
+    Ok(ControlCore::new(
+        settings,
+        controller,
+        recorder,
+        events,
+        measure_overrun,
+    ))
+}
+
+/// The backend side of control cycle `t_ns`, shared by the lockstep and realtime drivers:
+/// run the core's cycle on the measured joints `q`, send its command to the backend (a
+/// rejection is a backend fault), let the backend's world move on one period.
+pub fn control_cycle<B: RobotBackend, R: RecordSink>(
+    core: &mut ControlCore<R>,
+    backend: &mut B,
+    q: &[f64; 7],
+    (t_ns, period_ns): (u64, u64),
+    report: &mut DriverReport,
+) {
+    let (out, _status) = core.cycle(t_ns, q);
+    let (command, tool) = (out.command, out.tool_in_world);
+    let verdict = backend.command(t_ns, &command, period_ns);
+    core.backend_fault(verdict.is_err(), t_ns);
+    backend.advance(t_ns + period_ns, &tool);
+    report.end_ns = t_ns + period_ns;
 }
 
 /// Options of one run from the command line.
@@ -169,14 +228,14 @@ pub struct DriverReport {
 #[derive(Debug, Clone, Copy)]
 pub struct CoreOutcome {
     /// The core's statistics.
-    pub stats: crate::core::CoreStats,
+    pub stats: ca_control::CoreStats,
     /// Fault counts.
-    pub faults: crate::summary::FaultCounts,
+    pub faults: ca_control::FaultCounts,
 }
 
 impl CoreOutcome {
     /// Takes the outcome of `core`.
-    pub fn of(core: &ControlCore) -> Self {
+    pub fn of<R: RecordSink>(core: &ControlCore<R>) -> Self {
         Self {
             stats: *core.stats(),
             faults: core.faults().counts(),
@@ -203,7 +262,10 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
         None => None,
     };
     let blocking = setup.config.session.clock == ClockMode::Lockstep;
-    let sender = recorder.as_ref().map(|r| Sink::new(r.sender(), blocking));
+    let intrinsics = *setup.camera.intrinsics();
+    let sender = recorder
+        .as_ref()
+        .map(|r| Sink::new(r.sender(), blocking, intrinsics));
     if let Some(rec) = &sender {
         crate::records::send_static(
             rec,
@@ -214,14 +276,33 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
     }
     let stop = stop_flag()?;
     let wall = Instant::now();
-    let (report, outcome) = match setup.config.session.clock {
-        ClockMode::Lockstep => {
-            crate::lockstep::run(&setup, perception, sender.clone(), &stop, options)?
-        }
+    let source = SimSensor::new(&setup.config, &setup.camera, &setup.world_from_camera)?;
+    let mut plant = Plant::new(&setup.config, setup.chain.clone(), sender.clone())?;
+    let (mut report, outcome) = match setup.config.session.clock {
+        ClockMode::Lockstep => crate::lockstep::run(
+            &setup,
+            perception,
+            source,
+            &mut plant,
+            sender.clone(),
+            &stop,
+            options,
+        )?,
         ClockMode::Realtime => {
-            crate::realtime::run(&setup, perception, sender.clone(), &stop, options)?
+            let (report, outcome, back) = crate::realtime::run(
+                &setup,
+                perception,
+                source,
+                plant,
+                sender.clone(),
+                &stop,
+                options,
+            )?;
+            plant = back;
+            (report, outcome)
         }
     };
+    report.truth = plant.truth();
     let wall_s = wall.elapsed().as_secs_f64();
     let mut dropped = sender.as_ref().map_or(0, Sink::dropped);
     drop(sender);

@@ -3,6 +3,7 @@
 
 use std::fmt::Write as _;
 
+use ca_control::faults::FaultCounts;
 use serde::Serialize;
 
 /// Fixed-bin latency histogram (1 µs bins up to 100 ms, then one overflow bin). Recording a
@@ -111,21 +112,6 @@ pub struct Summary {
     pub speed_factor: f64,
     /// Where the session was recorded, if it was.
     pub recording: Option<String>,
-}
-
-/// Fault counts by kind.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct FaultCounts {
-    /// No fresh depth result within the staleness bound.
-    pub stale_sensor: u64,
-    /// Perception took longer than a frame period.
-    pub perception_overrun: u64,
-    /// A NaN or infinite value in a frame result or the command.
-    pub nan: u64,
-    /// The robot backend rejected a command.
-    pub backend: u64,
-    /// Sum of all kinds.
-    pub total: u64,
 }
 
 impl Summary {

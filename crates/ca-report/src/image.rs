@@ -109,11 +109,7 @@ pub fn draw(path: &Path, data: &SessionData, setup: &Setup) -> Result<String> {
     root.fill(&WHITE).map_err(pe)?;
     let (near, far) = depth_span(&shot.depth.depth_m);
     let projector = projector(data, setup, shot)?;
-    let support_z_m = setup
-        .config
-        .perception
-        .support_filter
-        .then_some(setup.config.perception.support_plane_z_m);
+    let support_z_m = setup.config.support_plane_z_m;
     let labels = mask_labels(shot, &projector, support_z_m);
     draw_depth(&root, shot, &labels, (img_w, img_h), (near, far))?;
     let mut notes = Vec::new();
@@ -230,10 +226,10 @@ fn draw_depth(
 fn projector(data: &SessionData, setup: &Setup, shot: &Snapshot) -> Result<Projector> {
     let world_from_camera = setup
         .config
-        .camera
-        .world_from_camera()
+        .world_from_camera
+        .clone()
         .map_err(|e| anyhow::anyhow!("camera pose from the config: {e}"))?;
-    let k = setup.config.camera.intrinsics();
+    let k = setup.config.intrinsics;
     let (fx, fy, cx, cy) = match &data.camera {
         Some(c) if c.width == shot.depth.width => (c.fx, c.fy, c.cx, c.cy),
         _ => (k.fx, k.fy, k.cx, k.cy),

@@ -15,16 +15,18 @@ mod series;
 mod setup;
 mod summary;
 
-use std::process::ExitCode;
+use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use crate::cli;
+pub use crate::setup::{ConfigReader, SessionConfig};
 
-/// Runs the subcommand.
-pub fn run(args: &cli::ReportArgs) -> Result<ExitCode> {
-    let setup = setup::load(&args.file);
-    let data = data::read(&args.file, &setup.joint_names())?;
+/// Draws the report of the recording `file` into the directory `out` (created if needed);
+/// `config` reads the session's config from the recording's metadata.
+pub fn run(file: &Path, out: &Path, config: &ConfigReader<'_>) -> Result<()> {
+    let args = Args { file, out };
+    let setup = setup::load(args.file, config);
+    let data = data::read(args.file, &setup.joint_names())?;
     for w in &data.warnings {
         tracing::warn!("{w}");
     }
@@ -49,5 +51,11 @@ pub fn run(args: &cli::ReportArgs) -> Result<ExitCode> {
     std::fs::write(&summary_path, text)
         .with_context(|| format!("cannot write {}", summary_path.display()))?;
     eprintln!("report: wrote {}", args.out.display());
-    Ok(ExitCode::SUCCESS)
+    Ok(())
+}
+
+/// The two paths of a report.
+struct Args<'a> {
+    file: &'a Path,
+    out: &'a Path,
 }

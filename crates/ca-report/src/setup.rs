@@ -3,9 +3,41 @@
 
 use std::path::{Path, PathBuf};
 
-use ca_kin::{Chain, ControlPoints};
+use ca_depth::CameraIntrinsics;
+use ca_kin::{Chain, ControlPointSpec, ControlPoints};
+use nalgebra::Isometry3;
 
-use crate::config::{self, Config};
+/// What the report needs of a session's config; the host program (the daemon) parses its
+/// own config format into it ([`ConfigReader`]).
+#[derive(Debug, Clone)]
+pub struct SessionConfig {
+    /// Intrinsics of the depth camera (camera info in the recording wins when present).
+    pub intrinsics: CameraIntrinsics,
+    /// The camera's pose, or why the config does not give one.
+    pub world_from_camera: Result<Isometry3<f64>, String>,
+    /// URDF of the arm.
+    pub urdf: PathBuf,
+    /// Control points; empty = ca-kin's default set.
+    pub control_points: Vec<ControlPointSpec>,
+    /// Height of the support-plane filter, world frame, m; `None` = filter off.
+    pub support_plane_z_m: Option<f64>,
+}
+
+/// How to read the recorded config: the host's parser and its defaults.
+pub struct ConfigReader<'a> {
+    /// Parses the recorded config text (`Err` = not understood; its message goes into a note).
+    pub parse: &'a dyn Fn(&str) -> anyhow::Result<SessionConfig>,
+    /// The config of a session that recorded none.
+    pub defaults: SessionConfig,
+}
+
+impl std::fmt::Debug for ConfigReader<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ConfigReader")
+            .field("defaults", &self.defaults)
+            .finish_non_exhaustive()
+    }
+}
 
 /// Metadata record name and key of the daemon's effective config TOML.
 const CONFIG_NAME: &str = "ca_config";
@@ -24,7 +56,7 @@ pub struct Kinematics {
 /// The session set-up as far as the report can know it.
 pub struct Setup {
     /// The config (from the recording, else defaults).
-    pub config: Config,
+    pub config: SessionConfig,
     /// Surveillance distance ρ, m.
     pub rho_m: f64,
     /// The arm model, or why it is unavailable.
@@ -44,7 +76,7 @@ impl Setup {
 }
 
 /// Reads the config metadata of `path` (never fails: falls back to defaults with a note).
-pub fn load(path: &Path) -> Setup {
+pub fn load(path: &Path, reader: &ConfigReader<'_>) -> Setup {
     let mut notes = Vec::new();
     let toml_text = match ca_record::read_metadata(path) {
         Ok(records) => records
@@ -59,11 +91,11 @@ pub fn load(path: &Path) -> Setup {
     let (config, rho_m) = match &toml_text {
         Some(text) => {
             let rho_m = rho_from_toml(text).unwrap_or(DEFAULT_RHO_M);
-            let config = config::parse_str(text, "recorded ca_config").unwrap_or_else(|e| {
+            let config = (reader.parse)(text).unwrap_or_else(|e| {
                 notes.push(format!(
                     "recorded config not understood, defaults used ({e:#})"
                 ));
-                Config::default()
+                reader.defaults.clone()
             });
             (config, rho_m)
         }
@@ -72,7 +104,7 @@ pub fn load(path: &Path) -> Setup {
                 "no `{CONFIG_NAME}` metadata in the recording: default config used \
                  (ρ = {DEFAULT_RHO_M} m, default camera pose and URDF)"
             ));
-            (Config::default(), DEFAULT_RHO_M)
+            (reader.defaults.clone(), DEFAULT_RHO_M)
         }
     };
     let kinematics = kinematics(&config);
@@ -97,18 +129,18 @@ fn rho_from_toml(text: &str) -> Option<f64> {
         .filter(|r| r.is_finite() && *r > 0.0)
 }
 
-fn kinematics(config: &Config) -> Result<Kinematics, String> {
-    let urdf: PathBuf = config.robot.urdf.clone();
+fn kinematics(config: &SessionConfig) -> Result<Kinematics, String> {
+    let urdf: PathBuf = config.urdf.clone();
     let chain = Chain::from_urdf_path(&urdf).map_err(|e| {
         format!(
             "arm model {} unavailable ({e}): joint limits and control spheres not drawn",
             urdf.display()
         )
     })?;
-    let specs = if config.perception.control_points.is_empty() {
+    let specs = if config.control_points.is_empty() {
         ca_kin::default_control_points()
     } else {
-        config.perception.control_points.clone()
+        config.control_points.clone()
     };
     let points = ControlPoints::new(&chain, &specs)
         .map_err(|e| format!("control points unusable ({e}): control spheres not drawn"))?;
