@@ -11,7 +11,7 @@
 //!
 //! # A tour
 //!
-//! The controller against a hand-written depth source, a flat wall 25 cm behind the tool as
+//! The controller against a hand-written depth source, a flat wall 15 cm behind the tool as
 //! a camera one metre in front of the tool sees it, and a hand-written arm that integrates
 //! the commanded joint velocities. Half a second of 1 kHz cycles, a frame every 33 ms; the
 //! wall repels the tool, which backs away from it towards the camera.
@@ -69,7 +69,7 @@
 //! let camera = Camera::new(CameraIntrinsics {
 //!     width: 160, height: 120, fx: 140.0, fy: 140.0, cx: 79.5, cy: 59.5,
 //! })?;
-//! let mut source = Wall { camera, world_from_camera, depth_m: 1.25 };
+//! let mut source = Wall { camera, world_from_camera, depth_m: 1.15 };
 //! let mut arm = Arm { q_rad: start_q_rad };
 //!
 //! let (period_ns, frame_period_ns) = (1_000_000, 33_000_000);
@@ -83,7 +83,7 @@
 //!
 //! let mut frame = CapturedFrame::new(source.camera());
 //! let mut result = PerceptionResult::default();
-//! let mut tool = tool0;
+//! let (mut tool, mut first_m, mut last_m) = (tool0, None, None);
 //! for k in 0..500 {
 //!     let t_ns = k * period_ns;
 //!     let q = arm.measured_rad(t_ns);
@@ -91,6 +91,8 @@
 //!         // The arm at capture time is the arm now: this source has no latency.
 //!         perception.process(&frame.depth, frame.stamp_ns, &q, &mut result);
 //!         core.apply_result(&result, t_ns);
+//!         last_m = result.min_distance_m();
+//!         first_m = first_m.or(last_m);
 //!     }
 //!     let (out, _status) = core.cycle(t_ns, &q);
 //!     tool = out.tool_in_world;
@@ -98,10 +100,12 @@
 //!     let verdict = arm.command(t_ns, &command, period_ns);
 //!     core.backend_fault(verdict.is_err(), t_ns);
 //! }
-//! // The wall is at x = tool0.x − 0.25 m: the tool is farther from it, no fault stopped it.
-//! let first = core.stats().min_control_point_distance_m.unwrap();
-//! assert!(first < 0.25, "the wall is within reach: {first} m");
+//! // The wall is at x = tool0.x − 0.15 m: the tool moved away from it (towards the camera,
+//! // +x), the arm's nearest perceived distance grew, and no fault stopped it.
+//! let (first_m, last_m) = (first_m.unwrap(), last_m.unwrap());
+//! assert!(first_m < 0.25, "the wall is within reach: {first_m} m");
 //! assert!(tool.x - tool0.x > 0.03, "moved {:.3} m away", tool.x - tool0.x);
+//! assert!(last_m > first_m + 0.03, "{first_m} m -> {last_m} m");
 //! assert_eq!(core.faults().counts().total, 0);
 //! # Ok::<(), anyhow::Error>(())
 //! ```

@@ -59,13 +59,14 @@ impl DepthSource for RecordingSource {
 
     /// The oldest queued frame captured at or before `t_ns`.
     fn capture(&mut self, t_ns: u64, _scene: &(), out: &mut CapturedFrame) -> Result<bool> {
-        if !self.frames.front().is_some_and(|f| f.stamp_ns <= t_ns) {
-            return Ok(false);
-        }
         match self.frames.pop_front() {
-            Some(frame) => {
+            Some(frame) if frame.stamp_ns <= t_ns => {
                 *out = frame;
                 Ok(true)
+            }
+            Some(later) => {
+                self.frames.push_front(later);
+                Ok(false)
             }
             None => Ok(false),
         }

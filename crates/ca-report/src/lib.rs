@@ -30,7 +30,7 @@ pub fn run(file: &Path, out: &Path, config: &ConfigReader<'_>) -> Result<()> {
     for w in &data.warnings {
         tracing::warn!("{w}");
     }
-    std::fs::create_dir_all(&args.out)
+    std::fs::create_dir_all(args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let out = |name: &str| args.out.join(name);
     let limits = setup.kinematics.as_ref().ok().map(|k| joints::Limits {
