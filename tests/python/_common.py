@@ -14,7 +14,9 @@ def require_packages():
     except ImportError as exc:
         sys.stderr.write(
             f"missing Python package for the interop test: {exc}. "
-            "Install with: python3 -m pip install -r tests/python/requirements.txt\n"
+            "The Rust tests run these scripts in their own environment (target/python/venv, "
+            "made from tests/python/requirements.txt on first need); by hand: "
+            "python3 -m venv .venv && .venv/bin/pip install -r tests/python/requirements.txt\n"
         )
         sys.exit(2)
 

@@ -289,11 +289,39 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
         for item in overrides {
             apply_override(&mut table, item)?;
         }
-        config = Config::deserialize(toml::Value::Table(table))
-            .map_err(|e| anyhow!("--set: {}", e.message().replace('\n', " ")))?;
+        config = from_overridden(table, overrides)?;
     }
     validate(&config).with_context(|| format!("{name}: invalid config"))?;
     Ok(config)
+}
+
+/// Deserialises the file's table with the `--set` overrides applied; an error names the
+/// offending key (the path serde was at) and the `--set` item that wrote it (or wrote below
+/// it: an unknown key is reported at its table).
+fn from_overridden(table: toml::Table, overrides: &[String]) -> Result<Config> {
+    serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+        let key = e.path().to_string();
+        let message = e.inner().message().replace('\n', " ");
+        let item = overrides.iter().rev().find(|item| {
+            override_key(item).is_some_and(|k| is_key_prefix(k, &key) || is_key_prefix(&key, k))
+        });
+        match (item, key.as_str()) {
+            (Some(item), _) => anyhow!("--set {item}: key `{key}`: {message}"),
+            (None, ".") => anyhow!("--set: {message}"),
+            (None, _) => anyhow!("--set: key `{key}`: {message}"),
+        }
+    })
+}
+
+/// The dotted key of a `KEY=VALUE` item.
+fn override_key(item: &str) -> Option<&str> {
+    item.split_once('=').map(|(key, _)| key.trim())
+}
+
+/// `a.b` is a prefix of `a.b` and `a.b.c` (and of `a.b[2]`), not of `a.bc`.
+fn is_key_prefix(prefix: &str, key: &str) -> bool {
+    key.strip_prefix(prefix)
+        .is_some_and(|rest| rest.is_empty() || rest.starts_with('.') || rest.starts_with('['))
 }
 
 /// Parses config text; errors name the file, line and key.
@@ -446,5 +474,48 @@ mod tests {
         let mut table = toml::Table::new();
         apply_override(&mut table, "session.duration_s=\"x\"").unwrap();
         assert!(Config::deserialize(toml::Value::Table(table)).is_err());
+    }
+
+    /// A bad `--set` value names its key, for keys at every depth and every type.
+    #[test]
+    fn override_errors_name_the_key() {
+        let cases = [
+            (
+                "perception.velocity_rotation=\"yes\"",
+                "perception.velocity_rotation",
+            ),
+            ("session.duration_s=\"long\"", "session.duration_s"),
+            ("robot.start_q_rad=[0,0,0]", "robot.start_q_rad"),
+            (
+                "trajectory.max_jerk_rad_s3=[1,2,3,4,5,6,\"x\"]",
+                "trajectory.max_jerk_rad_s3",
+            ),
+            (
+                "control.table_avoidance.gain=true",
+                "control.table_avoidance.gain",
+            ),
+            ("camera.width=-3", "camera.width"),
+            ("perception.no_such_key=1", "perception"),
+        ];
+        for (item, key) in cases {
+            let mut table: toml::Table =
+                toml::from_str("[session]\nclock = \"lockstep\"\n").unwrap();
+            let overrides = ["session.control_rate_hz=500".to_string(), item.to_string()];
+            for o in &overrides {
+                apply_override(&mut table, o).unwrap();
+            }
+            let text = from_overridden(table, &overrides).unwrap_err().to_string();
+            assert!(text.contains(&format!("key `{key}")), "{item}: {text}");
+            assert!(text.starts_with(&format!("--set {item}")), "{item}: {text}");
+        }
+    }
+
+    #[test]
+    fn key_prefix_is_by_whole_components() {
+        assert!(is_key_prefix("a.b", "a.b"));
+        assert!(is_key_prefix("a.b", "a.b.c"));
+        assert!(is_key_prefix("a.b", "a.b[2]"));
+        assert!(!is_key_prefix("a.b", "a.bc"));
+        assert!(!is_key_prefix("a.b.c", "a.b"));
     }
 }

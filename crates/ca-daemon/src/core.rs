@@ -218,7 +218,7 @@ impl ControlCore {
             .stats
             .max_tool_displacement_m
             .max(self.out.tool_displacement_m);
-        if self.stats.cycles % self.record_every == 0 {
+        if self.stats.cycles.is_multiple_of(self.record_every) {
             self.record_cycle(now_ns);
         }
         (&self.out, status)

@@ -106,6 +106,20 @@ fn report_of_a_reaching_hand_has_four_pictures_and_the_numbers() {
         );
     }
 
+    // Labels are drawn with the embedded font: the title band of distance.png and the band
+    // of the x-axis description carry ink (a missing font draws no text, or fails).
+    let (w, _, samples, pixels) = decode(&out.join("distance.png"));
+    for (rows, what) in [(8..52, "title"), (640..690, "x-axis description")] {
+        let band: Vec<u8> = rows
+            .flat_map(|y| {
+                let row = (y * w as usize + 300) * samples;
+                pixels[row..row + 800 * samples].to_vec()
+            })
+            .collect();
+        let (_, ink) = variance_and_ink(samples, &band);
+        assert!(ink > 0.01, "distance.png: no {what} text ({ink})");
+    }
+
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     for needle in [
         "| duration | 3.00 s |",
@@ -192,5 +206,20 @@ fn bad_input_is_a_one_line_error_with_exit_2() {
             1,
             "{err}"
         );
+    }
+}
+
+/// The binary links no system font library (the report's font is embedded): `ldd` lists
+/// neither fontconfig nor freetype.
+#[test]
+fn binary_links_no_font_library() {
+    let out = Command::new("ldd")
+        .arg(env!("CARGO_BIN_EXE_ca-daemon"))
+        .output()
+        .expect("ldd (Debian: libc-bin) must be installed");
+    let text = String::from_utf8_lossy(&out.stdout).to_lowercase();
+    assert!(text.contains("libc"), "unexpected ldd output: {text}");
+    for lib in ["fontconfig", "freetype"] {
+        assert!(!text.contains(lib), "ca-daemon links {lib}:\n{text}");
     }
 }

@@ -1,5 +1,7 @@
 //! Interop with real third-party readers and writers (Python `mcap` + `mcap-ros2-support`,
-//! `rosbags`). These tests fail, not skip, when python3 or the packages are missing.
+//! `rosbags`), run in the tests' own Python environment (`ca_testkit::python`: made under
+//! `target/` from the pinned requirements on first need). These tests fail, never skip, when
+//! python3, its venv module or the package index is missing.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;

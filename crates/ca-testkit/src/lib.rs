@@ -1,5 +1,7 @@
 //! Test support shared by the workspace: [`CountingAllocator`], the oracle of the
-//! no-allocation tests ("per-cycle and per-frame calls allocate nothing once built").
+//! no-allocation tests ("per-cycle and per-frame calls allocate nothing once built"), and
+//! [`python`], the interop tests' own Python environment (made under `target/` on first need,
+//! see its module).
 //!
 //! A test binary installs it as its global allocator and reads the counts around the code
 //! under test:
@@ -22,6 +24,10 @@
 //! (implementing [`GlobalAlloc`] requires it).
 #![allow(unsafe_code)]
 #![warn(missing_docs)]
+
+mod python;
+
+pub use python::{python, workspace_root};
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

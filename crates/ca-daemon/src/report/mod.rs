@@ -37,6 +37,7 @@ pub fn run(args: &cli::ReportArgs) -> Result<ExitCode> {
         max_velocity_rad_s: k.chain.max_velocity_rad_s(),
     });
     eprintln!("report: drawing pictures");
+    plots::register_font()?;
     let pictures = vec![
         plots::distance(&out("distance.png"), &data, setup.rho_m)?,
         plots::repulsion(&out("repulsion.png"), &data)?,

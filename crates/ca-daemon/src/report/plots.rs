@@ -14,8 +14,28 @@ pub const SIZE: (u32, u32) = (1400, 700);
 /// Largest distance drawn in `distance.png` (at least 2.5 ρ), m: the plot is about the
 /// approach, farther values leave a gap (said in the legend).
 const Y_CAP_M: f64 = 1.0;
-/// Font family (fontconfig resolves it to DejaVu Sans here).
-pub const FONT: &str = "sans-serif";
+/// Font family of every label: DejaVu Sans, embedded in the binary ([`register_font`]), so
+/// no system font library is used and the pictures are the same bytes on any machine.
+pub const FONT: &str = "ca-dejavu-sans";
+
+/// The shipped font (`assets/fonts/`, licence beside it).
+const FONT_TTF: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../assets/fonts/DejaVuSans.ttf"
+));
+
+/// Registers [`FONT`] with plotters (once per process; later calls are no-ops). Drawing text
+/// in an unregistered family fails, so the report calls this before its first picture.
+pub fn register_font() -> Result<()> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED
+        .get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, FONT_TTF).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(anyhow!("the embedded font {FONT} could not be loaded"))
+    }
+}
 
 pub const BLUE_C: RGBColor = RGBColor(31, 119, 180);
 pub const ORANGE_C: RGBColor = RGBColor(255, 127, 14);

@@ -230,20 +230,17 @@ pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Runs `python3 tests/python/<script> args…` and parses its stdout as JSON. Fails (never
-/// skips) when python3 or the packages are missing: CI installs them.
+/// Runs `tests/python/<script> args…` with the tests' own Python environment (made under
+/// `target/` on first need, see `ca_testkit::python`) and parses its stdout as JSON. Fails,
+/// never skips, when the environment cannot be made.
 pub fn python(script: &str, args: &[&Path]) -> serde_json::Value {
     let script_path = repo_root().join("tests/python").join(script);
-    let output = Command::new("python3")
+    let interpreter = ca_testkit::python();
+    let output = Command::new(interpreter)
         .arg(&script_path)
         .args(args)
         .output()
-        .unwrap_or_else(|e| {
-            panic!(
-                "cannot run python3 ({e}); the interop tests need python3 with \
-             tests/python/requirements.txt installed (CI: .ci/run does this)"
-            )
-        });
+        .unwrap_or_else(|e| panic!("cannot run {} ({e})", interpreter.display()));
     assert!(
         output.status.success(),
         "{} failed ({}):\n{}",
