@@ -44,10 +44,18 @@ fn unknown_config_key_names_key_and_line_and_exits_2() {
 }
 
 #[test]
-fn wrong_type_in_set_override_is_rejected() {
-    let out = daemon(&["config/lab.toml", "--set", "session.duration_s=\"long\""]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("--set"), "{}", stderr(&out));
+fn wrong_type_in_set_override_names_the_key_and_exits_2() {
+    for (item, key) in [
+        ("session.duration_s=\"long\"", "session.duration_s"),
+        ("perception.velocity_rotation=\"yes\"", "perception.velocity_rotation"),
+    ] {
+        let out = daemon(&["config/lab.toml", "--set", item]);
+        assert_eq!(out.status.code(), Some(2));
+        let err = stderr(&out);
+        let line = err.lines().last().unwrap_or_default();
+        assert!(line.contains(&format!("key `{key}`")), "{err}");
+        assert!(line.contains("--set"), "{err}");
+    }
 }
 
 #[test]
