@@ -217,7 +217,7 @@ impl<R: RecordSink> ControlCore<R> {
             .stats
             .max_tool_displacement_m
             .max(self.out.tool_displacement_m);
-        if self.stats.cycles % self.record_every == 0 {
+        if self.stats.cycles.is_multiple_of(self.record_every) {
             self.record_cycle(now_ns);
         }
         (&self.out, status)

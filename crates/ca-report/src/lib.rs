@@ -39,6 +39,7 @@ pub fn run(file: &Path, out: &Path, config: &ConfigReader<'_>) -> Result<()> {
         max_velocity_rad_s: k.chain.max_velocity_rad_s(),
     });
     eprintln!("report: drawing pictures");
+    plots::register_font()?;
     let pictures = vec![
         plots::distance(&out("distance.png"), &data, setup.rho_m)?,
         plots::repulsion(&out("repulsion.png"), &data)?,
