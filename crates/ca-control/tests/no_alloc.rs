@@ -51,7 +51,7 @@ fn core_cycle_and_perception_do_not_allocate() {
     let camera = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
     let mut frame = CapturedFrame::new(&camera);
     frame.depth.depth_m_mut().fill(1.2); // a wall 20 cm behind the tool
-    let mut blind = CapturedFrame::new(&camera); // all invalid: a NaN fault
+    let blind = CapturedFrame::new(&camera); // all invalid: a NaN fault
 
     let settings = Settings::new(q0, 1_000_000, 33_000_000);
     let mut perception = Perception::new(
@@ -71,7 +71,7 @@ fn core_cycle_and_perception_do_not_allocate() {
         let count = ca_testkit::allocations_all_threads;
         let t = k * 1_000_000;
         let before = count();
-        if k % 33 == 0 {
+        if k.is_multiple_of(33) {
             let f = if (600..700).contains(&k) {
                 &blind
             } else {

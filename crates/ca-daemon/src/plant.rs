@@ -149,7 +149,7 @@ impl RobotBackend for Plant {
         );
         self.truth.add(&truth);
         let (k, t_ns) = self.cycle;
-        if let (Some(rec), true) = (&self.recorder, k % self.record_every == 0) {
+        if let (Some(rec), true) = (&self.recorder, k.is_multiple_of(self.record_every)) {
             rec.send(crate::records::ground_truth(t_ns, &truth));
         }
         self.cycle.0 = k + 1;
