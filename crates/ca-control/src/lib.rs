@@ -87,7 +87,7 @@
 //! for k in 0..500 {
 //!     let t_ns = k * period_ns;
 //!     let q = arm.measured_rad(t_ns);
-//!     if t_ns % frame_period_ns == 0 && source.capture(t_ns, &(), &mut frame)? {
+//!     if t_ns.is_multiple_of(frame_period_ns) && source.capture(t_ns, &(), &mut frame)? {
 //!         // The arm at capture time is the arm now: this source has no latency.
 //!         perception.process(&frame.depth, frame.stamp_ns, &q, &mut result);
 //!         core.apply_result(&result, t_ns);
