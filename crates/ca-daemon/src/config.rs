@@ -63,6 +63,20 @@ pub struct SessionConfig {
     /// scheduling. Needs root or CAP_SYS_NICE; without it a warning is logged and the loop
     /// runs at normal priority.
     pub realtime_priority: u8,
+    /// Realtime clock: SCHED_FIFO priority of the sensor thread (below the control thread),
+    /// 0–99; 0 = normal scheduling.
+    pub sensor_priority: u8,
+    /// Realtime clock: SCHED_FIFO priority of perception's worker pool (below the sensor),
+    /// 0–99; 0 = normal scheduling.
+    pub perception_priority: u8,
+    /// CPUs the control thread may run on (affinity); empty = any.
+    pub control_cpus: Vec<usize>,
+    /// CPUs the sensor thread may run on; empty = any.
+    pub sensor_cpus: Vec<usize>,
+    /// CPUs perception's worker pool may run on; empty = any.
+    pub perception_cpus: Vec<usize>,
+    /// Realtime clock: lock the process's memory (`mlockall`) where permitted.
+    pub lock_memory: bool,
 }
 
 impl Default for SessionConfig {
@@ -72,6 +86,12 @@ impl Default for SessionConfig {
             clock: ClockMode::Realtime,
             control_rate_hz: 1000.0,
             realtime_priority: 80,
+            sensor_priority: 70,
+            perception_priority: 60,
+            control_cpus: Vec::new(),
+            sensor_cpus: Vec::new(),
+            perception_cpus: Vec::new(),
+            lock_memory: true,
         }
     }
 }
@@ -419,8 +439,14 @@ fn validate(c: &Config) -> Result<()> {
             bail!("key `{key}` must be a finite number > 0, got {value}");
         }
     }
-    if c.session.realtime_priority > 99 {
-        bail!("key `session.realtime_priority` must be 0 to 99");
+    for (key, priority) in [
+        ("session.realtime_priority", c.session.realtime_priority),
+        ("session.sensor_priority", c.session.sensor_priority),
+        ("session.perception_priority", c.session.perception_priority),
+    ] {
+        if priority > 99 {
+            bail!("key `{key}` must be 0 to 99, got {priority}");
+        }
     }
     if c.session.control_rate_hz > 10_000.0 {
         bail!("key `session.control_rate_hz` must be at most 10000 Hz");

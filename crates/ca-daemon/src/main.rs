@@ -22,6 +22,7 @@ mod records;
 mod render_cmd;
 mod replay;
 mod report;
+mod sched;
 mod sensor;
 mod session;
 mod summary;

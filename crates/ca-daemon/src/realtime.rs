@@ -91,16 +91,41 @@ pub fn run(
     let (perf_tx, perf_rx) = bounded::<u64>(64);
     let shared = Arc::new(Shared::default());
 
+    let session = &setup.config.session;
+    let (granted_tx, granted_rx) = bounded::<(String, crate::sched::Granted)>(64);
+    let sensor_sched = granted_tx.clone();
+    let sensor_cpus = session.sensor_cpus.clone();
+    let sensor_priority = session.sensor_priority;
     let sensor_thread = thread::Builder::new()
         .name("sensor".into())
-        .spawn(move || sensor_loop(sensor, snap_rx, snap_pool_tx, frame_pool_rx, frame_tx))
+        .spawn(move || {
+            let request = crate::sched::Request {
+                role: "sensor",
+                priority: sensor_priority,
+                cpus: &sensor_cpus,
+            };
+            let granted = crate::sched::apply_to_current_thread(&request);
+            let _ = sensor_sched.try_send(("sensor".into(), granted));
+            sensor_loop(sensor, snap_rx, snap_pool_tx, frame_pool_rx, frame_tx)
+        })
         .context("cannot spawn the sensor thread")?;
     let rec = recorder.clone();
     // Perception runs on a worker of its own rayon pool: its parallel kernel and self-filter
     // then queue their jobs on that worker's deque, where a thread outside any pool would go
     // through rayon's injector, which allocates a block every 63 calls.
+    let pool_sched = granted_tx.clone();
+    let (pool_cpus, pool_priority) = (session.perception_cpus.clone(), session.perception_priority);
     let perception_pool = rayon::ThreadPoolBuilder::new()
         .thread_name(|i| format!("perception-{i}"))
+        .start_handler(move |i| {
+            let request = crate::sched::Request {
+                role: "perception",
+                priority: pool_priority,
+                cpus: &pool_cpus,
+            };
+            let granted = crate::sched::apply_to_current_thread(&request);
+            let _ = pool_sched.try_send((format!("perception-{i}"), granted));
+        })
         .build()
         .context("cannot start the perception thread pool")?;
     let perception_thread = thread::Builder::new()
@@ -137,7 +162,8 @@ pub fn run(
         setup.cycles,
         u64::from(setup.config.record.every_n_cycles),
     );
-    let priority = setup.config.session.realtime_priority;
+    let (priority, control_cpus) = (session.realtime_priority, session.control_cpus.clone());
+    let memory_locked = crate::sched::lock_memory(session.lock_memory);
     // The core is built on the control thread: Ruckig's handle is not `Send`.
     let core_setup = CoreSetup {
         config: setup.config.clone(),
@@ -149,18 +175,31 @@ pub fn run(
     let control_thread = thread::Builder::new()
         .name("control".into())
         .spawn(move || -> Result<(DriverReport, CoreOutcome)> {
-            raise_priority(priority);
+            let request = crate::sched::Request {
+                role: "control",
+                priority,
+                cpus: &control_cpus,
+            };
+            let granted = crate::sched::apply_to_current_thread(&request);
+            let _ = granted_tx.try_send(("control".into(), granted));
             let core = core_setup.build()?;
             Ok(ctl.run(core, period_ns, frame_period_ns, cycles, every))
         })
         .context("cannot spawn the control thread")?;
 
+    let mut scheduling = crate::sched::Scheduling {
+        memory_locked,
+        ..Default::default()
+    };
     let mut progress = Progress::new(options.progress, setup.config.session.duration_s);
     let mut perception_time = Histogram::default();
     while !shared.done.load(Ordering::Acquire) {
         thread::sleep(std::time::Duration::from_millis(20));
         for e in events.try_iter() {
             e.log();
+        }
+        if collect_granted(&granted_rx, &mut scheduling) {
+            scheduling.log();
         }
         for ns in perf_rx.try_iter() {
             perception_time.record_us(ns as f64 * 1e-3);
@@ -192,31 +231,25 @@ pub fn run(
         perception_time.record_us(ns as f64 * 1e-3);
     }
     let (mut report, outcome) = control??;
+    collect_granted(&granted_rx, &mut scheduling);
+    report.scheduling = Some(scheduling);
     report.frames = frames;
     report.perception_time = perception_time;
     Ok((report, outcome))
 }
 
-/// Puts the calling thread under SCHED_FIFO at `priority` (0 = leave it alone), so the
-/// sensor and perception threads cannot delay control cycles. Called once, before the loop.
-fn raise_priority(priority: u8) {
-    use thread_priority::{
-        set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
-        ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
-    };
-    if priority == 0 {
-        return;
+/// Moves the threads' scheduling outcomes that have arrived into `scheduling`; true when the
+/// last expected one (the control thread's, sent after the sensor's and the pool's) came.
+fn collect_granted(
+    granted: &Receiver<(String, crate::sched::Granted)>,
+    scheduling: &mut crate::sched::Scheduling,
+) -> bool {
+    let mut control_arrived = false;
+    for (role, g) in granted.try_iter() {
+        control_arrived |= role == "control";
+        scheduling.threads.insert(role, g);
     }
-    let Ok(value) = ThreadPriorityValue::try_from(priority) else {
-        return;
-    };
-    let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
-    match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Crossplatform(value), policy) {
-        Ok(()) => tracing::info!(priority, "control thread runs under SCHED_FIFO"),
-        Err(e) => tracing::warn!(
-            "cannot raise the control thread to SCHED_FIFO {priority} ({e:?}); running at normal priority"
-        ),
-    }
+    control_arrived
 }
 
 /// What the control thread needs to build its core.

@@ -162,6 +162,8 @@ pub struct DriverReport {
     pub start_ns: u64,
     /// Session time reached, ns.
     pub end_ns: u64,
+    /// Realtime only: what the threads were granted (priorities, affinity, locked memory).
+    pub scheduling: Option<crate::sched::Scheduling>,
 }
 
 /// What the control core ends a session with (the core itself stays on its thread: the
@@ -271,5 +273,6 @@ pub fn summarise(
             0.0
         },
         recording: recording.map(|p| p.display().to_string()),
+        scheduling: report.scheduling.clone(),
     }
 }

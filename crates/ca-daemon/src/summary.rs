@@ -111,6 +111,9 @@ pub struct Summary {
     pub speed_factor: f64,
     /// Where the session was recorded, if it was.
     pub recording: Option<String>,
+    /// Realtime only (null otherwise): each thread's granted scheduling policy and CPU
+    /// affinity, and whether memory is locked.
+    pub scheduling: Option<crate::sched::Scheduling>,
 }
 
 /// Fault counts by kind.

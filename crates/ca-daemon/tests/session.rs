@@ -47,7 +47,10 @@ fn unknown_config_key_names_key_and_line_and_exits_2() {
 fn wrong_type_in_set_override_names_the_key_and_exits_2() {
     for (item, key) in [
         ("session.duration_s=\"long\"", "session.duration_s"),
-        ("perception.velocity_rotation=\"yes\"", "perception.velocity_rotation"),
+        (
+            "perception.velocity_rotation=\"yes\"",
+            "perception.velocity_rotation",
+        ),
     ] {
         let out = daemon(&["config/lab.toml", "--set", item]);
         assert_eq!(out.status.code(), Some(2));
@@ -395,4 +398,52 @@ fn third_party_bag_replays() {
     assert_eq!(s["faults"]["total"], 0, "{s}");
     assert!(s["duration_s"].as_f64().unwrap() < 1.0, "{s}");
     assert!(s["min_control_point_distance_m"].is_number(), "{s}");
+}
+
+/// A realtime session reports what each pipeline thread was granted: the configured
+/// SCHED_FIFO priority (control above sensor above perception), or normal priority with a
+/// note saying why (not permitted here); lockstep reports none.
+#[test]
+fn realtime_summary_reports_each_threads_scheduling() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("rt.json");
+    let out = daemon(&[
+        "config/scenarios/empty.toml",
+        "--clock",
+        "realtime",
+        "--duration-s",
+        "1",
+        "--no-record",
+        "-q",
+        "--set",
+        "session.perception_cpus=[0]",
+        "--summary-json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = summary(&json);
+    let threads = s["scheduling"]["threads"].as_object().unwrap();
+    let pool: Vec<&String> = threads
+        .keys()
+        .filter(|k| k.starts_with("perception-"))
+        .collect();
+    assert!(
+        !pool.is_empty(),
+        "no perception worker reported: {threads:?}"
+    );
+    let expected = [("control", 80), ("sensor", 70)]
+        .into_iter()
+        .chain(pool.iter().map(|k| (k.as_str(), 60)));
+    for (role, priority) in expected {
+        let g = &threads[role];
+        let policy = g["policy"].as_str().unwrap();
+        let note = g["note"].as_str().unwrap();
+        assert!(
+            policy == format!("SCHED_FIFO {priority}") || (policy == "normal" && !note.is_empty()),
+            "{role}: {g}"
+        );
+    }
+    assert_eq!(threads["perception-0"]["cpus"], serde_json::json!([0]));
+    let (_, lock) = lockstep(dir.path(), "ls", &["--duration-s", "0.2"]);
+    assert!(lock["scheduling"].is_null());
 }
