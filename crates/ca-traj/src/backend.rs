@@ -1,23 +1,23 @@
 //! The only file that knows Ruckig: a narrow velocity-interface backend, 7 joints.
 //!
-//! A backend swap (Ruckig Pro, another library, our own generator) replaces this file only.
+//! A backend swap (Ruckig Pro, another library, our own generator) replaces this file (and
+//! the bridge it calls) only.
 //!
-//! Facts about the bindings (`ruckig` 0.19.4, `src/wrapper/rust.rs`), checked in its source:
+//! Ruckig runs through our own bridge (`src/bridge.rs`, `cpp/ruckig7.cpp`) to the upstream
+//! core's `ruckig::Ruckig<7>`: the degrees of freedom are fixed at compile time, so every
+//! container of the input, the output and the calculator is a `std::array` and an update
+//! allocates nothing, on either side (`tests/alloc.rs` counts both). The `ruckig` crate's
+//! own Rust wrapper (`Ruckig<0>`, which copies eleven `std::vector`s in and three `Vec`s
+//! out per call) is only the oracle of `tests/bridge.rs`, which checks that both give the
+//! same states bit for bit.
+//!
+//! Facts about the core (`ruckig` 0.19.4, checked in its source):
 //! - Position limits are ignored: the community core forwards `min_position`/`max_position`
 //!   only to the cloud (Pro) calculator, so the stage's own shaping is the guarantee.
-//! - Every `Ruckig::update` copies all eleven input vectors into the C++ object with a fresh
-//!   `std::vector` each (C++ `operator new`, not the Rust allocator) and rebuilds the three
-//!   output `Vec<f64>` on the Rust side. The input/output objects are created once here and
-//!   reused; the remaining per-call allocations cannot be avoided through the public API (the
-//!   bridge and the inner C++ objects are private). `tests/alloc.rs` counts them.
-//! - The C++ objects sit behind `cxx::UniquePtr` of opaque types, which are neither `Send`
-//!   nor `Sync`, so neither is the stage.
+//! - The C++ object sits behind a `cxx::UniquePtr` of an opaque type, which is neither
+//!   `Send` nor `Sync`, so neither is the stage.
 
-use ruckig::{
-    ControlInterface, InputParameter, OutputParameter, Result as RuckigResult, Ruckig,
-    Synchronization,
-};
-
+use crate::bridge::ffi;
 use crate::limits::{JointLimits, JointSample, DOF};
 
 /// Outcome of one successful backend step.
@@ -40,9 +40,9 @@ pub(crate) struct BackendFault {
 /// (`Synchronization::None`: a joint never waits for another, so per-joint reasoning about
 /// stopping and limits holds).
 pub(crate) struct RuckigBackend {
-    ruckig: Ruckig,
-    input: InputParameter,
-    output: OutputParameter,
+    ruckig: cxx::UniquePtr<ffi::Ruckig7>,
+    current: ffi::Sample7,
+    next: ffi::Sample7,
     #[cfg(test)]
     pub(crate) fail_next: bool,
 }
@@ -50,26 +50,34 @@ pub(crate) struct RuckigBackend {
 impl std::fmt::Debug for RuckigBackend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RuckigBackend")
-            .field("time_s", &self.output.time)
+            .field("time_to_target_s", &self.time_to_target_s())
             .finish_non_exhaustive()
     }
 }
 
+/// Ruckig's `Result::Working` and `Result::Finished`.
+const RUCKIG_WORKING: i32 = 0;
+const RUCKIG_FINISHED: i32 = 1;
+
 impl RuckigBackend {
     /// Backend for `limits` at cycle period `period_s` (s). Limits are validated by the caller.
     pub(crate) fn new(limits: &JointLimits, period_s: f64) -> Self {
-        let mut input = InputParameter::new(DOF);
-        input.control_interface = ControlInterface::Velocity;
-        input.synchronization = Synchronization::None;
         // max_velocity is fixed at the configured bound for good: the stage lowers the
         // *target* velocity instead, so it is never below the current speed.
-        copy(&mut input.max_velocity, &limits.max_velocity_rad_s);
-        copy(&mut input.max_acceleration, &limits.max_acceleration_rad_s2);
-        copy(&mut input.max_jerk, &limits.max_jerk_rad_s3);
+        let bounds = ffi::Limits7 {
+            max_velocity: limits.max_velocity_rad_s,
+            max_acceleration: limits.max_acceleration_rad_s2,
+            max_jerk: limits.max_jerk_rad_s3,
+        };
+        let rest = || ffi::Sample7 {
+            position: [0.0; DOF],
+            velocity: [0.0; DOF],
+            acceleration: [0.0; DOF],
+        };
         Self {
-            ruckig: Ruckig::new_direct(DOF, period_s),
-            input,
-            output: OutputParameter::new_direct(DOF),
+            ruckig: ffi::ruckig7_new(&bounds, period_s),
+            current: rest(),
+            next: rest(),
             #[cfg(test)]
             fail_next: false,
         }
@@ -87,29 +95,20 @@ impl RuckigBackend {
         if std::mem::take(&mut self.fail_next) {
             return Err(BackendFault { code: -1 });
         }
-        let inp = &mut self.input;
-        // Same-length copies into preallocated Vecs: no Rust allocation.
-        copy(&mut inp.current_position, &current.position_rad);
-        copy(&mut inp.current_velocity, &current.velocity_rad_s);
-        copy(&mut inp.current_acceleration, &current.acceleration_rad_s2);
-        copy(&mut inp.target_velocity, target_velocity_rad_s);
-        let step = match self.ruckig.update(inp, &mut self.output) {
-            RuckigResult::Working => BackendStep::Working,
-            RuckigResult::Finished => BackendStep::Finished,
-            other => return Err(BackendFault { code: other as i32 }),
-        };
-        let out = &self.output;
-        let complete = out.new_position.len() == DOF
-            && out.new_velocity.len() == DOF
-            && out.new_acceleration.len() == DOF;
-        if !complete {
+        let Some(ruckig) = self.ruckig.as_mut() else {
             return Err(BackendFault { code: 0 });
-        }
-        for i in 0..DOF {
-            next.position_rad[i] = out.new_position[i];
-            next.velocity_rad_s[i] = out.new_velocity[i];
-            next.acceleration_rad_s2[i] = out.new_acceleration[i];
-        }
+        };
+        self.current.position = current.position_rad;
+        self.current.velocity = current.velocity_rad_s;
+        self.current.acceleration = current.acceleration_rad_s2;
+        let step = match ruckig.step(&self.current, target_velocity_rad_s, &mut self.next) {
+            RUCKIG_WORKING => BackendStep::Working,
+            RUCKIG_FINISHED => BackendStep::Finished,
+            code => return Err(BackendFault { code }),
+        };
+        next.position_rad = self.next.position;
+        next.velocity_rad_s = self.next.velocity;
+        next.acceleration_rad_s2 = self.next.acceleration;
         if next.first_non_finite().is_some() {
             return Err(BackendFault { code: 0 });
         }
@@ -119,19 +118,150 @@ impl RuckigBackend {
     /// Time (s) until the target velocity of the last step is reached, as Ruckig predicted at
     /// its last recalculation; 0 once reached.
     pub(crate) fn time_to_target_s(&self) -> f64 {
-        (self.output.trajectory().get_duration() - self.output.time).max(0.0)
+        self.ruckig
+            .as_ref()
+            .map_or(0.0, ffi::Ruckig7::time_to_target_s)
     }
 
     /// Forgets the current trajectory (the next step recalculates).
     pub(crate) fn reset(&mut self) {
-        self.ruckig.reset();
+        if let Some(ruckig) = self.ruckig.as_mut() {
+            ruckig.reset();
+        }
     }
 }
 
-/// Copies `src` into `dst` element-wise without reallocating (lengths are equal by
-/// construction; a shorter `dst` would just be partly filled, never a panic).
-fn copy(dst: &mut [f64], src: &[f64; DOF]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        *d = *s;
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use ruckig::{
+        ControlInterface, InputParameter, OutputParameter, Result as RuckigResult, Ruckig,
+        Synchronization,
+    };
+
+    /// The `ruckig` crate's own wrapper of the same core (`Ruckig<0>`, dynamic vectors), set
+    /// up as our bridge is: the oracle that the bridge keeps upstream Ruckig's results.
+    struct Upstream {
+        ruckig: Ruckig,
+        input: InputParameter,
+        output: OutputParameter,
+    }
+
+    impl Upstream {
+        fn new(limits: &JointLimits, period_s: f64) -> Self {
+            let mut input = InputParameter::new(DOF);
+            input.control_interface = ControlInterface::Velocity;
+            input.synchronization = Synchronization::None;
+            input.max_velocity = limits.max_velocity_rad_s.to_vec();
+            input.max_acceleration = limits.max_acceleration_rad_s2.to_vec();
+            input.max_jerk = limits.max_jerk_rad_s3.to_vec();
+            Self {
+                ruckig: Ruckig::new_direct(DOF, period_s),
+                input,
+                output: OutputParameter::new_direct(DOF),
+            }
+        }
+
+        fn step(&mut self, current: &JointSample, target: &[f64; DOF]) -> (i32, JointSample) {
+            self.input.current_position = current.position_rad.to_vec();
+            self.input.current_velocity = current.velocity_rad_s.to_vec();
+            self.input.current_acceleration = current.acceleration_rad_s2.to_vec();
+            self.input.target_velocity = target.to_vec();
+            let code = match self.ruckig.update(&mut self.input, &mut self.output) {
+                RuckigResult::Working => 0,
+                RuckigResult::Finished => 1,
+                other => other as i32,
+            };
+            let mut next = JointSample::default();
+            for i in 0..DOF {
+                next.position_rad[i] = self.output.new_position[i];
+                next.velocity_rad_s[i] = self.output.new_velocity[i];
+                next.acceleration_rad_s2[i] = self.output.new_acceleration[i];
+            }
+            (code, next)
+        }
+
+        fn time_to_target_s(&self) -> f64 {
+            (self.output.trajectory().get_duration() - self.output.time).max(0.0)
+        }
+    }
+
+    fn limits() -> JointLimits {
+        JointLimits {
+            max_velocity_rad_s: [1.9, 1.9, 2.2, 2.2, 3.5, 3.2, 3.2],
+            max_acceleration_rad_s2: [6.0, 6.0, 7.0, 7.0, 10.0, 10.0, 10.0],
+            max_jerk_rad_s3: [60.0, 60.0, 70.0, 70.0, 100.0, 100.0, 100.0],
+            position_min_rad: [-3.0; DOF],
+            position_max_rad: [3.0; DOF],
+        }
+    }
+
+    /// Over seeded random target sequences (held for a random number of cycles, sometimes
+    /// changed every cycle, sometimes from a state the stage altered, sometimes after a
+    /// reset), the bridge and the upstream wrapper give the same result codes, states and
+    /// predicted times, bit for bit.
+    #[test]
+    fn bridge_matches_the_upstream_wrapper_bit_for_bit() {
+        let l = limits();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for run in 0..20 {
+            let mut ours = RuckigBackend::new(&l, 1e-3);
+            let mut theirs = Upstream::new(&l, 1e-3);
+            let mut state = JointSample::at_rest([0.1 * run as f64; DOF]);
+            let mut target = [0.0; DOF];
+            let mut hold = 0;
+            for k in 0..3000 {
+                if hold == 0 {
+                    for (i, t) in target.iter_mut().enumerate() {
+                        *t = rng.gen_range(-1.0..1.0) * l.max_velocity_rad_s[i];
+                    }
+                    hold = if rng.gen_bool(0.3) {
+                        1
+                    } else {
+                        rng.gen_range(1..400)
+                    };
+                }
+                hold -= 1;
+                if rng.gen_bool(0.002) {
+                    ours.reset();
+                    theirs.ruckig.reset();
+                }
+                if rng.gen_bool(0.01) {
+                    // The stage fed back a state of its own (e.g. after its guard).
+                    state.acceleration_rad_s2 = [0.0; DOF];
+                }
+                let mut next = JointSample::default();
+                let got = match ours.step(&state, &target, &mut next) {
+                    Ok(BackendStep::Working) => 0,
+                    Ok(BackendStep::Finished) => 1,
+                    Err(f) => f.code,
+                };
+                let (code, expected) = theirs.step(&state, &target);
+                assert_eq!(got, code, "run {run} cycle {k}: result code");
+                for i in 0..DOF {
+                    assert_eq!(
+                        (
+                            next.position_rad[i].to_bits(),
+                            next.velocity_rad_s[i].to_bits(),
+                            next.acceleration_rad_s2[i].to_bits()
+                        ),
+                        (
+                            expected.position_rad[i].to_bits(),
+                            expected.velocity_rad_s[i].to_bits(),
+                            expected.acceleration_rad_s2[i].to_bits()
+                        ),
+                        "run {run} cycle {k} joint {i}"
+                    );
+                }
+                assert_eq!(
+                    ours.time_to_target_s().to_bits(),
+                    theirs.time_to_target_s().to_bits(),
+                    "run {run} cycle {k}: time to target"
+                );
+                state = next;
+            }
+        }
     }
 }

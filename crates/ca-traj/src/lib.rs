@@ -3,7 +3,8 @@
 //! cycle, never breaking a velocity, acceleration, jerk or position limit.
 //!
 //! Execution runs on the upstream Ruckig library (velocity interface, each joint
-//! time-optimal) through the `ruckig` crate, kept behind one private type in `backend.rs`.
+//! time-optimal), compiled by the `ruckig` crate and called through our bridge, kept behind
+//! one private type in `backend.rs`.
 //! Position limits — which the community Ruckig ignores — are enforced here: the target is
 //! shaped with the closed-form stopping distance of a jerk-limited stop, and a guard checks
 //! every proposed state against the exact excursion of the time-optimal stop from it (see
@@ -14,11 +15,13 @@
 //! stop is three constant-jerk phases (documented on the private `BrakeProfile`), used for
 //! the guard, for [`stop_time_bound_s`] and for the safe stop when Ruckig fails.
 //!
-//! Allocation: the stage itself allocates only in `new`. The bindings' `update` allocates
-//! per call (3 Rust `Vec`s for the outputs, 11 C++ `std::vector`s for the inputs); the
-//! integration test `tests/alloc.rs` counts them and `benches/trajectory.rs` prices them.
-//! The stage is not `Send` (the bindings' C++ objects are not): build it on the thread that
-//! runs the control loop.
+//! Allocation: none after `new`, on the Rust or the C++ side: Ruckig runs through our own
+//! bridge to the upstream core with the seven degrees of freedom fixed at compile time
+//! (`ruckig::Ruckig<7>`, all `std::array`; see `backend.rs`). The integration test
+//! `tests/alloc.rs` counts both sides, `tests/bridge.rs` checks the bridge against the
+//! `ruckig` crate's own wrapper bit for bit, and `benches/trajectory.rs` prices an update.
+//! The stage is not `Send` (the C++ object is not): build it on the thread that runs the
+//! control loop.
 //!
 //! ```compile_fail
 //! fn needs_send<T: Send>() {}
@@ -59,8 +62,13 @@
 //! ```
 #![warn(missing_docs)]
 
+// The upstream core's compiled sources are in the `ruckig` crate's static library: naming
+// the crate here links it, after our bridge, which calls into it.
+extern crate ruckig as _;
+
 mod backend;
 mod brake;
+mod bridge;
 mod error;
 mod limits;
 mod stage;

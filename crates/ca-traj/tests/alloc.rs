@@ -122,10 +122,9 @@ fn allocations_per_update() {
     eprintln!("  new target every cycle:    {changing:?}");
     eprintln!("  holding a stop:            {hold:?}");
 
-    // Our own code allocates nothing per cycle.
+    // Nothing allocates per cycle, on either side of the bridge to Ruckig<7>, whether Ruckig
+    // recalculates or not.
     assert_eq!(hold, (0.0, 0.0));
-    // The bindings: 3 output Vecs rebuilt on the Rust side, 11 input std::vectors copied on
-    // the C++ side, per call. A change in the bindings shows up here.
-    assert_eq!(cruise, (3.0, 11.0));
-    assert_eq!(changing, (3.0, 11.0));
+    assert_eq!(cruise, (0.0, 0.0));
+    assert_eq!(changing, (0.0, 0.0));
 }
