@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Runs the touch and sweep scenarios at three obstacle speeds, with and without the
 velocity rotation (paper §IV), and prints a Markdown table of collisions, ground-truth
-minimum distance and maximum tool displacement.
+minimum distance, maximum tool displacement and the largest control-point speed (from the
+measured joints; bounded by control.max_point_speed_m_s).
 
     python3 scripts/scenario_table.py [--daemon target/debug/ca-daemon]
 
@@ -38,8 +39,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--daemon", default="target/debug/ca-daemon")
     args = parser.parse_args()
-    print("| scenario | obstacle speed | rotation | collisions | ground-truth min distance | max tool displacement |")
-    print("|---|---|---|---|---|---|")
+    print("| scenario | obstacle speed | rotation | collisions | ground-truth min distance "
+          "| max tool displacement | max control-point speed |")
+    print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as workdir:
         for scenario, key, speeds, what in CASES:
             for speed in speeds:
@@ -48,7 +50,8 @@ def main():
                     gt = s["ground_truth_min_distance_m"]
                     gt = "—" if gt is None else f"{gt:+.3f} m"
                     print(f"| {scenario} | {what} {speed} m/s | {'on' if rotation else 'off'} "
-                          f"| {s['collisions']} | {gt} | {s['max_tool_displacement_m']:.3f} m |",
+                          f"| {s['collisions']} | {gt} | {s['max_tool_displacement_m']:.3f} m "
+                          f"| {s['max_control_point_speed_m_s']:.3f} m/s |",
                           flush=True)
 
 

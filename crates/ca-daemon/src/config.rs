@@ -163,6 +163,9 @@ pub struct ControlConfig {
     pub max_task_speed_m_s: f64,
     /// Saturation of the task's angular speed, rad/s.
     pub max_task_angular_speed_rad_s: f64,
+    /// Bound on the Cartesian speed of every control point, whatever produced the motion
+    /// (controller.rs step 3d, speed_bound.rs), m/s.
+    pub max_point_speed_m_s: f64,
     /// Largest damping λ of the damped least-squares inverse, dimensionless.
     pub damping_lambda_max: f64,
     /// Smallest singular value below which damping starts, dimensionless.
@@ -188,6 +191,7 @@ impl Default for ControlConfig {
             orientation_gain_per_s: 2.0,
             max_task_speed_m_s: 0.3,
             max_task_angular_speed_rad_s: 0.8,
+            max_point_speed_m_s: 1.0,
             damping_lambda_max: 0.08,
             damping_epsilon: 0.05,
             posture_gain_per_s: 1.0,
@@ -385,6 +389,7 @@ fn validate(c: &Config) -> Result<()> {
         ),
         ("faults.stale_frame_ms", c.faults.stale_frame_ms),
         ("control.max_task_speed_m_s", c.control.max_task_speed_m_s),
+        ("control.max_point_speed_m_s", c.control.max_point_speed_m_s),
     ];
     for (key, value) in positive {
         if !(value.is_finite() && value > 0.0) {

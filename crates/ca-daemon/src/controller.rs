@@ -19,7 +19,16 @@
 //!    into a joint-space return to the start configuration (whose FK is the held pose), so a
 //!    long evasion cannot leave the arm stalled against a joint limit by the pose task.
 //!
-//! 4.–5. Position-limit shaping and jerk-limited execution in `ca_traj::TrajectoryStage`.
+//!    The return is bounded by `control.max_task_speed_m_s` at every control point (its
+//!    joint velocity scaled by one factor), so it is no faster than the task anywhere on the
+//!    arm however far the evasion went.
+//!
+//! 3d. The Cartesian speed bound `control.max_point_speed_m_s` of every control point, on
+//!    the sum of everything above and ahead of the trajectory stage's own smoothing
+//!    (`speed_bound.rs`): where it bites, the whole joint velocity is scaled.
+//!
+//! 4.–5. Position-limit shaping and jerk-limited execution in `ca_traj::TrajectoryStage`
+//!    (where a joint's velocity or position bound bites, the whole target is scaled).
 //!
 //! `update` does no allocation, no I/O, takes no lock and never panics.
 
@@ -33,6 +42,7 @@ use nalgebra::{Isometry3, Point3, SVector, Vector3, Vector6};
 
 use crate::config::Config;
 use crate::perception::MAX_POINTS;
+use crate::speed_bound::{PointSpeedMeter, SpeedBound};
 
 /// Time every control point must have been clear before the joint-space return starts, s.
 const HOME_DELAY_S: f64 = 0.5;
@@ -64,6 +74,9 @@ pub struct ControlOutput {
     pub tool_in_world: Point3<f64>,
     /// Distance of the tool point from its held position, metres.
     pub tool_displacement_m: f64,
+    /// Largest control-point speed between the previous and this measured joint state
+    /// (forward kinematics, finite difference over the period), m/s.
+    pub control_point_speed_m_s: f64,
 }
 
 /// Controller gains and state; build with [`Controller::new`].
@@ -88,6 +101,8 @@ pub struct Controller {
     max_task_speed_m_s: f64,
     max_task_angular_speed_rad_s: f64,
     posture_gain_per_s: f64,
+    speed: SpeedBound,
+    meter: PointSpeedMeter,
 }
 
 impl Controller {
@@ -132,6 +147,8 @@ impl Controller {
             max_task_speed_m_s: c.max_task_speed_m_s,
             max_task_angular_speed_rad_s: c.max_task_angular_speed_rad_s,
             posture_gain_per_s: c.posture_gain_per_s,
+            speed: SpeedBound::new(c.max_point_speed_m_s),
+            meter: PointSpeedMeter::default(),
         })
     }
 
@@ -142,6 +159,11 @@ impl Controller {
         out.tool_in_world = Point3::from(tool.translation.vector);
         out.tool_displacement_m =
             (self.held_tool.translation.vector - tool.translation.vector).norm();
+        let n = self.points.len().min(MAX_POINTS);
+        self.points
+            .positions_in_world(&self.poses, &mut self.centers[..n]);
+        out.control_point_speed_m_s = self.meter.measure(&self.centers[..n], self.period_s);
+        self.speed.update(&self.chain, &self.poses, &self.points);
 
         let q_dot = if input.hold {
             [0.0; 7]
@@ -153,7 +175,8 @@ impl Controller {
             );
             let q_dot =
                 self.blend_home(q_dot, &input.q_measured_rad, &input.repulsive_in_world_m_s);
-            self.body_constraints(q_dot, &input.repulsive_in_world_m_s)
+            let q_dot = self.body_constraints(q_dot, &input.repulsive_in_world_m_s);
+            self.bound_speed(q_dot)
         };
         out.desired_velocity_rad_s = q_dot;
         if input.hold {
@@ -222,12 +245,34 @@ impl Controller {
         if w <= 0.0 {
             return q_dot;
         }
+        let mut home = [0.0; 7];
+        for j in 0..7 {
+            home[j] = self.position_gain_per_s * (self.q_home_rad[j] - q[j]);
+        }
+        self.speed.scale_to(&mut home, self.max_task_speed_m_s);
         let mut out = [0.0; 7];
         for j in 0..7 {
-            let home = self.position_gain_per_s * (self.q_home_rad[j] - q[j]);
-            out[j] = (1.0 - w) * q_dot[j] + w * home;
+            out[j] = (1.0 - w) * q_dot[j] + w * home[j];
         }
         out
+    }
+
+    /// Step 3d: every control point within `control.max_point_speed_m_s`, the whole joint
+    /// velocity scaled where it bites, then lowered further while the trajectory stage's
+    /// own state would carry a point past the bound (see `speed_bound.rs`).
+    fn bound_speed(&self, mut q_dot: [f64; 7]) -> [f64; 7] {
+        let bound = self.speed.max_point_speed_m_s();
+        self.speed.scale_to(&mut q_dot, bound);
+        let s = self.traj.state();
+        let margin = self.speed.stage_margin(
+            &s.velocity_rad_s,
+            &s.acceleration_rad_s2,
+            &self.traj.limits().max_jerk_rad_s3,
+        );
+        for v in q_dot.iter_mut() {
+            *v *= margin;
+        }
+        q_dot
     }
 
     /// Step 3b: least-norm corrections for body repulsion and table clearance.
@@ -238,8 +283,6 @@ impl Controller {
     ) -> [f64; 7] {
         let mut q_dot = SVector::<f64, 7>::from(q_dot);
         let n = self.points.len().min(MAX_POINTS);
-        self.points
-            .positions_in_world(&self.poses, &mut self.centers[..n]);
         for (i, r) in repulsive.iter().enumerate().take(n) {
             let v = if i > 0 {
                 r * self.body_repulsion_scale

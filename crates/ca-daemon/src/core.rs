@@ -28,6 +28,8 @@ pub struct CoreStats {
     pub max_tool_displacement_m: f64,
     /// Tool-point distance from its held pose in the last cycle, metres.
     pub last_tool_displacement_m: f64,
+    /// Largest control-point speed from the measured joint states, m/s.
+    pub max_control_point_speed_m_s: f64,
 }
 
 /// The control core.
@@ -218,6 +220,10 @@ impl ControlCore {
             .stats
             .max_tool_displacement_m
             .max(self.out.tool_displacement_m);
+        self.stats.max_control_point_speed_m_s = self
+            .stats
+            .max_control_point_speed_m_s
+            .max(self.out.control_point_speed_m_s);
         if self.stats.cycles % self.record_every == 0 {
             self.record_cycle(now_ns);
         }

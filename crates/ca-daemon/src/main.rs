@@ -24,6 +24,7 @@ mod replay;
 mod report;
 mod sensor;
 mod session;
+mod speed_bound;
 mod summary;
 mod support;
 

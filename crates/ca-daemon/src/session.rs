@@ -264,6 +264,7 @@ pub fn summarise(
         faults: outcome.faults,
         records_dropped,
         max_tool_displacement_m: stats.max_tool_displacement_m,
+        max_control_point_speed_m_s: stats.max_control_point_speed_m_s,
         final_tool_position_error_m: stats.last_tool_displacement_m,
         speed_factor: if wall_s > 0.0 {
             duration_s / wall_s

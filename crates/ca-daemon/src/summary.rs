@@ -107,6 +107,9 @@ pub struct Summary {
     pub max_tool_displacement_m: f64,
     /// Tool-point distance from its held pose at the end, metres.
     pub final_tool_position_error_m: f64,
+    /// Largest speed of any control point, from the measured joint states by forward
+    /// kinematics (differences over the control period), m/s.
+    pub max_control_point_speed_m_s: f64,
     /// Simulated seconds per wall second.
     pub speed_factor: f64,
     /// Where the session was recorded, if it was.
@@ -134,7 +137,7 @@ impl Summary {
         let mut s = String::new();
         let opt = |v: Option<f64>| v.map_or("none".to_string(), |d| format!("{d:.3} m"));
         let pct = |p: &Percentiles| format!("{:.0} / {:.0} / {:.0} µs", p.p50, p.p99, p.max);
-        let rows: [(&str, String); 14] = [
+        let rows: [(&str, String); 15] = [
             ("duration", format!("{:.2} s", self.duration_s)),
             ("speed", format!("{:.1}× real time", self.speed_factor)),
             ("frames", self.frames.to_string()),
@@ -170,6 +173,10 @@ impl Summary {
             (
                 "final tool error",
                 format!("{:.4} m", self.final_tool_position_error_m),
+            ),
+            (
+                "max control-point speed",
+                format!("{:.3} m/s", self.max_control_point_speed_m_s),
             ),
         ];
         let _ = writeln!(

@@ -10,15 +10,19 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Runs a scenario in lockstep without recording and returns its summary.
+/// Runs a scenario in lockstep, recorded, and returns its summary after checking the
+/// Cartesian speed bound (issue 21) on the recorded commands.
 fn scenario(name: &str, extra: &[&str]) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let summary = dir.path().join("summary.json");
+    let recording = dir.path().join("session.mcap");
     let config = format!("config/scenarios/{name}.toml");
     let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
         .current_dir(workspace())
-        .args([config.as_str(), "--no-record", "-q", "--summary-json"])
+        .args([config.as_str(), "-q", "--summary-json"])
         .arg(&summary)
+        .arg("--record")
+        .arg(&recording)
         .args(extra)
         .output()
         .unwrap();
@@ -27,7 +31,70 @@ fn scenario(name: &str, extra: &[&str]) -> serde_json::Value {
         "{name}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap()
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    check_speed_bound(name, &recording, &s, DEFAULT_MAX_POINT_SPEED_M_S);
+    s
+}
+
+/// `control.max_point_speed_m_s` by default (no shipped scenario changes it).
+const DEFAULT_MAX_POINT_SPEED_M_S: f64 = 1.0;
+
+/// Largest control-point speed of the recorded joint commands, by the `k` crate's own
+/// forward kinematics of models/lwr4.urdf (not ca-kin's), differenced over the stamps.
+fn commanded_point_speed_m_s(recording: &Path) -> f64 {
+    use ca_record::{InputMessage, JointTopic, SessionReader, TopicSelection};
+    let robot = k::Chain::<f64>::from_urdf_file(workspace().join("models/lwr4.urdf")).unwrap();
+    let arm = k::SerialChain::from_end(robot.find_link("lwr_tool").unwrap());
+    assert_eq!(arm.dof(), 7);
+    let points = ca_kin::default_control_points();
+    let mut previous: Option<(u64, Vec<k::nalgebra::Point3<f64>>)> = None;
+    let mut max_speed: f64 = 0.0;
+    for m in SessionReader::open(recording, &TopicSelection::default()).unwrap() {
+        let InputMessage::JointState(j) = m.unwrap() else {
+            continue;
+        };
+        if j.role != JointTopic::Command {
+            continue;
+        }
+        arm.set_joint_positions(&j.position_rad).unwrap();
+        arm.update_transforms();
+        let centers: Vec<_> = points
+            .iter()
+            .map(|p| {
+                let t = robot.find_link(&p.link).unwrap().world_transform().unwrap();
+                let [x, y, z] = p.offset_in_link_m;
+                t * k::nalgebra::Point3::new(x, y, z)
+            })
+            .collect();
+        if let Some((t0, c0)) = &previous {
+            let dt = (j.stamp_ns - t0) as f64 * 1e-9;
+            for (a, b) in centers.iter().zip(c0) {
+                max_speed = max_speed.max((a - b).norm() / dt);
+            }
+        }
+        previous = Some((j.stamp_ns, centers));
+    }
+    max_speed
+}
+
+/// Issue 21: every control point within the bound + 2 %, recomputed from the commands with
+/// an independent FK; the summary's value (from the measured joints) agrees with it.
+fn check_speed_bound(name: &str, recording: &Path, s: &serde_json::Value, bound: f64) {
+    let commanded = commanded_point_speed_m_s(recording);
+    let measured = f(s, "max_control_point_speed_m_s");
+    assert!(
+        commanded <= bound * 1.02,
+        "{name}: a control point commanded at {commanded:.4} m/s, bound {bound} m/s"
+    );
+    assert!(
+        measured <= bound * 1.02,
+        "{name}: a control point measured at {measured:.4} m/s, bound {bound} m/s"
+    );
+    assert!(
+        (measured - commanded).abs() <= 0.01 * commanded.max(0.01),
+        "{name}: measured {measured} m/s vs commanded {commanded} m/s"
+    );
 }
 
 fn f(v: &serde_json::Value, key: &str) -> f64 {

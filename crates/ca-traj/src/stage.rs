@@ -19,7 +19,7 @@ const REST_ACCELERATION_RAD_S2: f64 = 1e-6;
 pub enum Status {
     /// Moving toward the target velocity (or limited by a position limit).
     Working,
-    /// Every joint is at its (clamped, shaped) target velocity with zero acceleration.
+    /// Every joint is at its (scaled) target velocity with zero acceleration.
     Reached,
     /// A requested stop is in progress.
     Stopping,
@@ -53,10 +53,12 @@ pub enum SafeStopCause {
 /// Jerk-limited joint-velocity execution with position-limit shaping (SPEC §5 steps 4–5).
 ///
 /// Per cycle, in order:
-/// 1. Target: clamp each joint to ±max velocity; NaN/inf or a requested stop → zero.
-/// 2. Position-limit shaping (smooth layer): bound the target toward each limit by
-///    [`max_speed_for_stop_distance`] of the remaining distance (minus
-///    [`POSITION_MARGIN_RAD`]), so a cruising joint is slowed before it gets near.
+/// 1. Target: NaN/inf or a requested stop → zero.
+/// 2. Velocity and position-limit shaping (smooth layer): each joint's bound is its max
+///    velocity and, toward each limit, [`max_speed_for_stop_distance`] of the remaining
+///    distance (minus [`POSITION_MARGIN_RAD`]), so a cruising joint is slowed before it gets
+///    near. Where a bound bites, the whole target vector is scaled by one factor (not each
+///    joint clamped), so the commanded direction is kept.
 /// 3. Ruckig, velocity interface, each joint time-optimal on its own. `max_velocity` stays
 ///    at the configured bound; speed is only ever lowered through the target velocity.
 /// 4. Position-limit guard (the guarantee): for each joint, the exact excursion of the
@@ -175,30 +177,44 @@ impl TrajectoryStage {
         }
     }
 
-    /// Step 1–2: clamp to ±max velocity and bound toward each position limit. Returns
-    /// whether the position shaping lowered any joint's target.
+    /// Steps 1–2: the target's largest multiple (≤ 1) within every joint's ±max velocity and
+    /// position-limit bound. Returns whether a position-limit bound was what lowered it.
+    ///
+    /// The whole vector is scaled by one factor rather than each joint clamped on its own:
+    /// clamping joints separately changes the direction of the joint velocity, and with it
+    /// the Cartesian direction of every point of the arm (an evasion saturating one joint
+    /// could gain a component toward the obstacle). With one factor the arm moves along the
+    /// commanded direction, only slower. The price: a joint at its position limit that the
+    /// target pushes further out stops the whole arm until the target turns (SPEC §5 step 4
+    /// is still met: every joint can stop before its limit).
     fn shape(&self, target: &mut [f64; DOF]) -> bool {
         let l = &self.limits;
-        let mut limited = false;
-        for (i, target_i) in target.iter_mut().enumerate() {
+        let mut scale: f64 = 1.0;
+        let mut by_position = false;
+        for (i, &t) in target.iter().enumerate() {
             let (acc, jerk) = (l.max_acceleration_rad_s2[i], l.max_jerk_rad_s3[i]);
             let p = self.state.position_rad[i];
-            let clamped = target_i.clamp(-l.max_velocity_rad_s[i], l.max_velocity_rad_s[i]);
-            let up = max_speed_for_stop_distance(
-                l.position_max_rad[i] - POSITION_MARGIN_RAD - p,
-                acc,
-                jerk,
-            );
-            let down = max_speed_for_stop_distance(
-                p - l.position_min_rad[i] - POSITION_MARGIN_RAD,
-                acc,
-                jerk,
-            );
-            let shaped = clamped.min(up).max(-down);
-            limited |= shaped != clamped;
-            *target_i = shaped;
+            let room = if t > 0.0 {
+                l.position_max_rad[i] - POSITION_MARGIN_RAD - p
+            } else {
+                p - l.position_min_rad[i] - POSITION_MARGIN_RAD
+            };
+            let position_bound = max_speed_for_stop_distance(room, acc, jerk);
+            let bound = position_bound.min(l.max_velocity_rad_s[i]);
+            if t.abs() > bound {
+                let s = bound / t.abs();
+                if s < scale {
+                    scale = s;
+                    by_position = position_bound < l.max_velocity_rad_s[i];
+                }
+            }
         }
-        limited
+        if scale < 1.0 {
+            for t in target.iter_mut() {
+                *t *= scale;
+            }
+        }
+        by_position
     }
 
     /// Step 4: replaces a joint's proposed next state by its time-optimal stop when stopping
@@ -412,6 +428,50 @@ mod tests {
         assert!(v_before > 0.0 && a_before.is_finite());
         // Resumes with the backend.
         assert_eq!(stage.update(&target, &mut out), Status::Working);
+    }
+
+    /// Issue 20: a target beyond the velocity limits is followed along its direction (one
+    /// factor for every joint), not clamped joint by joint.
+    #[test]
+    fn a_target_beyond_the_velocity_limits_is_scaled_along_its_direction() {
+        let l = limits();
+        let mut stage = TrajectoryStage::new(l, 1_000_000, &JointSample::default()).unwrap();
+        let target = [3.0, -1.0, 0.5, 2.0, 0.0, -0.3, 1.0];
+        let mut out = JointSample::default();
+        for _ in 0..800 {
+            stage.update(&target, &mut out);
+        }
+        // The largest joint (3.0) is at its limit 1.5: every joint at half its target.
+        for i in 0..DOF {
+            let expected = target[i] * 1.5 / 3.0;
+            assert!(
+                (out.velocity_rad_s[i] - expected).abs() < 1e-9,
+                "joint {i}: {} rad/s, expected {expected}",
+                out.velocity_rad_s[i]
+            );
+        }
+        assert!(!stage.is_limited());
+    }
+
+    /// Issue 20: the position-limit shaping scales the whole target as well, and says so.
+    #[test]
+    fn the_position_shaping_scales_the_whole_target() {
+        let l = limits();
+        let mut start = JointSample::default();
+        start.position_rad[0] = 2.99; // 0.01 rad below position_max_rad
+        let stage = TrajectoryStage::new(l, 1_000_000, &start).unwrap();
+        let target = [1.0, 0.5, -0.5, 0.0, 0.2, 0.0, -1.0];
+        let mut shaped = target;
+        assert!(stage.shape(&mut shaped));
+        let bound = max_speed_for_stop_distance(0.01 - POSITION_MARGIN_RAD, 4.0, 40.0);
+        assert!(bound < 1.0);
+        for i in 0..DOF {
+            assert!((shaped[i] - target[i] * bound).abs() < 1e-12, "joint {i}");
+        }
+        // Away from the limit nothing bites.
+        let mut back = target.map(|v| -v);
+        assert!(!stage.shape(&mut back));
+        assert_eq!(back, target.map(|v| -v));
     }
 
     #[test]
