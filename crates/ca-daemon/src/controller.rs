@@ -48,6 +48,13 @@ use crate::speed_bound::{PointSpeedMeter, SpeedBound};
 const HOME_DELAY_S: f64 = 0.5;
 /// Length of the blend from the Cartesian task to the joint-space return, s.
 const HOME_BLEND_S: f64 = 0.5;
+/// The target's control points are held to this share of `control.max_point_speed_m_s`:
+/// room for the trajectory stage's transitions, whose joints reach a new target together
+/// but not along a straight line (up to 3 % above the target in the shipped scenarios).
+const TARGET_SHARE_OF_BOUND: f64 = 0.98;
+/// The target is lowered by (bound / reachable speed)^this while the stage's reachable
+/// speed is above the bound (`SpeedBound::stage_margin`); 4 brakes 4 % for a 1 % excess.
+const STAGE_MARGIN_EXPONENT: i32 = 4;
 
 /// Inputs of one control cycle.
 #[derive(Debug, Clone, Copy)]
@@ -257,20 +264,21 @@ impl Controller {
         out
     }
 
-    /// Step 3d: every control point within `control.max_point_speed_m_s`, the whole joint
-    /// velocity scaled where it bites, then lowered further while the trajectory stage's
-    /// own state would carry a point past the bound (see `speed_bound.rs`).
+    /// Step 3d: every control point within `control.max_point_speed_m_s` (see
+    /// `speed_bound.rs`): the whole joint velocity scaled to the target bound, then lowered
+    /// further while the trajectory stage's own state would carry a point past the bound.
     fn bound_speed(&self, mut q_dot: [f64; 7]) -> [f64; 7] {
         let bound = self.speed.max_point_speed_m_s();
-        self.speed.scale_to(&mut q_dot, bound);
+        self.speed.scale_to(&mut q_dot, bound * TARGET_SHARE_OF_BOUND);
         let s = self.traj.state();
         let margin = self.speed.stage_margin(
             &s.velocity_rad_s,
             &s.acceleration_rad_s2,
             &self.traj.limits().max_jerk_rad_s3,
         );
+        let factor = margin.powi(STAGE_MARGIN_EXPONENT);
         for v in q_dot.iter_mut() {
-            *v *= margin;
+            *v *= factor;
         }
         q_dot
     }

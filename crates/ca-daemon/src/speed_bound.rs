@@ -8,18 +8,27 @@
 //! Where it is applied, and why there:
 //! 1. On the desired joint velocity, after every term is summed ([`SpeedBound::scale_to`]):
 //!    the speed of point i is ‖J_i q̇‖ with J_i its 3×7 position Jacobian at the measured
-//!    joints, so the largest factor that keeps every point within the bound is
-//!    min(1, b / maxᵢ ‖J_i q̇‖): linear in q̇, exact for this cycle's configuration.
-//! 2. On the trajectory stage's own motion ([`SpeedBound::stage_margin`]): the stage is
-//!    jerk-limited and its joints are time-optimal each on their own, so its output can lag
-//!    a falling target or pass through joint velocities off the line between the old and the
-//!    new target. Its output velocity cannot be changed in one cycle without breaking the
-//!    jerk limit, so the bound is kept ahead of time instead: from the stage's state (v, a),
-//!    each joint easing its acceleration to zero at full jerk ends at
-//!    v̂ = v + a·|a| / (2·J), the least it can still reach; when the control points'
-//!    speeds at v̂ would pass the bound, the target is lowered by that ratio, so the stage
-//!    brakes early. The stage keeps its joint limits underneath and stays jerk-limited
-//!    (only its target changes); the output is not clipped.
+//!    joints, so the largest factor that keeps every point within a limit ℓ is
+//!    min(1, ℓ / maxᵢ ‖J_i q̇‖): linear in q̇, exact for this cycle's configuration. The
+//!    target is held to 98 % of the bound (controller.rs), room for step 3.
+//! 2. Inside the trajectory stage, Ruckig synchronises the joints (ca-traj `backend.rs`):
+//!    a change of target then moves the joint velocity close to the line between the old
+//!    and the new one, and the set of joint velocities that keep every point within the
+//!    bound is convex, so that line stays inside. Unsynchronised, a fast joint arrived long
+//!    before a slow one and the arm passed 23 % over the bound in the sweep scenario.
+//! 3. On the stage's own motion, ahead of time ([`SpeedBound::stage_margin`]): its output
+//!    cannot be changed in one cycle without breaking the jerk limit, and not clipped
+//!    either (position and velocity must stay consistent), so it is watched instead. From
+//!    the stage's state (v, a), each joint easing its acceleration to zero at full jerk
+//!    ends at v̂ = v + a·|a| / (2·J), the least it can still reach; while the control
+//!    points' speeds at v̂ pass the bound b, the target is lowered by (b / ŝ)⁴, so the
+//!    stage brakes early. The stage keeps its joint limits underneath and stays
+//!    jerk-limited: only its target changes.
+//!
+//! Together these keep every shipped scenario within the bound + 1 %
+//! (`tests/scenarios.rs` checks + 2 % from the recorded commands with the `k` crate's FK).
+//! It is not a proof: the Jacobians change during a transition, and Ruckig's time
+//! synchronisation is not a straight line when the target turns mid-transition.
 //!
 //! The summary's `max_control_point_speed_m_s` is measured independently of both, from the
 //! measured joint positions: finite differences of the control points' positions by

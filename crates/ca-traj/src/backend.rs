@@ -36,9 +36,17 @@ pub(crate) struct BackendFault {
     pub(crate) code: i32,
 }
 
-/// Ruckig in the velocity control interface, each joint time-optimal on its own
-/// (`Synchronization::None`: a joint never waits for another, so per-joint reasoning about
-/// stopping and limits holds).
+/// Ruckig in the velocity control interface, the joints synchronised
+/// (`Synchronization::Phase`: on a straight line in joint-velocity space where the input
+/// allows it, i.e. when the current velocity, acceleration and target are collinear, else
+/// Ruckig's fallback, time synchronisation: every joint reaches the target at the same
+/// time). With `None` each joint was time-optimal on its own, and during a change of target
+/// the fast joints arrived long before the slow ones: the joint velocity, and with it every
+/// point of the arm, passed through directions neither the old nor the new target had (up
+/// to 23 % above the Cartesian speed of both in the sweep scenario, and a component toward
+/// the obstacle is possible). Synchronisation only lengthens the faster joints' profiles to
+/// the slowest one's duration, so the stop time bound and the position-limit guard, which
+/// checks every proposed state joint by joint, are unchanged.
 pub(crate) struct RuckigBackend {
     ruckig: Ruckig,
     input: InputParameter,
@@ -60,7 +68,7 @@ impl RuckigBackend {
     pub(crate) fn new(limits: &JointLimits, period_s: f64) -> Self {
         let mut input = InputParameter::new(DOF);
         input.control_interface = ControlInterface::Velocity;
-        input.synchronization = Synchronization::None;
+        input.synchronization = Synchronization::Phase;
         // max_velocity is fixed at the configured bound for good: the stage lowers the
         // *target* velocity instead, so it is never below the current speed.
         copy(&mut input.max_velocity, &limits.max_velocity_rad_s);

@@ -2,8 +2,8 @@
 //! targets in, a smooth joint command (position, velocity, acceleration) out every control
 //! cycle, never breaking a velocity, acceleration, jerk or position limit.
 //!
-//! Execution runs on the upstream Ruckig library (velocity interface, each joint
-//! time-optimal) through the `ruckig` crate, kept behind one private type in `backend.rs`.
+//! Execution runs on the upstream Ruckig library (velocity interface, joints phase- or
+//! time-synchronised) through the `ruckig` crate, kept behind one private type in `backend.rs`.
 //! Position limits — which the community Ruckig ignores — are enforced here: the target is
 //! shaped with the closed-form stopping distance of a jerk-limited stop, and a guard checks
 //! every proposed state against the exact excursion of the time-optimal stop from it (see

@@ -59,8 +59,10 @@ pub enum SafeStopCause {
 ///    distance (minus [`POSITION_MARGIN_RAD`]), so a cruising joint is slowed before it gets
 ///    near. Where a bound bites, the whole target vector is scaled by one factor (not each
 ///    joint clamped), so the commanded direction is kept.
-/// 3. Ruckig, velocity interface, each joint time-optimal on its own. `max_velocity` stays
-///    at the configured bound; speed is only ever lowered through the target velocity.
+/// 3. Ruckig, velocity interface, the joints phase-synchronised (time-synchronised where
+///    the input is not collinear), so a change of target bends the direction as little as
+///    Ruckig allows. `max_velocity` stays at the configured bound; speed is only ever
+///    lowered through the target velocity.
 /// 4. Position-limit guard (the guarantee): for each joint, the exact excursion of the
 ///    time-optimal jerk-limited stop (closed form, `BrakeProfile`) from the proposed next
 ///    state must stay within the limits minus the margin (or not exceed braking from the
