@@ -201,7 +201,13 @@ impl TrajectoryStage {
             } else {
                 p - l.position_min_rad[i] - POSITION_MARGIN_RAD
             };
-            let position_bound = max_speed_for_stop_distance(room, acc, jerk);
+            // Within a further margin of the limit the bound is 0: it only approaches 0 as
+            // the room does, and scaled by it the other joints would creep on at µrad/s.
+            let position_bound = if room > POSITION_MARGIN_RAD {
+                max_speed_for_stop_distance(room, acc, jerk)
+            } else {
+                0.0
+            };
             let bound = position_bound.min(l.max_velocity_rad_s[i]);
             if t.abs() > bound {
                 let s = bound / t.abs();

@@ -112,8 +112,10 @@ proptest! {
         let back = toward.map(|x| -x);
         let cycles = (3.2 / 0.3 / DT_S) as usize + 2000;
         run_and_check(&limits, &start, &[(toward, cycles)])?;
-        // Independent check that the limits were actually met: full run, then at rest at the
-        // far limit (within 1 mrad), for each direction.
+        // Independent check that the limits were actually met: full run, then at rest with a
+        // joint at its far limit (within 1 mrad), for each direction. The stage scales the
+        // whole target where a bound bites (the direction is kept), so the first joint to
+        // reach its limit stops them all.
         let mut stage = TrajectoryStage::new(limits, PERIOD_NS, &start).unwrap();
         let mut out = JointSample::default();
         for scale in [toward, back] {
@@ -124,11 +126,13 @@ proptest! {
                 check_step(&limits, &prev, &out).map_err(|m| TestCaseError::fail(format!("cycle {k}: {m}")))?;
                 prev = out;
             }
+            let mut gap = f64::INFINITY;
             for i in 0..DOF {
                 let limit = if scale[i] > 0.0 { limits.position_max_rad[i] } else { limits.position_min_rad[i] };
-                prop_assert!((out.position_rad[i] - limit).abs() < 1e-3, "joint {i}: {} vs limit {limit}", out.position_rad[i]);
-                prop_assert!(out.velocity_rad_s[i].abs() < 1e-6);
+                gap = gap.min((out.position_rad[i] - limit).abs());
+                prop_assert!(out.velocity_rad_s[i].abs() < 1e-6, "joint {i} still moving: {:?} at {:?}", out, limits);
             }
+            prop_assert!(gap < 1e-3, "no joint at its limit: {:?}", out.position_rad);
             prop_assert!(stage.is_limited());
         }
     }
