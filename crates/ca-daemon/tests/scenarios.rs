@@ -13,6 +13,11 @@ fn workspace() -> PathBuf {
 /// Runs a scenario in lockstep, recorded, and returns its summary after checking the
 /// Cartesian speed bound (issue 21) on the recorded commands.
 fn scenario(name: &str, extra: &[&str]) -> serde_json::Value {
+    scenario_with_bound(name, extra, DEFAULT_MAX_POINT_SPEED_M_S)
+}
+
+/// [`scenario`] for a session whose `control.max_point_speed_m_s` is `bound`.
+fn scenario_with_bound(name: &str, extra: &[&str], bound: f64) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let summary = dir.path().join("summary.json");
     let recording = dir.path().join("session.mcap");
@@ -33,7 +38,7 @@ fn scenario(name: &str, extra: &[&str]) -> serde_json::Value {
     );
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
-    check_speed_bound(name, &recording, &s, DEFAULT_MAX_POINT_SPEED_M_S);
+    check_speed_bound(name, &recording, &s, bound);
     s
 }
 
@@ -140,4 +145,20 @@ fn empty_scene_does_not_move_the_arm() {
 fn walk_in_no_collision() {
     let s = scenario("walk-in", &[]);
     assert_eq!(s["collisions"], 0, "{s}");
+}
+
+/// Issue 21: at the ISO 10218 reduced speed (0.25 m/s) every control point stays within it
+/// while the arm still evades. (The pursuing hand, at 0.5 m/s, then catches the tool: the
+/// bound trades the paper's avoidance for a known speed, so collisions are not asserted.)
+#[test]
+fn touch_at_the_reduced_speed_bound_stays_within_it() {
+    let s = scenario_with_bound(
+        "touch",
+        &["--set", "control.max_point_speed_m_s=0.25"],
+        0.25,
+    );
+    assert!(
+        f(&s, "max_tool_displacement_m") > 0.05,
+        "the arm never evaded: {s}"
+    );
 }
