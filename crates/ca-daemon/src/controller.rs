@@ -50,11 +50,13 @@ const HOME_DELAY_S: f64 = 0.5;
 const HOME_BLEND_S: f64 = 0.5;
 /// The target's control points are held to this share of `control.max_point_speed_m_s`:
 /// room for the trajectory stage's transitions, whose joints reach a new target together
-/// but not along a straight line (up to 3 % above the target in the shipped scenarios).
-const TARGET_SHARE_OF_BOUND: f64 = 0.98;
+/// but not along a straight line when the target turns mid-transition (up to 3 % above the
+/// target in the scenario table's runs).
+const TARGET_SHARE_OF_BOUND: f64 = 0.97;
 /// The target is lowered by (bound / reachable speed)^this while the stage's reachable
-/// speed is above the bound (`SpeedBound::stage_margin`); 4 brakes 4 % for a 1 % excess.
-const STAGE_MARGIN_EXPONENT: i32 = 4;
+/// speed is above the bound (`SpeedBound::stage_margin`): 8 brakes 8 % for a 1 % excess
+/// (4 left the touch scenario 1.9 % above the bound, 8 leaves it 1.2 % above).
+const STAGE_MARGIN_EXPONENT: i32 = 8;
 
 /// Inputs of one control cycle.
 #[derive(Debug, Clone, Copy)]
@@ -269,7 +271,8 @@ impl Controller {
     /// further while the trajectory stage's own state would carry a point past the bound.
     fn bound_speed(&self, mut q_dot: [f64; 7]) -> [f64; 7] {
         let bound = self.speed.max_point_speed_m_s();
-        self.speed.scale_to(&mut q_dot, bound * TARGET_SHARE_OF_BOUND);
+        self.speed
+            .scale_to(&mut q_dot, bound * TARGET_SHARE_OF_BOUND);
         let s = self.traj.state();
         let margin = self.speed.stage_margin(
             &s.velocity_rad_s,

@@ -10,7 +10,7 @@
 //!    the speed of point i is ‖J_i q̇‖ with J_i its 3×7 position Jacobian at the measured
 //!    joints, so the largest factor that keeps every point within a limit ℓ is
 //!    min(1, ℓ / maxᵢ ‖J_i q̇‖): linear in q̇, exact for this cycle's configuration. The
-//!    target is held to 98 % of the bound (controller.rs), room for step 3.
+//!    target is held to 97 % of the bound (controller.rs), room for steps 2 and 3.
 //! 2. Inside the trajectory stage, Ruckig synchronises the joints (ca-traj `backend.rs`):
 //!    a change of target then moves the joint velocity close to the line between the old
 //!    and the new one, and the set of joint velocities that keep every point within the
@@ -21,12 +21,13 @@
 //!    either (position and velocity must stay consistent), so it is watched instead. From
 //!    the stage's state (v, a), each joint easing its acceleration to zero at full jerk
 //!    ends at v̂ = v + a·|a| / (2·J), the least it can still reach; while the control
-//!    points' speeds at v̂ pass the bound b, the target is lowered by (b / ŝ)⁴, so the
+//!    points' speeds at v̂ pass the bound b, the target is lowered by (b / ŝ)⁸, so the
 //!    stage brakes early. The stage keeps its joint limits underneath and stays
 //!    jerk-limited: only its target changes.
 //!
-//! Together these keep every shipped scenario within the bound + 1 %
-//! (`tests/scenarios.rs` checks + 2 % from the recorded commands with the `k` crate's FK).
+//! Together these keep every shipped scenario within the bound + 1.3 %, and every run of the
+//! README's scenario table within + 2 % (`tests/scenarios.rs` checks + 2 % from the recorded
+//! commands with the `k` crate's FK).
 //! It is not a proof: the Jacobians change during a transition, and Ruckig's time
 //! synchronisation is not a straight line when the target turns mid-transition.
 //!
@@ -243,9 +244,16 @@ mod tests {
         let c = config(10.0); // the overall bound out of the way
         let away = Vector3::new(0.0, 1.0, 0.3);
         let evasion = 1500;
-        let r = run(&c, 6000, |k| if k < evasion { away } else { Vector3::zeros() });
+        let r = run(
+            &c,
+            6000,
+            |k| if k < evasion { away } else { Vector3::zeros() },
+        );
         let displaced = (r.points[evasion][0] - r.points[0][0]).norm();
-        assert!(displaced > 0.4, "the evasion moved the tool only {displaced} m");
+        assert!(
+            displaced > 0.4,
+            "the evasion moved the tool only {displaced} m"
+        );
         // From the end of the blend (0.5 s + 0.5 s after the last repulsion) on; the stage
         // is jerk-limited, so allow it 0.1 s to follow the blend's end.
         let task = c.control.max_task_speed_m_s;
@@ -255,7 +263,10 @@ mod tests {
             "the return moved a control point at {speed} m/s (task limit {task} m/s)"
         );
         let back = (r.points[5999][0] - r.points[0][0]).norm();
-        assert!(back < 0.01, "the tool is {back} m from its held pose at the end");
+        assert!(
+            back < 0.01,
+            "the tool is {back} m from its held pose at the end"
+        );
     }
 
     /// Issue 21: with a bound of 0.25 m/s (ISO 10218 reduced speed) the evasion keeps its
