@@ -134,6 +134,7 @@ fn summary_json_has_every_key() {
         "records_dropped",
         "max_tool_displacement_m",
         "final_tool_position_error_m",
+        "max_control_point_speed_m_s",
     ] {
         assert!(s.get(key).is_some(), "missing key {key}");
     }
