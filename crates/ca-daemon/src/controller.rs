@@ -55,7 +55,8 @@ const HOME_BLEND_S: f64 = 0.5;
 const TARGET_SHARE_OF_BOUND: f64 = 0.97;
 /// The target is lowered by (bound / reachable speed)^this while the stage's reachable
 /// speed is above the bound (`SpeedBound::stage_margin`): 8 brakes 8 % for a 1 % excess
-/// (4 left the touch scenario 1.9 % above the bound, 8 leaves it 1.2 % above).
+/// (a share of 0.98 with 4 left the touch scenario 1.9 % above the bound, 0.97 with 8
+/// leaves it 1.2 % above).
 const STAGE_MARGIN_EXPONENT: i32 = 8;
 
 /// Inputs of one control cycle.
