@@ -25,6 +25,7 @@ mod report;
 mod sched;
 mod sensor;
 mod session;
+mod speed_bound;
 mod summary;
 mod support;
 

@@ -5,7 +5,8 @@ namespace ca_traj {
 
 Ruckig7::Ruckig7(const Limits7& limits, double period_s) : ruckig_(period_s) {
     input_.control_interface = ruckig::ControlInterface::Velocity;
-    input_.synchronization = ruckig::Synchronization::None;
+    // Phase synchronisation (time synchronisation where phase is impossible): see backend.rs.
+    input_.synchronization = ruckig::Synchronization::Phase;
     input_.max_velocity = limits.max_velocity;
     input_.max_acceleration = limits.max_acceleration;
     input_.max_jerk = limits.max_jerk;
