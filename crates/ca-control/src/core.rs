@@ -27,6 +27,8 @@ pub struct CoreStats {
     pub max_tool_displacement_m: f64,
     /// Tool-point distance from its held pose in the last cycle, metres.
     pub last_tool_displacement_m: f64,
+    /// Largest control-point speed from the measured joint states, m/s.
+    pub max_control_point_speed_m_s: f64,
 }
 
 /// The control core, recording to `R`.
@@ -217,6 +219,10 @@ impl<R: RecordSink> ControlCore<R> {
             .stats
             .max_tool_displacement_m
             .max(self.out.tool_displacement_m);
+        self.stats.max_control_point_speed_m_s = self
+            .stats
+            .max_control_point_speed_m_s
+            .max(self.out.control_point_speed_m_s);
         if self.stats.cycles.is_multiple_of(self.record_every) {
             self.record_cycle(now_ns);
         }

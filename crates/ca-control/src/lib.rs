@@ -118,6 +118,7 @@ pub mod history;
 pub mod io;
 pub mod perception;
 pub mod settings;
+pub mod speed_bound;
 pub mod support;
 
 pub use crate::controller::{joint_limits, ControlInput, ControlOutput, Controller};

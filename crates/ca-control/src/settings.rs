@@ -70,6 +70,9 @@ pub struct ControlConfig {
     pub max_task_speed_m_s: f64,
     /// Saturation of the task's angular speed, rad/s.
     pub max_task_angular_speed_rad_s: f64,
+    /// Bound on the Cartesian speed of every control point, whatever produced the motion
+    /// (controller.rs step 3d, speed_bound.rs), m/s.
+    pub max_point_speed_m_s: f64,
     /// Largest damping λ of the damped least-squares inverse, dimensionless.
     pub damping_lambda_max: f64,
     /// Smallest singular value below which damping starts, dimensionless.
@@ -95,6 +98,7 @@ impl Default for ControlConfig {
             orientation_gain_per_s: 2.0,
             max_task_speed_m_s: 0.3,
             max_task_angular_speed_rad_s: 0.8,
+            max_point_speed_m_s: 1.0,
             damping_lambda_max: 0.08,
             damping_epsilon: 0.05,
             posture_gain_per_s: 1.0,
@@ -165,6 +169,14 @@ pub struct Settings {
     pub faults: FaultPolicy,
     /// The core records every this many cycles (>= 1).
     pub record_every_n_cycles: u32,
+}
+
+impl Default for Settings {
+    /// The lab's (SPEC §6): the arm's start pose of `config/lab.toml`, 1 kHz control, a
+    /// 30 Hz depth camera.
+    fn default() -> Self {
+        Self::new([0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0], 1_000_000, 33_333_333)
+    }
 }
 
 impl Settings {

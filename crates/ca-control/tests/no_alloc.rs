@@ -1,6 +1,5 @@
 //! The per-cycle contract of the library: once built, the control core's cycle (with fault
-//! edges and records going to a sink) and the per-frame perception allocate nothing of their
-//! own (the Ruckig bindings' per-update `Vec`s are the one known exception, counted here). A
+//! edges and records going to a sink) and the per-frame perception allocate nothing. A
 //! counting global allocator over all threads (perception runs on rayon's pool) proves it.
 //! One test per file, so no other test allocates while it counts.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -118,10 +117,10 @@ fn core_cycle_and_perception_do_not_allocate() {
         ours, 0,
         "{ours} allocations by perception and the core's fault calls"
     );
-    // The core's cycle: nothing but the Ruckig bindings' three output `Vec`s of a trajectory
-    // update (ca-traj `tests/alloc.rs`; SPEC §10, issue 15 removes them).
-    assert!(
-        most_in_a_cycle <= 3,
+    // The core's cycle, the trajectory stage's Ruckig update included (ca-traj's own bridge
+    // to Ruckig<7>, `tests/alloc.rs`).
+    assert_eq!(
+        most_in_a_cycle, 0,
         "{most_in_a_cycle} allocations in one cycle"
     );
 }

@@ -18,6 +18,7 @@ mod records;
 mod render_cmd;
 mod replay;
 mod report_cmd;
+mod sched;
 mod sensor;
 mod session;
 mod summary;

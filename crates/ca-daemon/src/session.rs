@@ -221,6 +221,8 @@ pub struct DriverReport {
     pub start_ns: u64,
     /// Session time reached, ns.
     pub end_ns: u64,
+    /// Realtime only: what the threads were granted (priorities, affinity, locked memory).
+    pub scheduling: Option<crate::sched::Scheduling>,
 }
 
 /// What the control core ends a session with (the core itself stays on its thread: the
@@ -345,6 +347,7 @@ pub fn summarise(
         faults: outcome.faults,
         records_dropped,
         max_tool_displacement_m: stats.max_tool_displacement_m,
+        max_control_point_speed_m_s: stats.max_control_point_speed_m_s,
         final_tool_position_error_m: stats.last_tool_displacement_m,
         speed_factor: if wall_s > 0.0 {
             duration_s / wall_s
@@ -352,5 +355,6 @@ pub fn summarise(
             0.0
         },
         recording: recording.map(|p| p.display().to_string()),
+        scheduling: report.scheduling.clone(),
     }
 }
