@@ -117,6 +117,11 @@ pub struct PerceptionConfig {
     pub support_plane_z_m: f64,
     /// A frame with fewer valid pixels than this fraction is a blind sensor: NaN fault, 0..1.
     pub min_valid_fraction: f64,
+    /// A control point whose window (the pixels whose rays pass within r + ρ of it) has a
+    /// larger share than this of pixels without a depth reading cannot see its surroundings
+    /// (anything nearer than the Kinect's minimum range reads 0 and hides what is behind
+    /// it): blind-window fault, 0..1.
+    pub max_invalid_window_fraction: f64,
     /// Rotate the repulsive direction away from the obstacle's velocity (paper §IV).
     pub velocity_rotation: bool,
     /// Robot speed v_robot_max at which the rotation is complete (s = ‖v_O‖ / this), m/s.
@@ -140,6 +145,7 @@ impl Default for PerceptionConfig {
             self_filter_margin_m: 0.04,
             support_filter: true,
             min_valid_fraction: 0.1,
+            max_invalid_window_fraction: 0.5,
             support_plane_z_m: 0.03,
             velocity_rotation: true,
             robot_max_speed_m_s: 1.0,
@@ -229,6 +235,9 @@ pub struct FaultConfig {
     pub stale_frame_ms: f64,
     /// Resume after a fault once its cause has been clear this long, ms; negative = never.
     pub resume_after_ms: f64,
+    /// Realtime: this many control cycles in a row starting late (more than half a period
+    /// after their deadline) raise a late-cycles fault; 0 = never.
+    pub max_late_cycles: u32,
     /// Injected sensor stall: start time, seconds of session time (negative = none).
     pub inject_stall_start_s: f64,
     /// Injected sensor stall: length, seconds.
@@ -244,6 +253,7 @@ impl Default for FaultConfig {
         Self {
             stale_frame_ms: 150.0,
             resume_after_ms: 300.0,
+            max_late_cycles: 10,
             inject_stall_start_s: -1.0,
             inject_stall_duration_s: 0.0,
             inject_nan_start_s: -1.0,

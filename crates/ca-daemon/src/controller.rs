@@ -107,8 +107,7 @@ impl Controller {
         let c = &config.control;
         let table = TableAvoidance::new(&chain, &c.table_avoidance)
             .context("key `control.table_avoidance`")?;
-        let specs = crate::perception::control_point_specs(&config.perception)?;
-        let points = ControlPoints::new(&chain, &specs).context("bad control points")?;
+        let points = crate::perception::control_points(&config.perception, &chain)?;
         Ok(Self {
             chain,
             poses,
@@ -162,6 +161,17 @@ impl Controller {
             self.traj.release_stop();
         }
         self.traj.update(&q_dot, &mut out.command)
+    }
+
+    /// Restarts the trajectory stage at rest at the measured joints, after the backend
+    /// rejected a command and held its last accepted set-point (the stage's own state no
+    /// longer matches the arm: every later command would be rejected too). A pending stop
+    /// stays requested.
+    pub fn resync(&mut self, q_measured_rad: &[f64; 7]) {
+        self.traj.reset(&JointSample {
+            position_rad: *q_measured_rad,
+            ..JointSample::default()
+        });
     }
 
     fn joint_velocity(

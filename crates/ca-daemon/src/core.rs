@@ -11,7 +11,7 @@ use nalgebra::Vector3;
 
 use crate::config::Config;
 use crate::controller::{ControlInput, ControlOutput, Controller};
-use crate::faults::{FaultEdge, FaultKind, FaultMonitor};
+use crate::faults::{FaultEdge, FaultKind, FaultMonitor, LateCycles};
 use crate::perception::{PerceptionResult, MAX_POINTS};
 use crate::records::Sink;
 
@@ -46,6 +46,10 @@ pub struct ControlCore {
     record_every: u64,
     events: crossbeam_channel::Sender<FaultEvent>,
     first_cycle_ns: Option<u64>,
+    /// The backend rejected the last command: restart the trajectory stage at the measured
+    /// joints before the next command.
+    resync: bool,
+    late: LateCycles,
 }
 
 /// A fault edge for the log, sent through a bounded channel so the control thread never
@@ -104,6 +108,8 @@ impl ControlCore {
             record_every: u64::from(config.record.every_n_cycles),
             events,
             first_cycle_ns: None,
+            resync: false,
+            late: LateCycles::new(config.faults.max_late_cycles),
         }
     }
 
@@ -135,6 +141,12 @@ impl ControlCore {
             now_ns,
             "non-finite or blind frame",
         );
+        self.set_fault(
+            FaultKind::BlindWindow,
+            result.blind,
+            now_ns,
+            "a control point cannot see: too many pixels without depth in its window",
+        );
         let overrun = self.measure_overrun && result.processing_ns > self.frame_period_ns;
         self.set_fault(
             FaultKind::PerceptionOverrun,
@@ -153,13 +165,27 @@ impl ControlCore {
         }
     }
 
-    /// Reports a backend verdict on the previous command.
+    /// Reports a backend verdict on the previous command. A rejection also resynchronises
+    /// the trajectory stage with the measured joints in the next cycle.
     pub fn backend_fault(&mut self, active: bool, now_ns: u64) {
+        self.resync |= active;
         self.set_fault(
             FaultKind::Backend,
             active,
             now_ns,
             "robot backend rejected a command",
+        );
+    }
+
+    /// Reports whether the cycle starting at `now_ns` started late (realtime: more than half
+    /// a period after its deadline); too many in a row are a fault.
+    pub fn cycle_timing(&mut self, late: bool, now_ns: u64) {
+        let active = self.late.update(late);
+        self.set_fault(
+            FaultKind::LateCycles,
+            active,
+            now_ns,
+            "control cycles keep starting late (faults.max_late_cycles in a row)",
         );
     }
 
@@ -204,10 +230,14 @@ impl ControlCore {
             };
         }
         self.input.hold = !q_ok || self.faults.must_hold(now_ns);
+        if self.resync && q_ok {
+            self.controller.resync(&self.input.q_measured_rad);
+            self.resync = false;
+        }
         let status = self.controller.update(&self.input, &mut self.out);
         let command_ok = self.out.command.position_rad.iter().all(|q| q.is_finite());
         self.set_fault(
-            FaultKind::Nan,
+            FaultKind::NanCommand,
             !command_ok || !q_ok,
             now_ns,
             "non-finite command or state",
@@ -277,3 +307,7 @@ impl ControlCore {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "core_tests.rs"]
+mod tests;

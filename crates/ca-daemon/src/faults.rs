@@ -10,18 +10,32 @@ pub enum FaultKind {
     StaleSensor,
     /// Perception took longer than one frame period.
     PerceptionOverrun,
-    /// NaN or infinity in a perception result or in the command.
+    /// NaN or infinity in a perception result, or a blind frame (too few valid pixels).
     Nan,
     /// The robot backend rejected a command.
     Backend,
+    /// NaN or infinity in the command or in the measured joints. Its own slot: the command
+    /// check runs every cycle and must not clear a frame fault raised in the same cycle.
+    NanCommand,
+    /// A control point's window (the pixels whose rays meet its ball of radius r + ρ) holds
+    /// too many pixels without a depth reading: the point cannot see its surroundings.
+    BlindWindow,
+    /// Too many consecutive control cycles started late (realtime).
+    LateCycles,
 }
 
+/// Number of fault kinds.
+const KINDS: usize = 7;
+
 impl FaultKind {
-    const ALL: [FaultKind; 4] = [
+    const ALL: [FaultKind; KINDS] = [
         FaultKind::StaleSensor,
         FaultKind::PerceptionOverrun,
         FaultKind::Nan,
         FaultKind::Backend,
+        FaultKind::NanCommand,
+        FaultKind::BlindWindow,
+        FaultKind::LateCycles,
     ];
 
     fn index(self) -> usize {
@@ -35,6 +49,9 @@ impl FaultKind {
             FaultKind::PerceptionOverrun => "perception_overrun",
             FaultKind::Nan => "nan",
             FaultKind::Backend => "backend",
+            FaultKind::NanCommand => "nan_command",
+            FaultKind::BlindWindow => "blind_window",
+            FaultKind::LateCycles => "late_cycles",
         }
     }
 }
@@ -51,8 +68,8 @@ pub struct FaultEdge {
 /// Tracks active faults and decides when the arm may move again.
 #[derive(Debug, Clone)]
 pub struct FaultMonitor {
-    active: [bool; 4],
-    raised: [u64; 4],
+    active: [bool; KINDS],
+    raised: [u64; KINDS],
     last_clear_ns: Option<u64>,
     resume_after_ns: Option<u64>,
 }
@@ -62,8 +79,8 @@ impl FaultMonitor {
     /// `None` = never resume once a fault happened.
     pub fn new(resume_after_ns: Option<u64>) -> Self {
         Self {
-            active: [false; 4],
-            raised: [0; 4],
+            active: [false; KINDS],
+            raised: [0; KINDS],
             last_clear_ns: None,
             resume_after_ns,
         }
@@ -85,7 +102,8 @@ impl FaultMonitor {
     }
 
     /// Active causes as bits: 0 stale sensor, 1 perception overrun, 2 NaN, 3 backend (the
-    /// layout of `ca_msgs/ControlState.fault_bits`).
+    /// layout of `ca_msgs/ControlState.fault_bits`), then 4 NaN command, 5 blind window,
+    /// 6 late cycles (bits the message schema does not name yet).
     pub fn active_bits(&self) -> u32 {
         self.active
             .iter()
@@ -119,8 +137,32 @@ impl FaultMonitor {
             perception_overrun: n(FaultKind::PerceptionOverrun),
             nan: n(FaultKind::Nan),
             backend: n(FaultKind::Backend),
+            nan_command: n(FaultKind::NanCommand),
+            blind_window: n(FaultKind::BlindWindow),
+            late_cycles: n(FaultKind::LateCycles),
             total: FaultKind::ALL.iter().map(|k| n(*k)).sum(),
         }
+    }
+}
+
+/// Counts consecutive late control cycles: a fault once `limit` cycles in a row started
+/// late, cleared by the first cycle on time (`limit` = 0: never).
+#[derive(Debug, Clone, Copy)]
+pub struct LateCycles {
+    limit: u32,
+    run: u32,
+}
+
+impl LateCycles {
+    /// A counter raising at `limit` consecutive late cycles.
+    pub fn new(limit: u32) -> Self {
+        Self { limit, run: 0 }
+    }
+
+    /// Adds one cycle; returns whether the fault is active.
+    pub fn update(&mut self, late: bool) -> bool {
+        self.run = if late { self.run.saturating_add(1) } else { 0 };
+        self.limit > 0 && self.run >= self.limit
     }
 }
 
@@ -140,6 +182,18 @@ mod tests {
         assert!(!m.must_hold(160));
         assert_eq!(m.counts().stale_sensor, 1);
         assert_eq!(m.counts().total, 1);
+    }
+
+    #[test]
+    fn late_cycles_raise_at_the_limit_in_a_row_and_clear_on_time() {
+        let mut late = LateCycles::new(3);
+        assert!(!late.update(true) && !late.update(true));
+        assert!(!late.update(false), "an on-time cycle restarts the count");
+        assert!(!late.update(true) && !late.update(true));
+        assert!(late.update(true) && late.update(true));
+        assert!(!late.update(false));
+        let mut off = LateCycles::new(0);
+        assert!((0..100).all(|_| !off.update(true)));
     }
 
     #[test]

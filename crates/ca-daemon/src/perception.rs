@@ -35,6 +35,24 @@ pub fn control_point_specs(config: &PerceptionConfig) -> Result<Vec<ca_kin::Cont
     Ok(specs)
 }
 
+/// The configured control points on `chain`, the first of which must be the tool point: the
+/// controller adds point 0's repulsion to the tool's task velocity (SPEC §5), so a list
+/// starting elsewhere would push the tool with another point's repulsion.
+pub fn control_points(config: &PerceptionConfig, chain: &Chain) -> Result<ControlPoints> {
+    let specs = control_point_specs(config)?;
+    let points = ControlPoints::new(chain, &specs).context("bad control points")?;
+    let tip = chain.tip_link();
+    if chain.link_index(tip) != Some(points.link(0)) {
+        bail!(
+            "key `perception.control_points`: the first point must be the tool point, on link \
+             `{tip}` (its repulsion drives the tool); `{}` is on link `{}`",
+            specs[0].name,
+            specs[0].link
+        );
+    }
+    Ok(points)
+}
+
 /// One control point's perception result, world frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PointResult {
@@ -49,6 +67,8 @@ pub struct PointResult {
     pub obstacle_velocity_in_world_m_s: Vector3<f64>,
     /// Pixels within ρ of the sphere surface.
     pub pixels_in_range: u32,
+    /// Too many pixels of the point's window have no depth reading: it cannot see.
+    pub blind: bool,
 }
 
 /// One frame's perception result, as handed to the control loop (plain data, `Copy`).
@@ -64,6 +84,9 @@ pub struct PerceptionResult {
     pub robot_pixels: u32,
     /// The kernel rejected the query or produced a non-finite value: a NaN fault.
     pub invalid: bool,
+    /// Some control point cannot see its surroundings ([`PointResult::blind`]): a
+    /// blind-window fault.
+    pub blind: bool,
     /// Wall time the processing took, ns (0 in lockstep replays where it is not measured).
     pub processing_ns: u64,
 }
@@ -76,6 +99,7 @@ impl Default for PerceptionResult {
             points: [PointResult::default(); MAX_POINTS],
             robot_pixels: 0,
             invalid: false,
+            blind: false,
             processing_ns: 0,
         }
     }
@@ -114,6 +138,7 @@ pub struct Perception {
     velocity_rotation: bool,
     robot_max_speed_m_s: f64,
     min_valid_pixels: usize,
+    max_blind_fraction: f64,
 }
 
 impl Perception {
@@ -124,8 +149,14 @@ impl Perception {
         camera: &Camera,
         world_from_camera: Isometry3<f64>,
     ) -> Result<Self> {
-        let specs = control_point_specs(config)?;
-        let points = ControlPoints::new(&chain, &specs).context("bad control points")?;
+        let points = control_points(config, &chain)?;
+        let max_blind_fraction = config.max_invalid_window_fraction;
+        if !(0.0..=1.0).contains(&max_blind_fraction) {
+            bail!(
+                "key `perception.max_invalid_window_fraction` must be within 0 to 1, got \
+                 {max_blind_fraction}"
+            );
+        }
         let params = RepulsionParams {
             rho_m: config.rho_m as f32,
             alpha: config.alpha as f32,
@@ -174,6 +205,7 @@ impl Perception {
                 * f64::from(intr.width * intr.height)) as usize,
             velocity_rotation: config.velocity_rotation,
             robot_max_speed_m_s: config.robot_max_speed_m_s,
+            max_blind_fraction,
         })
     }
 
@@ -215,6 +247,7 @@ impl Perception {
         out.stamp_ns = stamp_ns;
         out.count = self.points.len();
         out.invalid = false;
+        out.blind = false;
         // A blind sensor (covered, saturated, all NaN) shows no obstacle at all: that is a
         // fault, not a free workspace.
         let valid = count_valid(frame);
@@ -267,6 +300,8 @@ impl Perception {
                 (self.centers_in_world[i] - self.previous_centers[i]) / dt
             });
             out.points[i] = self.point_result(i, stamp_ns, &own_velocity);
+            out.points[i].blind = self.is_blind(&self.distances[i]);
+            out.blind |= out.points[i].blind;
             let p = &out.points[i];
             if !(p.repulsive_in_world_m_s.iter().all(|v| v.is_finite())
                 && p.min_distance_m.is_none_or(f64::is_finite))
@@ -277,6 +312,12 @@ impl Perception {
         self.previous_centers
             .copy_from_slice(&self.centers_in_world);
         self.previous_stamp_ns = Some(stamp_ns);
+    }
+
+    /// Whether a point's window has a larger share of pixels without depth than allowed.
+    fn is_blind(&self, d: &PointDistance) -> bool {
+        d.window_pixels > 0
+            && f64::from(d.blind_pixels) > self.max_blind_fraction * f64::from(d.window_pixels)
     }
 
     fn point_result(
@@ -313,6 +354,7 @@ impl Perception {
             repulsive_in_world_m_s: repulsive,
             obstacle_velocity_in_world_m_s: velocity,
             pixels_in_range: d.pixels_in_range,
+            blind: false,
         }
     }
 }

@@ -5,8 +5,10 @@
 //!  control (1 kHz) ──snapshot @30 Hz──▶ sensor ──frame──▶ perception ──result──▶ control
 //!        └──────────── joint states @1 kHz ───────────────▶ perception (history)
 //! ```
-//! The control thread only ever `try_send`s and `try_recv`s; snapshot and frame buffers are
-//! recycled through return channels, so it allocates nothing per cycle.
+//! The control thread only ever `try_recv`s and pushes to wait-free single-producer rings
+//! (`rtrb`: snapshots, joint states, its records), which never take a lock or wake a thread;
+//! snapshot and frame buffers are recycled through return channels, so it allocates nothing
+//! per cycle.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -68,7 +70,7 @@ pub fn run(
     let sensor = SimSensor::new(&setup.config, &setup.camera, &setup.world_from_camera)?;
     let k = *setup.camera.intrinsics();
 
-    let (snap_tx, snap_rx) = bounded::<Snapshot>(2);
+    let (snap_tx, snap_rx) = rtrb::RingBuffer::<Snapshot>::new(2);
     let (snap_pool_tx, snap_pool_rx) = bounded::<Snapshot>(3);
     for _ in 0..3 {
         let _ = snap_pool_tx.try_send(Snapshot {
@@ -86,7 +88,7 @@ pub fn run(
             mm: Vec::with_capacity((k.width * k.height) as usize),
         });
     }
-    let (joint_tx, joint_rx) = bounded::<(u64, [f64; 7])>(4096);
+    let (joint_tx, joint_rx) = rtrb::RingBuffer::<(u64, [f64; 7])>::new(4096);
     let (result_tx, result_rx) = bounded::<PerceptionResult>(8);
     let (perf_tx, perf_rx) = bounded::<u64>(64);
     let shared = Arc::new(Shared::default());
@@ -121,13 +123,16 @@ pub fn run(
         })
         .context("cannot spawn the perception thread")?;
 
+    // The control thread's producers (the core, the plant side) each get their own
+    // wait-free ring to the recorder.
+    let ring_capacity = setup.config.record.queue_capacity;
     let ctl = ControlThread {
         plant,
         snap_tx,
         snap_pool_rx,
         joint_tx,
         result_rx,
-        recorder: recorder.clone(),
+        recorder: recorder.as_ref().map(|r| r.ring(ring_capacity)),
         shared: Arc::clone(&shared),
         stop: Arc::clone(stop),
     };
@@ -143,7 +148,7 @@ pub fn run(
         config: setup.config.clone(),
         chain: setup.chain.clone(),
         period_ns,
-        recorder: recorder.clone(),
+        recorder: recorder.as_ref().map(|r| r.ring(ring_capacity)),
         events: events_tx,
     };
     let control_thread = thread::Builder::new()
@@ -197,6 +202,11 @@ pub fn run(
     Ok((report, outcome))
 }
 
+/// Nanoseconds from `start` to `now` on the monotonic clock.
+fn session_ns(start: Instant, now: Instant) -> u64 {
+    u64::try_from(now.saturating_duration_since(start).as_nanos()).unwrap_or(u64::MAX)
+}
+
 /// Puts the calling thread under SCHED_FIFO at `priority` (0 = leave it alone), so the
 /// sensor and perception threads cannot delay control cycles. Called once, before the loop.
 fn raise_priority(priority: u8) {
@@ -242,14 +252,26 @@ impl CoreSetup {
     }
 }
 
+/// How long the sensor thread sleeps when no snapshot is waiting (the control thread's ring
+/// wakes nobody).
+const SNAPSHOT_POLL: std::time::Duration = std::time::Duration::from_micros(500);
+
 fn sensor_loop(
     mut sensor: SimSensor,
-    snapshots: Receiver<Snapshot>,
+    mut snapshots: rtrb::Consumer<Snapshot>,
     snapshot_pool: Sender<Snapshot>,
     frame_pool: Receiver<FrameMsg>,
     frames: Sender<FrameMsg>,
 ) -> Result<()> {
-    for snap in snapshots.iter() {
+    loop {
+        let snap = match snapshots.pop() {
+            Ok(snap) => snap,
+            Err(_) if snapshots.is_abandoned() => break,
+            Err(_) => {
+                thread::sleep(SNAPSHOT_POLL);
+                continue;
+            }
+        };
         // No free frame buffer: perception is behind, the frame is dropped (the control
         // loop's staleness check sees it).
         if let Ok(mut msg) = frame_pool.try_recv() {
@@ -275,7 +297,7 @@ fn perception_loop(
     k: ca_depth::CameraIntrinsics,
     frames: Receiver<FrameMsg>,
     frame_pool: Sender<FrameMsg>,
-    joints: Receiver<(u64, [f64; 7])>,
+    mut joints: rtrb::Consumer<(u64, [f64; 7])>,
     results: Sender<PerceptionResult>,
     perf: Sender<u64>,
     recorder: Option<Sink>,
@@ -284,7 +306,7 @@ fn perception_loop(
     let mut result = PerceptionResult::default();
     let mut count = 0;
     for msg in frames.iter() {
-        for (t, q) in joints.try_iter() {
+        while let Ok((t, q)) = joints.pop() {
             history.push(t, &q);
         }
         let Some(q) = history.at(msg.t_ns) else {
@@ -318,9 +340,9 @@ struct CycleClock {
 /// The control thread's state.
 struct ControlThread {
     plant: Plant,
-    snap_tx: Sender<Snapshot>,
+    snap_tx: rtrb::Producer<Snapshot>,
     snap_pool_rx: Receiver<Snapshot>,
-    joint_tx: Sender<(u64, [f64; 7])>,
+    joint_tx: rtrb::Producer<(u64, [f64; 7])>,
     result_rx: Receiver<PerceptionResult>,
     recorder: Option<Sink>,
     shared: Arc<Shared>,
@@ -340,7 +362,9 @@ impl ControlThread {
         let mut pacer = Pacer::new(period_ns);
         // First capture one period in: no capture time is 0 (see lockstep.rs).
         let mut next_frame_ns = frame_period_ns;
-        let mut last_start = Instant::now();
+        let session_start = Instant::now();
+        let mut last_start = session_start;
+        let end_ns = cycles.saturating_mul(period_ns);
         for k in 0..cycles {
             if self.stop.load(Ordering::Relaxed) {
                 break;
@@ -353,10 +377,15 @@ impl ControlThread {
                     .record_us((start - last_start).as_secs_f64() * 1e6);
             }
             last_start = start;
-            if late_ns > period_ns / 2 {
-                report.deadline_misses += 1;
+            // Session time is the monotonic clock, not the cycle count: a stalled thread
+            // sees its depth results age (staleness) and the resume time pass.
+            let t = session_ns(session_start, start);
+            if t >= end_ns {
+                break;
             }
-            let t = k * period_ns;
+            let late = late_ns > period_ns / 2;
+            report.deadline_misses += u64::from(late);
+            core.cycle_timing(late, t);
             let clock = CycleClock {
                 t,
                 k,
@@ -385,17 +414,18 @@ impl ControlThread {
             frame_period_ns,
         } = *clock;
         let q = self.plant.measured_rad();
-        let _ = self.joint_tx.try_send((t, q));
+        let _ = self.joint_tx.push((t, q));
         if t >= *next_frame_ns {
-            *next_frame_ns += frame_period_ns;
+            // After a stall, the next capture is one frame period on, not a burst.
+            *next_frame_ns = (*next_frame_ns + frame_period_ns).max(t + frame_period_ns / 2);
             if let Ok(mut snap) = self.snap_pool_rx.try_recv() {
                 snap.t_ns = t;
                 snap.world.copy_obstacles_from(self.plant.world());
                 snap.robot_in_world.clear();
                 snap.robot_in_world
                     .extend_from_slice(self.plant.robot_in_world());
-                if let Err(e) = self.snap_tx.try_send(snap) {
-                    drop(e.into_inner());
+                if let Err(rtrb::PushError::Full(snap)) = self.snap_tx.push(snap) {
+                    drop(snap);
                 }
             }
         }

@@ -3,11 +3,12 @@
 //! perception side; per-cycle records are fixed-size and built in `core.rs`.
 
 use std::borrow::Cow;
+use std::cell::{Cell, RefCell};
 
 use ca_record::{
     CameraInfoRecord, ControlPointDistance, DepthImageRecord, DistancesRecord, GroundTruthRecord,
-    MarkerKind, MarkerRecord, MarkersRecord, MaskRecord, Record, RecordSender, TfRecord,
-    TransformRecord,
+    MarkerKind, MarkerRecord, MarkersRecord, MaskRecord, Record, RecordSender, RingSender,
+    TfRecord, TransformRecord,
 };
 use ca_sim::GroundTruthSample;
 use nalgebra::{Isometry3, Point3};
@@ -16,31 +17,92 @@ use crate::perception::{Perception, PerceptionResult};
 
 /// Where producers put records: the recorder's sender, blocking in lockstep (nothing may be
 /// dropped there, or two runs would not record the same bytes) and never blocking in
-/// realtime (a full queue drops and counts).
-#[derive(Debug, Clone)]
+/// realtime (a full queue drops and counts). The realtime control thread gets its own
+/// wait-free rings ([`Sink::ring`]): `try_send` on the shared channel can take a lock and
+/// wake the writer thread, and that channel is shared with the normal-priority perception
+/// thread.
+#[derive(Debug)]
 pub struct Sink {
     sender: RecordSender,
-    blocking: bool,
+    mode: Mode,
+}
+
+#[derive(Debug)]
+enum Mode {
+    Blocking,
+    Dropping,
+    /// This producer's own ring (its capacity, for clones) and the records that could not
+    /// be handed to it.
+    Ring(RefCell<RingSender>, usize, Cell<u64>),
+}
+
+impl Clone for Sink {
+    /// A channel sink is shared; a ring sink's clone is a new producer with a new ring.
+    fn clone(&self) -> Self {
+        match &self.mode {
+            Mode::Ring(_, capacity, _) => self.ring(*capacity),
+            Mode::Blocking | Mode::Dropping => Self {
+                sender: self.sender.clone(),
+                mode: if matches!(self.mode, Mode::Blocking) {
+                    Mode::Blocking
+                } else {
+                    Mode::Dropping
+                },
+            },
+        }
+    }
 }
 
 impl Sink {
     /// A sink on `sender`.
     pub fn new(sender: RecordSender, blocking: bool) -> Self {
-        Self { sender, blocking }
+        let mode = if blocking {
+            Mode::Blocking
+        } else {
+            Mode::Dropping
+        };
+        Self { sender, mode }
+    }
+
+    /// A sink with its own wait-free ring of `capacity` records to the same recorder, for
+    /// one producer on a real-time thread (set-up time only: it allocates the ring).
+    pub fn ring(&self, capacity: usize) -> Self {
+        Self {
+            sender: self.sender.clone(),
+            mode: Mode::Ring(
+                RefCell::new(self.sender.ring_sender(capacity)),
+                capacity,
+                Cell::new(0),
+            ),
+        }
     }
 
     /// Sends one record.
     pub fn send(&self, record: Record) {
-        if self.blocking {
-            self.sender.send_blocking(record);
-        } else {
-            self.sender.try_send(record);
+        match &self.mode {
+            Mode::Blocking => {
+                self.sender.send_blocking(record);
+            }
+            Mode::Dropping => {
+                self.sender.try_send(record);
+            }
+            Mode::Ring(ring, _, unsent) => match ring.try_borrow_mut() {
+                Ok(mut ring) => {
+                    ring.try_send(record);
+                }
+                // Unreachable (no re-entrant sends), but never silent.
+                Err(_) => unsent.set(unsent.get() + 1),
+            },
         }
     }
 
     /// Records dropped so far.
     pub fn dropped(&self) -> u64 {
-        self.sender.dropped()
+        let unsent = match &self.mode {
+            Mode::Ring(_, _, unsent) => unsent.get(),
+            Mode::Blocking | Mode::Dropping => 0,
+        };
+        self.sender.dropped() + unsent
     }
 }
 

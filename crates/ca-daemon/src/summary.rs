@@ -17,9 +17,17 @@ pub struct Histogram {
 const HISTOGRAM_BINS: usize = 100_000;
 
 impl Default for Histogram {
+    /// Every page of the bins is written here: `vec![0; n]` gets zero pages mapped lazily,
+    /// and the first sample in each page would take a page fault on the control thread.
     fn default() -> Self {
+        let mut bins = vec![0; HISTOGRAM_BINS + 1];
+        for bin in bins.iter_mut().step_by(4096 / std::mem::size_of::<u64>()) {
+            // Opaque to the optimiser, which could otherwise drop a store of 0 into memory
+            // it knows is zeroed.
+            *std::hint::black_box(bin) = 0;
+        }
         Self {
-            bins: vec![0; HISTOGRAM_BINS + 1],
+            bins,
             count: 0,
             max_us: 0.0,
         }
@@ -120,10 +128,16 @@ pub struct FaultCounts {
     pub stale_sensor: u64,
     /// Perception took longer than a frame period.
     pub perception_overrun: u64,
-    /// A NaN or infinite value in a frame result or the command.
+    /// A NaN or infinite value in a frame result, or a blind frame.
     pub nan: u64,
     /// The robot backend rejected a command.
     pub backend: u64,
+    /// A NaN or infinite value in the command or the measured joints.
+    pub nan_command: u64,
+    /// A control point's window held too many pixels without a depth reading.
+    pub blind_window: u64,
+    /// Too many consecutive late control cycles.
+    pub late_cycles: u64,
     /// Sum of all kinds.
     pub total: u64,
 }
@@ -152,14 +166,17 @@ impl Summary {
             ),
             ("collisions", self.collisions.to_string()),
             (
-                "faults (stale/overrun/nan/backend)",
+                "faults (st/ov/nan/be/cmd/blind/late)",
                 format!(
-                    "{} ({}/{}/{}/{})",
+                    "{} ({}/{}/{}/{}/{}/{}/{})",
                     self.faults.total,
                     self.faults.stale_sensor,
                     self.faults.perception_overrun,
                     self.faults.nan,
-                    self.faults.backend
+                    self.faults.backend,
+                    self.faults.nan_command,
+                    self.faults.blind_window,
+                    self.faults.late_cycles
                 ),
             ),
             ("records dropped", self.records_dropped.to_string()),

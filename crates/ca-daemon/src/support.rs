@@ -55,8 +55,8 @@ impl SupportFilter {
         }
     }
 
-    /// Invalidates support pixels of `frame` in place and marks them `2` in `mask`; returns
-    /// how many were removed. Frames of another size are left alone (returns 0).
+    /// Removes support pixels of `frame` in place (depth [`ca_depth::REMOVED_M`]) and marks
+    /// them `2` in `mask`; returns how many were removed. Frames of another size are left alone (returns 0).
     pub fn apply(&self, frame: &mut DepthFrame, mask: &mut [u8]) -> usize {
         let depth = frame.depth_m_mut();
         if depth.len() != self.threshold_m.len() || mask.len() != depth.len() {
@@ -71,8 +71,9 @@ impl SupportFilter {
             .map(|((depth, threshold), mask)| {
                 let mut removed = 0u32;
                 for ((d, t), m) in depth.iter_mut().zip(threshold).zip(mask.iter_mut()) {
-                    let below = *d >= *t;
-                    *d = if below { 0.0 } else { *d };
+                    // Pixels the self-filter removed (+∞) stay robot pixels.
+                    let below = *d >= *t && *d < ca_depth::REMOVED_M;
+                    *d = if below { ca_depth::REMOVED_M } else { *d };
                     *m = if below { 2 } else { *m };
                     removed = removed.wrapping_add(u32::from(below));
                 }
@@ -125,7 +126,7 @@ mod tests {
                 }
                 checked += 1;
                 assert_eq!(
-                    frame.depth_m()[i] == 0.0,
+                    frame.depth_m()[i] == ca_depth::REMOVED_M,
                     below,
                     "pixel ({u}, {v}) z = {}",
                     p.z

@@ -61,6 +61,34 @@ fn missing_config_file_is_a_clear_error() {
     );
 }
 
+/// The controller adds control point 0's repulsion to the tool's velocity: a configured list
+/// that does not start with the tool point is a config error, not an elbow driving the tool.
+#[test]
+fn control_points_not_starting_with_the_tool_are_rejected() {
+    let points = "perception.control_points=[\
+        { name = \"elbow\", link = \"lwr_link_4\", offset_in_link_m = [0.0, 0.0, 0.0], radius_m = 0.1 }, \
+        { name = \"tool\", link = \"lwr_tool\", offset_in_link_m = [0.0, 0.0, 0.0], radius_m = 0.1 }]";
+    let out = daemon(&[
+        "config/lab.toml",
+        "--clock",
+        "lockstep",
+        "--duration-s",
+        "0.1",
+        "-q",
+        "--set",
+        points,
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let err = stderr(&out);
+    let errors: Vec<&str> = err.lines().filter(|l| l.contains("error")).collect();
+    assert_eq!(errors.len(), 1, "{err}");
+    assert!(errors[0].contains("perception.control_points"), "{err}");
+    assert!(
+        errors[0].contains("elbow") && errors[0].contains("lwr_tool"),
+        "{err}"
+    );
+}
+
 #[test]
 fn print_default_config_is_a_valid_config() {
     let out = daemon(&["--print-default-config"]);
@@ -145,23 +173,117 @@ fn summary_json_has_every_key() {
     assert_eq!(s["frames"], 14); // first capture one frame period in
 }
 
+/// The `kind` fault edges (time, raised?) and the commands (time, positions, velocities) of
+/// a recording.
+type CommandRow = (f64, Vec<f64>, Vec<f64>);
+fn faults_and_commands(rec: &Path, kind: &str) -> (Vec<(f64, bool)>, Vec<CommandRow>) {
+    use ca_record::{InputMessage, JointTopic, SessionReader, TopicSelection};
+    let mut edges = Vec::new();
+    let mut commands = Vec::new();
+    for m in SessionReader::open(rec, &TopicSelection::default()).unwrap() {
+        match m.unwrap() {
+            InputMessage::Fault(f) if f.kind == kind => {
+                edges.push((f.stamp_ns as f64 * 1e-9, f.active));
+            }
+            InputMessage::JointState(j) if j.role == JointTopic::Command => {
+                commands.push((j.stamp_ns as f64 * 1e-9, j.position_rad, j.velocity_rad_s));
+            }
+            _ => {}
+        }
+    }
+    (edges, commands)
+}
+
+/// NaN frames from 2.0 s to 2.5 s of the touch session (the arm is evading the hand): one
+/// NaN fault for the whole stretch, and the arm at rest and holding its position from the
+/// jerk-limited stopping bound until the frames are good again, also with
+/// `faults.resume_after_ms = 0` (where the command check used to clear the frame fault in
+/// the cycle that raised it, so the arm moved on with its repulsion zeroed).
+fn nan_frames_hold(resume_ms: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("nan.mcap");
+    let sum = dir.path().join("nan.json");
+    let resume = format!("faults.resume_after_ms={resume_ms}");
+    let out = daemon(&[
+        "config/scenarios/touch.toml",
+        "--duration-s",
+        "3.0",
+        "-q",
+        "--set",
+        "faults.inject_nan_start_s=2.0",
+        "--set",
+        "faults.inject_nan_duration_s=0.5",
+        "--set",
+        &resume,
+        "--record",
+        rec.to_str().unwrap(),
+        "--summary-json",
+        sum.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = summary(&sum);
+    assert_eq!(s["faults"]["nan"], 1, "one fault for one cause: {s}");
+    assert_eq!(s["collisions"], 0);
+    let (edges, commands) = faults_and_commands(&rec, "nan");
+    assert_eq!(edges.len(), 2, "{edges:?}");
+    let ((raised, true), (cleared, false)) = (edges[0], edges[1]) else {
+        panic!("{edges:?}");
+    };
+    // First NaN frame: the first capture at or after 2.0 s, used 10 ms later.
+    assert!((2.0..2.05).contains(&raised), "raised at {raised}");
+    assert!((2.5..2.56).contains(&cleared), "cleared at {cleared}");
+    // Independent stopping bound from the lab limits (see the sensor-stall test).
+    let accel = [6.0, 6.0, 7.0, 7.0, 10.0, 10.0, 10.0];
+    let jerk = [60.0, 60.0, 70.0, 70.0, 100.0, 100.0, 100.0];
+    let at_fault = &commands.iter().find(|(t, _, _)| *t >= raised).unwrap().2;
+    let moving = at_fault.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    assert!(moving > 1e-3, "the arm was not moving: {at_fault:?}");
+    let bound = (0..7)
+        .map(|j| at_fault[j].abs() / accel[j] + 2.0 * accel[j] / jerk[j])
+        .fold(0.0, f64::max);
+    let held: Vec<&CommandRow> = commands
+        .iter()
+        .filter(|(t, _, _)| *t > raised + bound && *t < cleared)
+        .collect();
+    assert!(held.len() > 100, "{} held cycles", held.len());
+    for (t, q, v) in &held {
+        let speed = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        assert!(speed < 1e-9, "moving at {t} s: {speed} rad/s");
+        assert_eq!(q, &held[0].1, "position changed at {t} s");
+    }
+}
+
 #[test]
 fn nan_frames_raise_a_fault_and_hold() {
+    nan_frames_hold("300.0");
+}
+
+#[test]
+fn nan_frames_hold_with_an_immediate_resume() {
+    nan_frames_hold("0.0");
+}
+
+/// A ball 0.2–0.4 m in front of the Kinect (nearer than its 0.5 m minimum range: it reads
+/// 0) hides the tool and most of the arm but leaves more than the blind-frame share of the
+/// image valid. Regression: the hidden windows counted as free space and the arm was free
+/// to move; now the points that cannot see raise a blind-window fault and the arm holds.
+#[test]
+fn a_blocker_nearer_than_the_minimum_range_is_a_blind_window_fault() {
     let dir = tempfile::tempdir().unwrap();
-    let (_, s) = lockstep(
+    let blocker =
+        "scene.spheres=[{ name = \"blocker\", center_m = [-1.74, 0.0, 1.05], radius_m = 0.1 }]";
+    let (rec, s) = lockstep(
         dir.path(),
-        "nan",
-        &[
-            "--duration-s",
-            "1.5",
-            "--set",
-            "faults.inject_nan_start_s=0.5",
-            "--set",
-            "faults.inject_nan_duration_s=0.3",
-        ],
+        "blocker",
+        &["--duration-s", "0.5", "--set", blocker],
     );
-    assert!(s["faults"]["nan"].as_u64().unwrap() >= 1, "{s}");
-    assert_eq!(s["collisions"], 0);
+    assert_eq!(s["faults"]["nan"], 0, "not a blind frame: {s}");
+    assert_eq!(s["faults"]["blind_window"], 1, "{s}");
+    let (edges, _) = faults_and_commands(&rec, "blind_window");
+    // Raised with the first frame's result (capture at 1/30 s, used 10 ms later), never
+    // cleared.
+    assert_eq!(edges.len(), 1, "{edges:?}");
+    assert!(edges[0].1 && edges[0].0 < 0.05, "{edges:?}");
 }
 
 #[test]
@@ -355,6 +477,50 @@ fn sigterm_ends_a_realtime_session_cleanly() {
         n += 1;
     }
     assert!(n > 100, "only {n} messages");
+}
+
+/// The whole process stopped (SIGSTOP) for 0.5 s mid-session, as a stalled control thread
+/// would be: session time is the monotonic clock, so on waking up the newest depth result
+/// is 0.5 s old and the stale-sensor fault trips. Regression: session time was the cycle
+/// count, which a stall does not advance, so no staleness was ever seen.
+#[test]
+fn a_stalled_realtime_process_trips_staleness() {
+    let dir = tempfile::tempdir().unwrap();
+    let sum = dir.path().join("stop.json");
+    let child = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .args([
+            "config/scenarios/empty.toml",
+            "--clock",
+            "realtime",
+            "--duration-s",
+            "3",
+            "-q",
+            "--record",
+        ])
+        .arg(dir.path().join("stop.mcap"))
+        .arg("--summary-json")
+        .arg(&sum)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let signal = |sig: &str| {
+        let status = Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+    };
+    std::thread::sleep(std::time::Duration::from_millis(1200));
+    signal("-STOP");
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    signal("-CONT");
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = summary(&sum);
+    assert!(s["faults"]["stale_sensor"].as_u64().unwrap() >= 1, "{s}");
+    assert!(s["duration_s"].as_f64().unwrap() <= 3.01, "{s}");
 }
 
 /// `ca-daemon replay RECORDING [flags] --summary-json …`, which must succeed; its summary.

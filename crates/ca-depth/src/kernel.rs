@@ -32,7 +32,10 @@ use crate::geometry::Extent;
 mod lanes;
 mod spans;
 
-use lanes::{block_mins, fmax, scan_row, Consts, Held, LaneAcc, RowView, CULL_PX, FAR_M, LANES};
+use lanes::{
+    blind_in_span, blind_masks, block_mins, fmax, scan_row, BlindSegment, Consts, Held, LaneAcc,
+    RowView, CULL_PX, FAR_M, LANES,
+};
 use spans::{ball_extent, extent_rows, RowSpans};
 
 /// When the ball of radius r + ρ reaches this depth (metres, camera frame) the whole image
@@ -107,6 +110,13 @@ pub struct PointDistance {
     pub repulsive_in_camera_m_s: [f32; 3],
     /// Number of valid pixels with dist < ρ.
     pub pixels_in_range: u32,
+    /// Pixels of the sphere's window: those whose rays pass within r + ρ of the centre
+    /// (with half a pixel of slack at each end of a row), clipped to the image.
+    pub window_pixels: u32,
+    /// Pixels of the window without a depth reading (0, negative or NaN: too near or too far
+    /// for the sensor, or dropped), which can hide an obstacle. A pixel a filter removed
+    /// ([`crate::REMOVED_M`], +∞) is not counted.
+    pub blind_pixels: u32,
 }
 
 /// Magnitude function of the paper (Fig. 1), m/s:
@@ -128,6 +138,9 @@ pub struct DistanceKernel {
     /// lets a sphere skip segments lying wholly behind its ball (d > d_P + r + ρ ⇒ out of
     /// range) without reading their pixels.
     block_key: Vec<u32>,
+    /// Per row: the blind pixels of each culling segment ([`BlindSegment`]); rebuilt from
+    /// each frame over the same region as `block_key`.
+    block_blind: Vec<BlindSegment>,
     /// Per sphere of the current call: its constants, rows and spans.
     plans: Vec<SpherePlan>,
     /// Accumulators of the parallel tasks: per band of [`BAND_ROWS`] image rows, one per
@@ -149,6 +162,10 @@ impl DistanceKernel {
             params,
             max_points,
             block_key: vec![u32::MAX; blocks],
+            block_blind: vec![
+                BlindSegment::default();
+                (camera.width() as usize).div_ceil(CULL_PX) * camera.height() as usize
+            ],
             plans: vec![SpherePlan::EMPTY; max_points],
             band_acc: vec![LaneAcc::new(); max_points * bands(camera)],
         })
@@ -218,6 +235,7 @@ impl DistanceKernel {
         let (rows, segments) = self.read_region(&self.plans[..n]);
         let (w, mp) = (w as usize, self.max_points);
         let per_row = w.div_ceil(CULL_PX) + 1;
+        let segments_per_row = w.div_ceil(CULL_PX);
         let scan = BandScan {
             camera: &self.camera,
             plans: &self.plans[..n],
@@ -227,11 +245,17 @@ impl DistanceKernel {
         // One task per band of rows (see the module doc); the bands are merged in band order.
         self.block_key
             .par_chunks_mut(BAND_ROWS * per_row)
+            .zip(
+                self.block_blind
+                    .par_chunks_mut(BAND_ROWS * segments_per_row),
+            )
             .zip(depth.par_chunks(BAND_ROWS * w))
             .zip(self.band_acc.par_chunks_mut(mp))
             .with_max_len(1)
             .enumerate()
-            .for_each(|(band, ((keys, depth), accs))| scan.band(band, keys, depth, accs));
+            .for_each(|(band, (((keys, blind), depth), accs))| {
+                scan.band(band, (keys, blind), depth, accs);
+            });
         for (i, o) in out.iter_mut().enumerate().take(n) {
             let plan = &self.plans[i];
             let mut acc = LaneAcc::new();
@@ -287,7 +311,11 @@ impl DistanceKernel {
             sum[2] += acc.sz[l];
         }
         if !(best.0 < f32::INFINITY) {
-            return PointDistance::default();
+            return PointDistance {
+                window_pixels: acc.window,
+                blind_pixels: acc.blind,
+                ..PointDistance::default()
+            };
         }
         let idx = best.1 as usize;
         let (u, v) = (idx % width, idx / width);
@@ -313,6 +341,8 @@ impl DistanceKernel {
             closest_point_in_camera_m: o,
             repulsive_in_camera_m_s: scale3(dir, mag),
             pixels_in_range: count,
+            window_pixels: acc.window,
+            blind_pixels: acc.blind,
         }
     }
 }
@@ -368,19 +398,32 @@ struct BandScan<'a> {
 }
 
 impl BandScan<'_> {
-    /// Band `band`: `keys` and `depth` are its rows' culling keys and depths, `accs` its
-    /// accumulator per sphere. Fills the keys of the rows in the region, then scans every
-    /// sphere's rows of the band.
-    fn band(&self, band: usize, keys: &mut [u32], depth: &[f32], accs: &mut [LaneAcc]) {
+    /// Band `band`: `keys` and `depth` are its rows' culling keys (and blind segments) and
+    /// depths, `accs` its accumulator per sphere. Fills the keys of the rows in the region,
+    /// then scans every sphere's rows of the band.
+    fn band(
+        &self,
+        band: usize,
+        (keys, blind): (&mut [u32], &mut [BlindSegment]),
+        depth: &[f32],
+        accs: &mut [LaneAcc],
+    ) {
         let width = self.camera.width() as usize;
         let per_row = width.div_ceil(CULL_PX) + 1;
+        let segments_per_row = per_row - 1;
         let first = band * BAND_ROWS;
         let keyed = self.rows.start.max(first)..self.rows.end.min(first + BAND_ROWS);
         for v in keyed {
             let local = v - first;
+            let row = &depth[local * width..(local + 1) * width];
             block_mins(
-                &depth[local * width..(local + 1) * width],
+                row,
                 &mut keys[local * per_row..(local + 1) * per_row],
+                self.segments.clone(),
+            );
+            blind_masks(
+                row,
+                &mut blind[local * segments_per_row..(local + 1) * segments_per_row],
                 self.segments.clone(),
             );
         }
@@ -390,22 +433,22 @@ impl BandScan<'_> {
             if let Some((v0, v1)) = plan.rows {
                 let rows = v0.max(rows_here.start)..(v1 + 1).min(rows_here.end);
                 if !rows.is_empty() {
-                    *acc = self.scan_rows(plan, rows, first, (keys, depth));
+                    *acc = self.scan_rows(plan, rows, first, (keys, blind, depth));
                 }
             }
         }
     }
 
     /// One sphere over image rows `rows` of the band starting at row `first` (`band`: its
-    /// culling keys and depths).
+    /// culling keys, blind segments and depths).
     fn scan_rows(
         &self,
         plan: &SpherePlan,
         rows: Range<usize>,
         first: usize,
-        band: (&[u32], &[f32]),
+        band: (&[u32], &[BlindSegment], &[f32]),
     ) -> LaneAcc {
-        let (keys, depth) = band;
+        let (keys, blind, depth) = band;
         let (ray_x, ray_y) = self.camera.ray_factors();
         let width = self.camera.width() as usize;
         let per_row = width.div_ceil(CULL_PX) + 1;
@@ -419,12 +462,22 @@ impl BandScan<'_> {
         }
         for (v, (u0, u1)) in rows.zip(bounds) {
             let local = v - first;
-            // Slot 0: the row's nearest depth; then its segments'.
-            let cull = &keys[local * per_row..(local + 1) * per_row];
-            if cull[0] > k.far_cull_key || u0 > u1 {
-                continue; // the whole row lies behind the ball, or misses it
+            if u0 > u1 {
+                continue; // the row misses the ball
             }
             let (u0, u1) = (u0 as usize, u1 as usize);
+            let segments = per_row - 1;
+            acc.window = acc.window.wrapping_add((u1 - u0 + 1) as u32);
+            acc.blind = acc.blind.wrapping_add(blind_in_span(
+                &blind[local * segments..(local + 1) * segments],
+                u0,
+                u1,
+            ));
+            // Slot 0: the row's nearest depth; then its segments'.
+            let cull = &keys[local * per_row..(local + 1) * per_row];
+            if cull[0] > k.far_cull_key {
+                continue; // the whole row lies behind the ball
+            }
             let row = RowView {
                 depth: &depth[local * width..(local + 1) * width],
                 xs: ray_x,
@@ -445,4 +498,79 @@ fn norm3(a: [f32; 3]) -> f32 {
 
 fn scale3(a: [f32; 3], k: f32) -> [f32; 3] {
     [a[0] * k, a[1] * k, a[2] * k]
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+    use crate::camera::CameraIntrinsics;
+    use crate::REMOVED_M;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The window and blind counts equal a direct count over the exact spans the scan reads
+    /// (`spans::row_range`, `spans::row_span`), on frames with runs of invalid (0, NaN),
+    /// removed (+∞) and valid pixels: whole culled segments, partial ones, both image edges,
+    /// an image width that is no multiple of the segments.
+    #[test]
+    fn window_and_blind_counts_match_a_direct_count_over_the_spans() {
+        let cam = Camera::new(CameraIntrinsics {
+            width: 101,
+            height: 77,
+            fx: 92.0,
+            fy: 91.0,
+            cx: 50.3,
+            cy: 38.6,
+        })
+        .unwrap();
+        let params = RepulsionParams::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(20);
+        for _ in 0..40 {
+            let mut depth = vec![0.0f32; 101 * 77];
+            let mut i = 0;
+            while i < depth.len() {
+                let run = rng.gen_range(1..80).min(depth.len() - i);
+                let value =
+                    [0.0, f32::NAN, REMOVED_M, rng.gen_range(0.5..4.0)][rng.gen_range(0..4)];
+                depth[i..i + run].fill(value);
+                i += run;
+            }
+            let mut frame = DepthFrame::new(101, 77);
+            frame.depth_m_mut().copy_from_slice(&depth);
+            let spheres: Vec<ControlSphere> = (0..4)
+                .map(|_| {
+                    let p = cam.back_project(
+                        rng.gen_range(-10.0..111.0),
+                        rng.gen_range(-10.0..87.0),
+                        rng.gen_range(0.3..3.0),
+                    );
+                    ControlSphere {
+                        center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+                        radius_m: rng.gen_range(0.0..0.15),
+                    }
+                })
+                .collect();
+            let mut kernel = DistanceKernel::new(&cam, params, 4).unwrap();
+            let mut out = [PointDistance::default(); 4];
+            kernel.compute(&frame, &spheres, &mut out).unwrap();
+            for (s, got) in spheres.iter().zip(&out) {
+                let p = s.center_in_camera_m.map(f64::from);
+                let reach = f64::from(s.radius_m) + f64::from(params.rho_m) + SPAN_PAD_M;
+                let (mut window, mut blind) = (0, 0);
+                if let Some((v0, v1)) = spans::row_range(&cam, p, reach) {
+                    for v in v0..=v1 {
+                        if let Some((u0, u1)) = spans::row_span(&cam, p, reach, v) {
+                            let row = &depth[v * 101..(v + 1) * 101];
+                            window += u1 - u0 + 1;
+                            blind += row[u0..=u1].iter().filter(|d| !(**d > 0.0)).count();
+                        }
+                    }
+                }
+                assert_eq!(got.window_pixels as usize, window, "{s:?}");
+                assert_eq!(got.blind_pixels as usize, blind, "{s:?}");
+            }
+        }
+    }
 }

@@ -47,7 +47,8 @@ pub use kernel::{
     NEAR_LIMIT_M,
 };
 pub use moving::{
-    rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_SIN,
+    rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_BLEND_SIN,
+    HEAD_ON_SIN,
 };
 pub use ray_cast::{RayCaster, RowCaster};
-pub use self_filter::SelfFilter;
+pub use self_filter::{SelfFilter, REMOVED_M};

@@ -109,15 +109,27 @@ impl ObstacleVelocityEstimator {
 /// sideways direction, often too little out of the obstacle's path).
 pub const HEAD_ON_SIN: f64 = 0.35;
 
+/// Lower edge of the blend into the head-on normal: below this sine of the angle between r̂
+/// and ô (about 14.5°) only the head-on normal is used; between it and [`HEAD_ON_SIN`] the
+/// two rotated directions are blended smoothly, so the result changes continuously with the
+/// geometry (a hard switch jumped by up to ~40° at s ≈ 0 and up to 180° at s = 1).
+pub const HEAD_ON_BLEND_SIN: f64 = 0.25;
+
 /// Rotates the repulsive vector away from an approaching obstacle (paper §IV).
 ///
 /// With r̂ = repulsive/‖repulsive‖ and ô = v_O/‖v_O‖: if the obstacle approaches (ô·r̂ > 0),
 /// r̂ is turned in the plane of r̂ and ô towards n̂ = normalise(r̂ − (r̂·ô)ô) by the fraction
 /// s = min(‖v_O‖ / robot_max_speed_m_s, 1) of the angle between r̂ and n̂; at s = 1 the
-/// result is orthogonal to v_O. Head-on (‖r̂ − (r̂·ô)ô‖ < [`HEAD_ON_SIN`]), n̂ is, in order
-/// of preference: world up (+z) made orthogonal to ô (away from the table and the floor),
-/// the part of `robot_point_velocity` orthogonal to ô (when ô is near vertical), world +x or
-/// +y made orthogonal to ô. World up comes first because a point fleeing along ô has an
+/// result is orthogonal to v_O. Head-on (‖r̂ − (r̂·ô)ô‖ < [`HEAD_ON_BLEND_SIN`]), r̂ is
+/// instead turned by the fraction s of its angle toward the head-on normal ĥ (in the plane of
+/// r̂ and ĥ), which is, in order of preference: world up (+z) made orthogonal to ô (away
+/// from the table and the floor), the part of `robot_point_velocity` orthogonal to ô (when ô
+/// is near vertical), world +x or +y made orthogonal to ô. Between [`HEAD_ON_BLEND_SIN`] and
+/// [`HEAD_ON_SIN`] the two turned directions are blended with a smoothstep weight and
+/// renormalised, so the result is continuous in r̂ and ô (at s = 1 except where the two
+/// normals are exactly opposite inside that band: no continuous choice of a normal to ô
+/// exists over the whole cone, so that one set is left, and ĥ is taken there).
+/// World up comes first because a point fleeing along ô has an
 /// orthogonal velocity part made of noise: preferring it sent the sweep scenario's tool in
 /// random sideways directions (rotation helped at no ball speed; with up first it turns a
 /// 1.5–1.7 m/s collision into a 4–5 cm miss). The magnitude is unchanged. A receding or zero or
@@ -140,26 +152,67 @@ pub fn rotate_repulsive(
     if c <= 0.0 {
         return *repulsive;
     }
-    let n_raw = r_hat - o_hat * c;
-    let n_len = n_raw.norm();
-    let n_hat = if n_len > HEAD_ON_SIN {
-        n_raw / n_len
-    } else {
-        head_on_normal(&o_hat, robot_point_velocity)
-    };
-    // r̂ = sin θ·ô + cos θ·n̂ with θ the angle from n̂ to r̂; the rotated direction keeps
-    // the angle (1 − s)·θ from n̂.
-    let theta = c.atan2(n_len.min(1.0));
     let s = if robot_max_speed_m_s > 0.0 {
         (speed_o / robot_max_speed_m_s).min(1.0)
     } else {
         1.0
     };
-    if s >= 1.0 {
-        return n_hat * mag;
+    let n_raw = r_hat - o_hat * c;
+    let n_len = n_raw.norm();
+    let w = smoothstep((n_len - HEAD_ON_BLEND_SIN) / (HEAD_ON_SIN - HEAD_ON_BLEND_SIN));
+    if w >= 1.0 {
+        return turn_in_plane(&(n_raw / n_len), &o_hat, c, n_len, s) * mag;
     }
+    let head_on = turn_toward(&r_hat, &head_on_normal(&o_hat, robot_point_velocity), s);
+    if w <= 0.0 {
+        return head_on * mag;
+    }
+    let blend = turn_in_plane(&(n_raw / n_len), &o_hat, c, n_len, s) * w + head_on * (1.0 - w);
+    let len = blend.norm();
+    if len > 1e-9 {
+        blend * (mag / len)
+    } else {
+        head_on * mag
+    }
+}
+
+/// 3t² − 2t³ of t clamped to [0, 1].
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// r̂ = sin θ·ô + cos θ·n̂ (θ the angle from n̂ to r̂, from c = r̂·ô and n_len = ‖r̂ − cô‖)
+/// turned to keep the angle (1 − s)·θ from n̂.
+fn turn_in_plane(
+    n_hat: &Vector3<f64>,
+    o_hat: &Vector3<f64>,
+    c: f64,
+    n_len: f64,
+    s: f64,
+) -> Vector3<f64> {
+    if s >= 1.0 {
+        return *n_hat;
+    }
+    let theta = c.atan2(n_len.min(1.0));
     let phi = (1.0 - s) * theta;
-    (n_hat * phi.cos() + o_hat * phi.sin()) * mag
+    n_hat * phi.cos() + o_hat * phi.sin()
+}
+
+/// Unit `r_hat` turned toward unit `target` by the fraction `s` of the angle between them,
+/// in their plane (`target` itself at s ≥ 1).
+fn turn_toward(r_hat: &Vector3<f64>, target: &Vector3<f64>, s: f64) -> Vector3<f64> {
+    if s >= 1.0 {
+        return *target;
+    }
+    let cos = r_hat.dot(target);
+    let perp = target - r_hat * cos;
+    let sin = perp.norm();
+    if sin <= 1e-12 {
+        return *r_hat;
+    }
+    let angle = sin.atan2(cos) * s;
+    r_hat * angle.cos() + perp * (angle.sin() / sin)
 }
 
 /// A unit vector orthogonal to `o_hat`, chosen deterministically (see [`rotate_repulsive`]).

@@ -15,6 +15,12 @@ const WINDOW_NEAR_M: f64 = 1e-3;
 /// rounding (the spans only limit where the exact ray test runs; extra pixels are harmless).
 const SPAN_PAD_M: f64 = 1e-4;
 
+/// Depth written for a pixel a filter removed (the robot's own image, the support surface):
+/// +∞, "seen, nothing there to avoid", which the distance kernel, like an invalid pixel,
+/// never counts in range, but unlike an invalid pixel (0: no reading) does not count as
+/// blind either.
+pub const REMOVED_M: f32 = f32::INFINITY;
+
 /// Most bounding spheres along one capsule axis.
 const MAX_COVER: usize = 64;
 
@@ -23,7 +29,7 @@ const MAX_COVER: usize = 64;
 /// The robot's collision primitives (camera frame, at the frame's capture time), inflated by
 /// the margin, are ray-cast into a depth buffer. A valid pixel inside that silhouette whose
 /// measured depth is not in front of the inflated surface — i.e. not in front of the real
-/// surface by more than about the margin — is labelled robot and set invalid in the
+/// surface by more than about the margin — is labelled robot and set to [`REMOVED_M`] in the
 /// filtered frame. A pixel clearly in front (a hand over the arm) stays an obstacle.
 /// Invalid pixels are never labelled. Allocation-free after [`SelfFilter::new`].
 ///
@@ -329,7 +335,7 @@ fn bounding_spheres(prim: &Primitive, out: &mut Vec<BallRows>) {
 }
 
 /// The label rule on pixels with robot depth `robot`: a valid depth not in front of it is
-/// robot (mask 1, filtered 0.0); other pixels are copied. Returns the robot pixel count.
+/// robot (mask 1, filtered [`REMOVED_M`]); other pixels are copied. Returns the robot pixel count.
 fn label(src: &[f32], robot: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize {
     let mut count = 0u32;
     for (((s, r), d), m) in src
@@ -339,7 +345,7 @@ fn label(src: &[f32], robot: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize 
         .zip(mask.iter_mut())
     {
         let is_robot = *s > 0.0 && *s >= *r;
-        *d = if is_robot { 0.0 } else { *s };
+        *d = if is_robot { REMOVED_M } else { *s };
         *m = u8::from(is_robot);
         count = count.wrapping_add(u32::from(is_robot));
     }
@@ -352,7 +358,7 @@ fn label_outside(src: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize {
     let mut count = 0u32;
     for ((s, d), m) in src.iter().zip(dst.iter_mut()).zip(mask.iter_mut()) {
         let is_robot = *s == f32::INFINITY;
-        *d = if is_robot { 0.0 } else { *s };
+        *d = if is_robot { REMOVED_M } else { *s };
         *m = u8::from(is_robot);
         count = count.wrapping_add(u32::from(is_robot));
     }

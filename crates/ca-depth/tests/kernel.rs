@@ -339,9 +339,13 @@ fn plane_in_front_of_the_point_is_taken_at_the_point_depth() {
     let got = run_one(&cam, &frame, s);
     assert!((got.min_distance_m.unwrap() + 0.08).abs() < 1e-5);
     assert!((got.closest_point_in_camera_m[2] - 1.6).abs() < 1e-6);
-    assert_eq!(repulsive_magnitude(-0.08, &RepulsionParams::default()), {
-        repulsive_magnitude(0.0, &RepulsionParams::default())
-    });
+    // The kernel's repulsive speed at penetration: the paper's v(d) with d clamped to 0,
+    // v_max/(1 + e^−α) (computed here from the formula, not by the library).
+    let rep = got.repulsive_in_camera_m_s.map(f64::from);
+    let speed = (rep[0] * rep[0] + rep[1] * rep[1] + rep[2] * rep[2]).sqrt();
+    let want = paper_magnitude(-0.08, &RepulsionParams::default());
+    assert!((want - 0.5 / (1.0 + (-6.0f64).exp())).abs() < 1e-15);
+    assert!((speed - want).abs() < 1e-6, "{speed} vs {want}");
 }
 
 #[test]
@@ -422,7 +426,16 @@ fn no_pixel_in_range_gives_none_and_zero() {
     let cam = vga();
     let frame = DepthFrame::from_m_f32(640, 480, &vec![3.5; 640 * 480]).unwrap();
     let got = run_one(&cam, &frame, sphere_on_pixel(&cam, 10, 10, 1.0, 0.1));
-    assert_eq!(got, PointDistance::default());
+    // Nothing in range; the window is seen (no blind pixel).
+    assert!(
+        got.window_pixels > 10_000 && got.blind_pixels == 0,
+        "{got:?}"
+    );
+    let seen = PointDistance {
+        window_pixels: got.window_pixels,
+        ..PointDistance::default()
+    };
+    assert_eq!(got, seen);
 }
 
 #[test]

@@ -199,3 +199,52 @@ fn nearly_head_on_uses_the_deterministic_normal() {
     let up = rotate_repulsive(&r, &o, 1.0, &Vector3::zeros());
     assert!((up - Vector3::new(0.0, 0.0, 0.4)).norm() < 1e-12, "{up}");
 }
+
+/// Regression: the head-on branch turned the head-on normal by the angle computed for the
+/// residual normal, and switched normals at `HEAD_ON_SIN`: the result jumped by up to ~40°
+/// (s ≈ 0) and up to 180° (s = 1, residual opposite to world up) as r̂ crossed the threshold.
+/// Sweep the angle between r̂ and ô from 8° to 32° (through both edges of the blend band) in
+/// steps of 0.001°: neighbouring results differ by less than 1°.
+#[test]
+fn the_result_is_continuous_across_the_head_on_threshold() {
+    let o = Vector3::new(1.2, 0.0, 0.0);
+    let step = 0.001f64.to_radians();
+    // (s, direction of the residual around ô): opposite to world up, orthogonal to it, between.
+    let cases = [
+        (0.02, -90.0),
+        (0.5, -90.0),
+        (0.9, -90.0),
+        (0.5, 0.0),
+        (1.0, 0.0),
+        (0.7, 135.0),
+        (1.0, 60.0),
+    ];
+    for (s, beta_deg) in cases {
+        let beta = f64::to_radians(beta_deg);
+        let at = |a: f64| {
+            let r = Vector3::new(a.cos(), a.sin() * beta.cos(), a.sin() * beta.sin()) * 0.4;
+            rotate_repulsive(&r, &o, o.norm() / s, &Vector3::zeros())
+        };
+        let (from, to) = (8f64.to_radians(), 32f64.to_radians());
+        assert!(from.sin() < ca_depth::HEAD_ON_BLEND_SIN && to.sin() > HEAD_ON_SIN);
+        let mut prev = at(from);
+        let mut worst: f64 = 0.0;
+        let mut a = from;
+        while a < to {
+            a += step;
+            let out = at(a);
+            assert!((out.norm() - 0.4).abs() < 1e-12);
+            let turn = unit(out)
+                .dot(&unit(prev))
+                .clamp(-1.0, 1.0)
+                .acos()
+                .to_degrees();
+            worst = worst.max(turn);
+            prev = out;
+        }
+        assert!(
+            worst < 1.0,
+            "s = {s}, residual at {beta_deg}°: a step of {worst}°"
+        );
+    }
+}

@@ -80,7 +80,7 @@ fn robot_pixels_are_removed_and_a_hand_in_front_is_kept() {
             } else if arm_z.is_finite() {
                 arm_px += 1;
                 assert_eq!(mask[i], 1, "arm pixel ({u}, {v}) kept");
-                assert_eq!(filtered.depth_m()[i], 0.0);
+                assert_eq!(filtered.depth_m()[i], ca_depth::REMOVED_M);
             } else if mask[i] == 0 {
                 assert_eq!(filtered.depth_m()[i], 3.0);
             }
@@ -135,7 +135,7 @@ fn reference_filter(
             let d = filtered[i];
             if d > 0.0 && d >= robot {
                 mask[i] = 1;
-                filtered[i] = 0.0;
+                filtered[i] = ca_depth::REMOVED_M;
                 count += 1;
             }
         }
@@ -223,11 +223,11 @@ fn synthetic_frame_output_equals_brute_force_and_pinned_hash() {
     let robot = synthetic_robot();
     // Without the whole-image capsule (index 5) too: the windowed path alone.
     for (prims, margin, pinned) in [
-        (&robot[..], 0.04, 0x6e27_a349_aabb_daed_u64),
+        (&robot[..], 0.04, 0x5881_6305_ab12_255d_u64),
         (
             &[robot[0], robot[1], robot[2], robot[3], robot[4], robot[6]][..],
             0.02,
-            0x145d_e5f0_ff1e_0f51,
+            0x91cb_5798_381e_0240,
         ),
     ] {
         let (filtered, mask, n) = run_filter(&cam, &frame, prims, margin);
@@ -246,7 +246,7 @@ fn synthetic_frame_output_equals_brute_force_and_pinned_hash() {
                 .chain(filtered.depth_m().iter().flat_map(|d| d.to_le_bytes())),
         );
         eprintln!("{n} robot pixels, hash {hash:#018x}");
-        assert_eq!(hash, pinned, "{n} robot pixels");
+        assert_eq!(hash, pinned, "{n} robot pixels, hash {hash:#018x}");
     }
 }
 

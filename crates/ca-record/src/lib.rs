@@ -148,4 +148,4 @@ pub use schema::{
     TOPIC_GROUND_TRUTH, TOPIC_JOINT_COMMAND, TOPIC_JOINT_STATES, TOPIC_MARKERS, TOPIC_MASK,
     TOPIC_TF, TOPIC_TF_STATIC,
 };
-pub use writer::{RecordSender, RecordStats, Recorder, RecorderConfig, SendStatus};
+pub use writer::{RecordSender, RecordStats, Recorder, RecorderConfig, RingSender, SendStatus};

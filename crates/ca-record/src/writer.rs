@@ -1,4 +1,5 @@
-//! The recorder: a named writer thread behind a bounded crossbeam channel.
+//! The recorder: a named writer thread behind a bounded crossbeam channel, and wait-free
+//! single-producer rings for real-time threads ([`RingSender`]), which it drains too.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -8,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use crossbeam_channel::{Receiver, Sender, TrySendError};
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
 use mcap::records::MessageHeader;
 
 use crate::error::RecordError;
@@ -84,7 +85,47 @@ pub enum SendStatus {
 
 enum Envelope {
     Record(Record),
+    /// A new producer's ring, drained by the writer from now on.
+    Ring(rtrb::Consumer<Record>),
     Finish,
+}
+
+/// How long the writer waits on the channel before it looks at the rings again.
+const RING_POLL: std::time::Duration = std::time::Duration::from_millis(1);
+
+/// A real-time producer's own hand-off to the recorder: a wait-free single-producer ring
+/// (`rtrb`) that the writer thread polls. Unlike [`RecordSender::try_send`] on the shared
+/// channel, [`RingSender::try_send`] never takes a lock and never wakes a thread: it is two
+/// atomic operations. One per producer (not `Clone`); make more with
+/// [`RecordSender::ring_sender`]. Drops are counted with the recorder's other drops.
+pub struct RingSender {
+    producer: rtrb::Producer<Record>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl std::fmt::Debug for RingSender {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RingSender")
+            .field("free", &self.producer.slots())
+            .finish()
+    }
+}
+
+impl RingSender {
+    /// Queues `record` in the ring, or drops and counts it when the ring is full or the
+    /// recorder has finished. Wait-free; never allocates.
+    pub fn try_send(&mut self, record: Record) -> SendStatus {
+        if self.producer.is_abandoned() || self.producer.push(record).is_err() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+            return SendStatus::Dropped;
+        }
+        SendStatus::Queued
+    }
+
+    /// Records dropped so far by all senders of this recorder.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
 }
 
 /// A cheap, cloneable handle for producers. `try_send` never blocks and never allocates.
@@ -130,6 +171,20 @@ impl RecordSender {
     /// Records dropped so far by all senders of this recorder.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// A new wait-free ring of `capacity` records (at least 1) for one real-time producer,
+    /// registered with the writer thread (which drains it at least every millisecond). Call
+    /// it while setting up: it allocates and may wait for room in the channel. If the
+    /// recorder has finished, every record sent to the ring is dropped and counted.
+    pub fn ring_sender(&self, capacity: usize) -> RingSender {
+        let (producer, consumer) = rtrb::RingBuffer::new(capacity.max(1));
+        // A finished recorder drops the consumer with the envelope: the ring is abandoned.
+        let _ = self.tx.send(Envelope::Ring(consumer));
+        RingSender {
+            producer,
+            dropped: Arc::clone(&self.dropped),
+        }
     }
 }
 
@@ -300,6 +355,15 @@ fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mca
     Ok(ids)
 }
 
+/// Hands every record the rings hold to `write`, ring by ring.
+fn drain_rings(rings: &mut [rtrb::Consumer<Record>], write: &mut impl FnMut(Record)) {
+    for ring in rings {
+        while let Ok(record) = ring.pop() {
+            write(record);
+        }
+    }
+}
+
 fn writer_loop(
     mut mcap: McapWriter,
     channel_ids: [u16; CHANNELS.len()],
@@ -322,10 +386,10 @@ fn writer_loop(
     let mut chunk_start_ns: Option<u64> = None;
     let mut written = 0u64;
     let mut failure: Option<RecordError> = None;
-    while let Ok(Envelope::Record(record)) = rx.recv() {
+    let mut write = |record: Record| {
         if failure.is_some() {
             dropped.fetch_add(1, Ordering::Relaxed);
-            continue;
+            return;
         }
         let slot = slot(&record);
         let stamp = record.stamp_ns();
@@ -351,10 +415,26 @@ fn writer_loop(
                 failure = Some(write_err(e));
             }
         }
+    };
+    let mut rings: Vec<rtrb::Consumer<Record>> = Vec::new();
+    loop {
+        drain_rings(&mut rings, &mut write);
+        match rx.recv_timeout(RING_POLL) {
+            Ok(Envelope::Record(record)) => write(record),
+            Ok(Envelope::Ring(consumer)) => rings.push(consumer),
+            Err(RecvTimeoutError::Timeout) => {}
+            Ok(Envelope::Finish) | Err(RecvTimeoutError::Disconnected) => break,
+        }
     }
+    // What the rings got before the finish request is written; later sends to them find
+    // the ring abandoned and count as dropped.
+    drain_rings(&mut rings, &mut write);
+    drop(rings);
     // Records queued after the finish request are not written: count them.
-    while let Ok(Envelope::Record(_)) = rx.try_recv() {
-        dropped.fetch_add(1, Ordering::Relaxed);
+    while let Ok(envelope) = rx.try_recv() {
+        if matches!(envelope, Envelope::Record(_)) {
+            dropped.fetch_add(1, Ordering::Relaxed);
+        }
     }
     if let Some(e) = failure {
         return Err(e);

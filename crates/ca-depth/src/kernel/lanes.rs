@@ -54,6 +54,53 @@ pub(super) fn block_mins(row: &[f32], cull: &mut [u32], segments: Range<usize>) 
     *row_min = least;
 }
 
+/// One culling segment's pixels without a depth reading ("blind": 0, negative or NaN; a
+/// filter's removed pixel, +∞, is seen), for the blind share of a sphere's window.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct BlindSegment {
+    /// Bit i: pixel i of the segment is blind.
+    mask: u32,
+    /// Blind pixels in the row's earlier segments of the culling region.
+    before: u32,
+}
+
+// A segment's pixels are the bits of one `u32` mask.
+const _: () = assert!(CULL_PX == u32::BITS as usize);
+
+/// Into `blind[i]` the blind pixels of segment i of `row` ([`BlindSegment`]), for i in
+/// `segments` (the culling region, as for [`block_mins`]).
+pub(super) fn blind_masks(row: &[f32], blind: &mut [BlindSegment], segments: Range<usize>) {
+    let mut before = 0u32;
+    let chunks = blind.iter_mut().zip(row.chunks(CULL_PX));
+    for (b, segment) in chunks.skip(segments.start).take(segments.len()) {
+        let mask = segment
+            .iter()
+            .enumerate()
+            .fold(0u32, |m, (i, &d)| m | (u32::from(!(d > 0.0)) << i));
+        *b = BlindSegment { mask, before };
+        before = before.wrapping_add(mask.count_ones());
+    }
+}
+
+/// Blind pixels of columns `u0..=u1` of a row whose segments are `blind` (filled by
+/// [`blind_masks`] over a region holding those columns): whole segments from the running
+/// counts, the two end segments from their masks. O(1) per row.
+pub(super) fn blind_in_span(blind: &[BlindSegment], u0: usize, u1: usize) -> u32 {
+    let (s0, s1) = (u0 / CULL_PX, u1 / CULL_PX);
+    let (Some(first), Some(last)) = (blind.get(s0), blind.get(s1)) else {
+        return 0;
+    };
+    let from = u32::MAX << (u0 % CULL_PX);
+    let upto = u32::MAX >> (CULL_PX - 1 - u1 % CULL_PX);
+    if s0 == s1 {
+        return (first.mask & from & upto).count_ones();
+    }
+    let second = blind.get(s0 + 1).map_or(0, |b| b.before);
+    (first.mask & from).count_ones()
+        + last.before.wrapping_sub(second)
+        + (last.mask & upto).count_ones()
+}
+
 /// An order-preserving integer key of a depth for culling: for positive finite depths
 /// a < b ⇔ key(a) < key(b) (IEEE bit patterns of positive floats are ordered like integers);
 /// 0, negative depths and NaN map above every finite positive depth, +∞ to the key of
@@ -119,6 +166,9 @@ pub(super) struct LaneAcc {
     pub(super) sy: [f32; LANES],
     pub(super) sz: [f32; LANES],
     pub(super) count: [u32; LANES],
+    /// Pixels of the sphere's window (its scanned spans) and the blind ones among them.
+    pub(super) window: u32,
+    pub(super) blind: u32,
 }
 
 impl LaneAcc {
@@ -130,6 +180,8 @@ impl LaneAcc {
             sy: [0.0; LANES],
             sz: [0.0; LANES],
             count: [0; LANES],
+            window: 0,
+            blind: 0,
         }
     }
 
@@ -146,6 +198,8 @@ impl LaneAcc {
             self.sz[l] += other.sz[l];
             self.count[l] += other.count[l];
         }
+        self.window = self.window.wrapping_add(other.window);
+        self.blind = self.blind.wrapping_add(other.blind);
     }
 }
 
@@ -350,6 +404,28 @@ fn weigh_blocks(acc: &mut LaneAcc, blocks: &[InRange], k: &Consts) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The blind count of every span of a row with a mixed pattern equals a direct count.
+    #[test]
+    fn blind_in_span_matches_a_direct_count() {
+        let row: Vec<f32> = (0..101)
+            .map(|i| match i % 7 {
+                0 | 3 => 0.0,
+                5 => f32::NAN,
+                6 => f32::INFINITY,
+                _ => 1.5,
+            })
+            .collect();
+        let segments = row.len().div_ceil(CULL_PX);
+        let mut blind = vec![BlindSegment::default(); segments];
+        blind_masks(&row, &mut blind, 0..segments);
+        for u0 in 0..row.len() {
+            for u1 in u0..row.len() {
+                let direct = row[u0..=u1].iter().filter(|d| !(**d > 0.0)).count() as u32;
+                assert_eq!(blind_in_span(&blind, u0, u1), direct, "{u0}..={u1}");
+            }
+        }
+    }
 
     #[test]
     fn exp2_approx_is_accurate() {
