@@ -226,9 +226,8 @@ fn nan_frames_hold(resume_ms: &str) {
     assert_eq!(s["collisions"], 0);
     let (edges, commands) = faults_and_commands(&rec, "nan");
     assert_eq!(edges.len(), 2, "{edges:?}");
-    let ((raised, true), (cleared, false)) = (edges[0], edges[1]) else {
-        panic!("{edges:?}");
-    };
+    let ((raised, up), (cleared, down)) = (edges[0], edges[1]);
+    assert!(up && !down, "{edges:?}");
     // First NaN frame: the first capture at or after 2.0 s, used 10 ms later.
     assert!((2.0..2.05).contains(&raised), "raised at {raised}");
     assert!((2.5..2.56).contains(&cleared), "cleared at {cleared}");

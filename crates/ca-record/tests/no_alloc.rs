@@ -55,3 +55,37 @@ fn control_loop_sends_do_not_allocate_even_when_the_queue_is_full() {
     assert_eq!(stats.dropped, dropped);
     assert_eq!(stats.messages_written + dropped, 6000);
 }
+
+/// A real-time producer's own ring: sends neither allocate nor block, a full ring drops and
+/// counts, everything sent before `finish` is written (the writer drains the ring at least
+/// every millisecond and once more at the end), and a send after `finish` is a counted drop.
+#[test]
+fn ring_sends_do_not_allocate_and_every_record_is_written_or_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let recorder = Recorder::start(RecorderConfig::new(dir.path().join("r.mcap"))).unwrap();
+    let mut ring = recorder.sender().ring_sender(16);
+    let before = ca_testkit::allocations_this_thread();
+    let mut dropped = 0;
+    for k in 0..3000u64 {
+        let state = Record::ControlState(ControlStateRecord {
+            stamp_ns: k * 1_000_000,
+            ..Default::default()
+        });
+        if ring.try_send(state) == SendStatus::Dropped {
+            dropped += 1;
+        }
+        if k % 100 == 0 {
+            // Give the writer time to drain: most records get through.
+            std::thread::sleep(std::time::Duration::from_millis(3));
+        }
+    }
+    let after = ca_testkit::allocations_this_thread();
+    assert_eq!(after - before, 0, "allocations on the producer thread");
+    assert!(dropped > 0 && dropped < 3000, "{dropped} dropped");
+    let stats = recorder.finish().unwrap();
+    assert_eq!(stats.dropped, dropped);
+    assert_eq!(stats.messages_written + dropped, 3000);
+    let late = Record::ControlState(ControlStateRecord::default());
+    assert_eq!(ring.try_send(late), SendStatus::Dropped);
+    assert_eq!(ring.dropped(), dropped + 1);
+}
