@@ -145,7 +145,7 @@ impl Default for PerceptionConfig {
             self_filter_margin_m: 0.04,
             support_filter: true,
             min_valid_fraction: 0.1,
-            max_invalid_window_fraction: 0.3,
+            max_invalid_window_fraction: 0.5,
             support_plane_z_m: 0.03,
             velocity_rotation: true,
             robot_max_speed_m_s: 1.0,
