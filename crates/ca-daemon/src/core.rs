@@ -2,8 +2,9 @@
 //! controller, statistics. Shared by the lockstep, realtime and replay drivers so they run
 //! the very same per-cycle code.
 //!
-//! Per cycle: no allocation, no I/O, no lock, no panic (records go to a bounded channel with
-//! `try_send`).
+//! Per cycle: no allocation, no I/O, no lock, no panic (in realtime, records go to the
+//! core's own wait-free ring, [`Sink::ring`]; a fault edge's record still allocates its
+//! strings).
 
 use ca_record::{ControlStateRecord, FaultRecord, JointStateRecord, JointTopic, Record};
 use ca_traj::Status;
