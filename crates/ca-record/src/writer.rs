@@ -13,7 +13,7 @@ use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
 use mcap::records::MessageHeader;
 
 use crate::error::RecordError;
-use crate::msgs::{encode, JointTopic, Names, Record};
+use crate::msgs::{encode, ControlStateRecord, JointTopic, Names, Record};
 use crate::schema::{self, definition, qos_yaml};
 
 /// Recorder settings. [`RecorderConfig::new`] gives the defaults.
@@ -178,7 +178,14 @@ impl RecordSender {
     /// it while setting up: it allocates and may wait for room in the channel. If the
     /// recorder has finished, every record sent to the ring is dropped and counted.
     pub fn ring_sender(&self, capacity: usize) -> RingSender {
-        let (producer, consumer) = rtrb::RingBuffer::new(capacity.max(1));
+        let (mut producer, mut consumer) = rtrb::RingBuffer::new(capacity.max(1));
+        // Every slot written once here, so the producer never takes a page fault on a
+        // slot's first touch.
+        while producer
+            .push(Record::ControlState(ControlStateRecord::default()))
+            .is_ok()
+        {}
+        while consumer.pop().is_ok() {}
         // A finished recorder drops the consumer with the envelope: the ring is abandoned.
         let _ = self.tx.send(Envelope::Ring(consumer));
         RingSender {
