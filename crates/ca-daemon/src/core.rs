@@ -3,8 +3,7 @@
 //! the very same per-cycle code.
 //!
 //! Per cycle: no allocation, no I/O, no lock, no panic (in realtime, records go to the
-//! core's own wait-free ring, [`Sink::ring`]; a fault edge's record still allocates its
-//! strings).
+//! core's own wait-free ring, [`Sink::ring`]).
 
 use ca_record::{ControlStateRecord, FaultRecord, JointStateRecord, JointTopic, Record};
 use ca_traj::Status;
