@@ -127,6 +127,9 @@ pub struct FaultConfig {
     pub stale_frame_ms: f64,
     /// Resume after a fault once its cause has been clear this long, ms; negative = never.
     pub resume_after_ms: f64,
+    /// Realtime: this many control cycles in a row starting late (more than half a period
+    /// after their deadline) raise a late-cycles fault; 0 = never.
+    pub max_late_cycles: u32,
     /// Injected sensor stall: start time, seconds of session time (negative = none).
     pub inject_stall_start_s: f64,
     /// Injected sensor stall: length, seconds.
@@ -142,6 +145,7 @@ impl Default for FaultConfig {
         Self {
             stale_frame_ms: 150.0,
             resume_after_ms: 300.0,
+            max_late_cycles: 10,
             inject_stall_start_s: -1.0,
             inject_stall_duration_s: 0.0,
             inject_nan_start_s: -1.0,

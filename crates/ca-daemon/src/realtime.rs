@@ -6,9 +6,11 @@
 //!        └──────────── joint states @1 kHz ───────────────▶ perception (history)
 //! ```
 //! The snapshot is the backend's [`Scene`] at the capture time (what a simulated camera
-//! renders; `()` for real ones). The control thread only ever `try_send`s and `try_recv`s;
-//! snapshot and frame buffers are recycled through return channels, so it allocates nothing
-//! per cycle. Written against `ca_control`'s traits only.
+//! renders; `()` for real ones). The control thread only ever `try_recv`s and pushes to
+//! wait-free single-producer rings (`rtrb`: snapshots, joint states, and its records through
+//! its own [`RecordSink`]), which never take a lock or wake a thread; snapshot and frame
+//! buffers are recycled through return channels, so it allocates nothing per cycle. Written
+//! against `ca_control`'s traits only.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -42,14 +44,17 @@ struct Shared {
     done: AtomicBool,
 }
 
-/// Runs the session against the wall clock; gives the backend back at the end.
-#[allow(clippy::too_many_arguments)] // the session, its three boundaries and the run's flags
+/// Runs the session against the wall clock; gives the backend back at the end. `recorder`
+/// takes the perception thread's records, `core_recorder` the control thread's (the daemon
+/// gives it a wait-free ring of its own).
+#[allow(clippy::too_many_arguments)] // the session, its boundaries and the run's flags
 pub fn run<S, B, R>(
     setup: &Setup,
     perception: Perception,
     sensor: S,
     plant: B,
     recorder: R,
+    core_recorder: R,
     stop: &Arc<AtomicBool>,
     options: &RunOptions,
 ) -> Result<(DriverReport, CoreOutcome, B)>
@@ -60,7 +65,7 @@ where
 {
     let (events_tx, events) = bounded::<FaultEvent>(256);
 
-    let (snap_tx, snap_rx) = bounded::<Snapshot<S::Scene>>(2);
+    let (snap_tx, snap_rx) = rtrb::RingBuffer::<Snapshot<S::Scene>>::new(2);
     let (snap_pool_tx, snap_pool_rx) = bounded::<Snapshot<S::Scene>>(3);
     for _ in 0..3 {
         let _ = snap_pool_tx.try_send(Snapshot {
@@ -73,7 +78,7 @@ where
     for _ in 0..3 {
         let _ = frame_pool_tx.try_send(CapturedFrame::new(sensor.camera()));
     }
-    let (joint_tx, joint_rx) = bounded::<(u64, [f64; 7])>(4096);
+    let (joint_tx, joint_rx) = rtrb::RingBuffer::<(u64, [f64; 7])>::new(4096);
     let (result_tx, result_rx) = bounded::<PerceptionResult>(8);
     let (perf_tx, perf_rx) = bounded::<u64>(64);
     let shared = Arc::new(Shared::default());
@@ -149,7 +154,7 @@ where
     let core_setup = CoreSetup {
         settings: setup.settings.clone(),
         chain: setup.chain.clone(),
-        recorder: recorder.clone(),
+        recorder: core_recorder,
         events: events_tx,
     };
     let control_thread = thread::Builder::new()
@@ -232,6 +237,11 @@ fn collect_granted(
     control_arrived
 }
 
+/// Nanoseconds from `start` to `now` on the monotonic clock.
+fn session_ns(start: Instant, now: Instant) -> u64 {
+    u64::try_from(now.saturating_duration_since(start).as_nanos()).unwrap_or(u64::MAX)
+}
+
 /// What the control thread needs to build its core.
 struct CoreSetup<R> {
     settings: Settings,
@@ -246,14 +256,26 @@ impl<R: RecordSink> CoreSetup<R> {
     }
 }
 
+/// How long the sensor thread sleeps when no snapshot is waiting (the control thread's ring
+/// wakes nobody).
+const SNAPSHOT_POLL: std::time::Duration = std::time::Duration::from_micros(500);
+
 fn sensor_loop<S: DepthSource>(
     mut sensor: S,
-    snapshots: Receiver<Snapshot<S::Scene>>,
+    mut snapshots: rtrb::Consumer<Snapshot<S::Scene>>,
     snapshot_pool: Sender<Snapshot<S::Scene>>,
     frame_pool: Receiver<CapturedFrame>,
     frames: Sender<CapturedFrame>,
 ) -> Result<()> {
-    for snap in snapshots.iter() {
+    loop {
+        let snap = match snapshots.pop() {
+            Ok(snap) => snap,
+            Err(_) if snapshots.is_abandoned() => break,
+            Err(_) => {
+                thread::sleep(SNAPSHOT_POLL);
+                continue;
+            }
+        };
         // No free frame buffer: perception is behind, the frame is dropped (the control
         // loop's staleness check sees it).
         if let Ok(mut msg) = frame_pool.try_recv() {
@@ -272,7 +294,7 @@ fn perception_loop<R: RecordSink>(
     mut perception: Perception,
     frames: Receiver<CapturedFrame>,
     frame_pool: Sender<CapturedFrame>,
-    joints: Receiver<(u64, [f64; 7])>,
+    mut joints: rtrb::Consumer<(u64, [f64; 7])>,
     results: Sender<PerceptionResult>,
     perf: Sender<u64>,
     mut recorder: R,
@@ -281,7 +303,7 @@ fn perception_loop<R: RecordSink>(
     let mut result = PerceptionResult::default();
     let mut count = 0;
     for msg in frames.iter() {
-        for (t, q) in joints.try_iter() {
+        while let Ok((t, q)) = joints.pop() {
             history.push(t, &q);
         }
         let Some(q) = history.at(msg.stamp_ns) else {
@@ -311,9 +333,9 @@ struct CycleClock {
 /// The control thread's state.
 struct ControlThread<B: RobotBackend> {
     plant: B,
-    snap_tx: Sender<Snapshot<B::Scene>>,
+    snap_tx: rtrb::Producer<Snapshot<B::Scene>>,
     snap_pool_rx: Receiver<Snapshot<B::Scene>>,
-    joint_tx: Sender<(u64, [f64; 7])>,
+    joint_tx: rtrb::Producer<(u64, [f64; 7])>,
     result_rx: Receiver<PerceptionResult>,
     shared: Arc<Shared>,
     stop: Arc<AtomicBool>,
@@ -331,7 +353,9 @@ impl<B: RobotBackend> ControlThread<B> {
         let mut pacer = Pacer::new(period_ns);
         // First capture one period in: no capture time is 0 (see lockstep.rs).
         let mut next_frame_ns = frame_period_ns;
-        let mut last_start = Instant::now();
+        let session_start = Instant::now();
+        let mut last_start = session_start;
+        let end_ns = cycles.saturating_mul(period_ns);
         for k in 0..cycles {
             if self.stop.load(Ordering::Relaxed) {
                 break;
@@ -344,10 +368,15 @@ impl<B: RobotBackend> ControlThread<B> {
                     .record_us((start - last_start).as_secs_f64() * 1e6);
             }
             last_start = start;
-            if late_ns > period_ns / 2 {
-                report.deadline_misses += 1;
+            // Session time is the monotonic clock, not the cycle count: a stalled thread
+            // sees its depth results age (staleness) and the resume time pass.
+            let t = session_ns(session_start, start);
+            if t >= end_ns {
+                break;
             }
-            let t = k * period_ns;
+            let late = late_ns > period_ns / 2;
+            report.deadline_misses += u64::from(late);
+            core.cycle_timing(late, t);
             let clock = CycleClock {
                 t,
                 period_ns,
@@ -372,14 +401,15 @@ impl<B: RobotBackend> ControlThread<B> {
             frame_period_ns,
         } = *clock;
         let q = self.plant.measured_rad(t);
-        let _ = self.joint_tx.try_send((t, q));
+        let _ = self.joint_tx.push((t, q));
         if t >= *next_frame_ns {
-            *next_frame_ns += frame_period_ns;
+            // After a stall, the next capture is one frame period on, not a burst.
+            *next_frame_ns = (*next_frame_ns + frame_period_ns).max(t + frame_period_ns / 2);
             if let Ok(mut snap) = self.snap_pool_rx.try_recv() {
                 snap.t_ns = t;
                 snap.scene.copy_from(self.plant.scene());
-                if let Err(e) = self.snap_tx.try_send(snap) {
-                    drop(e.into_inner());
+                if let Err(rtrb::PushError::Full(snap)) = self.snap_tx.push(snap) {
+                    drop(snap);
                 }
             }
         }

@@ -127,6 +127,7 @@ fn settings(config: &Config, period_ns: u64, frame_period_ns: u64) -> Settings {
         faults: FaultPolicy {
             stale_frame_ms: config.faults.stale_frame_ms,
             resume_after_ms: config.faults.resume_after_ms,
+            max_late_cycles: config.faults.max_late_cycles,
         },
         record_every_n_cycles: config.record.every_n_cycles,
     }
@@ -279,7 +280,15 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
     let stop = stop_flag()?;
     let wall = Instant::now();
     let source = SimSensor::new(&setup.config, &setup.camera, &setup.world_from_camera)?;
-    let mut plant = Plant::new(&setup.config, setup.chain.clone(), sender.clone())?;
+    // In realtime, the control thread's producers (the plant side, the core) each get their
+    // own wait-free ring to the recorder.
+    let control_thread_sink = || match setup.config.session.clock {
+        ClockMode::Lockstep => sender.clone(),
+        ClockMode::Realtime => sender
+            .as_ref()
+            .map(|r| r.ring(setup.config.record.queue_capacity)),
+    };
+    let mut plant = Plant::new(&setup.config, setup.chain.clone(), control_thread_sink())?;
     let (mut report, outcome) = match setup.config.session.clock {
         ClockMode::Lockstep => crate::lockstep::run(
             &setup,
@@ -297,6 +306,7 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
                 source,
                 plant,
                 sender.clone(),
+                control_thread_sink(),
                 &stop,
                 options,
             )?;

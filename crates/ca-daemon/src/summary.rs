@@ -18,9 +18,17 @@ pub struct Histogram {
 const HISTOGRAM_BINS: usize = 100_000;
 
 impl Default for Histogram {
+    /// Every page of the bins is written here: `vec![0; n]` gets zero pages mapped lazily,
+    /// and the first sample in each page would take a page fault on the control thread.
     fn default() -> Self {
+        let mut bins = vec![0; HISTOGRAM_BINS + 1];
+        for bin in bins.iter_mut().step_by(4096 / std::mem::size_of::<u64>()) {
+            // Opaque to the optimiser, which could otherwise drop a store of 0 into memory
+            // it knows is zeroed.
+            *std::hint::black_box(bin) = 0;
+        }
         Self {
-            bins: vec![0; HISTOGRAM_BINS + 1],
+            bins,
             count: 0,
             max_us: 0.0,
         }
@@ -144,14 +152,17 @@ impl Summary {
             ),
             ("collisions", self.collisions.to_string()),
             (
-                "faults (stale/overrun/nan/backend)",
+                "faults (st/ov/nan/be/cmd/blind/late)",
                 format!(
-                    "{} ({}/{}/{}/{})",
+                    "{} ({}/{}/{}/{}/{}/{}/{})",
                     self.faults.total,
                     self.faults.stale_sensor,
                     self.faults.perception_overrun,
                     self.faults.nan,
-                    self.faults.backend
+                    self.faults.backend,
+                    self.faults.nan_command,
+                    self.faults.blind_window,
+                    self.faults.late_cycles
                 ),
             ),
             ("records dropped", self.records_dropped.to_string()),
