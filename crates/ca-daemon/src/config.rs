@@ -371,41 +371,292 @@ fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
     Ok(())
 }
 
-/// Range checks serde cannot express.
-fn validate(c: &Config) -> Result<()> {
-    let positive = [
-        ("session.duration_s", c.session.duration_s),
-        ("session.control_rate_hz", c.session.control_rate_hz),
-        ("perception.rho_m", c.perception.rho_m),
-        ("perception.alpha", c.perception.alpha),
-        ("perception.v_max_m_s", c.perception.v_max_m_s),
-        (
-            "perception.robot_max_speed_m_s",
-            c.perception.robot_max_speed_m_s,
-        ),
-        ("faults.stale_frame_ms", c.faults.stale_frame_ms),
-        ("control.max_task_speed_m_s", c.control.max_task_speed_m_s),
-    ];
-    for (key, value) in positive {
-        if !(value.is_finite() && value > 0.0) {
-            bail!("key `{key}` must be a finite number > 0, got {value}");
-        }
+/// Largest `session.duration_s`, s (116 days; every session time in ns fits a `u64` with
+/// room to spare).
+const MAX_DURATION_S: f64 = 1e7;
+
+/// Largest duration in ms of a fault key (`faults.*_ms`, `perception.lockstep_latency_ms`):
+/// 10⁷ ms, so that it converted to ns and added to a session time stays far from `u64::MAX`.
+const MAX_DELAY_MS: f64 = 1e7;
+
+/// Largest `record.queue_capacity`: the queue allocates its slots up front.
+const MAX_QUEUE_RECORDS: usize = 1 << 20;
+
+/// Range checks serde cannot express: every numeric key with a meaningful range, the key
+/// named in the error. The scene, human, ball, control points and table avoidance are
+/// checked by ca-sim and ca-kin where they are built (errors name their keys too), and the
+/// velocity limits against the URDF by [`check_against_urdf`].
+pub(crate) fn validate(c: &Config) -> Result<()> {
+    check_session(c)?;
+    c.camera.validate()?;
+    check_perception(&c.perception)?;
+    check_control(&c.control)?;
+    check_trajectory(&c.trajectory)?;
+    check_faults(&c.faults)?;
+    if c.record.queue_capacity == 0 || c.record.queue_capacity > MAX_QUEUE_RECORDS {
+        bail!(
+            "key `record.queue_capacity` must be 1 to {MAX_QUEUE_RECORDS}, got {}",
+            c.record.queue_capacity
+        );
     }
-    if c.session.realtime_priority > 99 {
+    if c.record.every_n_cycles == 0 {
+        bail!("key `record.every_n_cycles` must be > 0");
+    }
+    Ok(())
+}
+
+/// How a key's lower bound is meant.
+#[derive(Clone, Copy)]
+enum Low {
+    /// `value > bound`.
+    Above(f64),
+    /// `value >= bound`.
+    AtLeast(f64),
+}
+
+/// `value` finite, above `low` and at most `high`; else an error naming `key`.
+fn check_range(key: &str, value: f64, low: Low, high: f64) -> Result<()> {
+    let ok_low = match low {
+        Low::Above(b) => value > b,
+        Low::AtLeast(b) => value >= b,
+    };
+    if value.is_finite() && ok_low && value <= high {
+        return Ok(());
+    }
+    let low_text = match low {
+        Low::Above(b) => format!("> {b}"),
+        Low::AtLeast(b) => format!(">= {b}"),
+    };
+    if high == f64::MAX {
+        bail!("key `{key}` must be a finite number {low_text}, got {value}");
+    }
+    bail!("key `{key}` must be a finite number {low_text} and <= {high}, got {value}");
+}
+
+const POSITIVE: Low = Low::Above(0.0);
+const NON_NEGATIVE: Low = Low::AtLeast(0.0);
+const ANY: Low = Low::AtLeast(f64::MIN);
+
+fn check_all(keys: &[(&str, f64, Low, f64)]) -> Result<()> {
+    keys.iter()
+        .try_for_each(|&(key, value, low, high)| check_range(key, value, low, high))
+}
+
+fn check_session(c: &Config) -> Result<()> {
+    let s = &c.session;
+    check_all(&[
+        ("session.duration_s", s.duration_s, POSITIVE, MAX_DURATION_S),
+        // At least 1 Hz: the period (ns) then fits easily; at most 10 kHz.
+        (
+            "session.control_rate_hz",
+            s.control_rate_hz,
+            Low::AtLeast(1.0),
+            10_000.0,
+        ),
+    ])?;
+    if s.realtime_priority > 99 {
         bail!("key `session.realtime_priority` must be 0 to 99");
     }
-    if c.session.control_rate_hz > 10_000.0 {
-        bail!("key `session.control_rate_hz` must be at most 10000 Hz");
+    if let Some(j) = c.robot.start_q_rad.iter().position(|q| !q.is_finite()) {
+        bail!(
+            "key `robot.start_q_rad` must be finite, got {} at joint {j}",
+            c.robot.start_q_rad[j]
+        );
     }
-    let v = &c.trajectory.max_velocity_rad_s;
+    Ok(())
+}
+
+fn check_perception(p: &PerceptionConfig) -> Result<()> {
+    const MAX: f64 = f64::MAX;
+    check_all(&[
+        ("perception.rho_m", p.rho_m, POSITIVE, MAX),
+        ("perception.alpha", p.alpha, POSITIVE, MAX),
+        ("perception.v_max_m_s", p.v_max_m_s, POSITIVE, MAX),
+        (
+            "perception.self_filter_margin_m",
+            p.self_filter_margin_m,
+            NON_NEGATIVE,
+            MAX,
+        ),
+        (
+            "perception.support_plane_z_m",
+            p.support_plane_z_m,
+            ANY,
+            MAX,
+        ),
+        (
+            "perception.min_valid_fraction",
+            p.min_valid_fraction,
+            NON_NEGATIVE,
+            1.0,
+        ),
+        (
+            "perception.robot_max_speed_m_s",
+            p.robot_max_speed_m_s,
+            POSITIVE,
+            MAX,
+        ),
+        (
+            "perception.velocity_filter_time_constant_s",
+            p.velocity_filter_time_constant_s,
+            NON_NEGATIVE,
+            MAX,
+        ),
+        (
+            "perception.velocity_jump_gate_m",
+            p.velocity_jump_gate_m,
+            POSITIVE,
+            MAX,
+        ),
+        (
+            "perception.lockstep_latency_ms",
+            p.lockstep_latency_ms,
+            NON_NEGATIVE,
+            MAX_DELAY_MS,
+        ),
+    ])
+}
+
+fn check_control(c: &ControlConfig) -> Result<()> {
+    const MAX: f64 = f64::MAX;
+    check_all(&[
+        (
+            "control.position_gain_per_s",
+            c.position_gain_per_s,
+            NON_NEGATIVE,
+            MAX,
+        ),
+        (
+            "control.orientation_gain_per_s",
+            c.orientation_gain_per_s,
+            NON_NEGATIVE,
+            MAX,
+        ),
+        (
+            "control.max_task_speed_m_s",
+            c.max_task_speed_m_s,
+            POSITIVE,
+            MAX,
+        ),
+        (
+            "control.max_task_angular_speed_rad_s",
+            c.max_task_angular_speed_rad_s,
+            POSITIVE,
+            MAX,
+        ),
+        (
+            "control.damping_lambda_max",
+            c.damping_lambda_max,
+            NON_NEGATIVE,
+            MAX,
+        ),
+        ("control.damping_epsilon", c.damping_epsilon, POSITIVE, MAX),
+        (
+            "control.posture_gain_per_s",
+            c.posture_gain_per_s,
+            NON_NEGATIVE,
+            MAX,
+        ),
+        (
+            "control.body_repulsion_scale",
+            c.body_repulsion_scale,
+            NON_NEGATIVE,
+            1.0,
+        ),
+        ("control.point_min_height_m", c.point_min_height_m, ANY, MAX),
+        (
+            "control.point_height_gain_per_s",
+            c.point_height_gain_per_s,
+            NON_NEGATIVE,
+            MAX,
+        ),
+    ])
+}
+
+/// Every limit finite and > 0, 7 velocities (or none: the URDF's).
+fn check_trajectory(t: &TrajectoryConfig) -> Result<()> {
+    let v = &t.max_velocity_rad_s;
     if !v.is_empty() && v.len() != 7 {
-        bail!("key `trajectory.max_velocity_rad_s` must have 7 values or be empty");
+        bail!(
+            "key `trajectory.max_velocity_rad_s` must have 7 values or be empty, got {}",
+            v.len()
+        );
     }
-    if c.record.queue_capacity == 0 || c.record.every_n_cycles == 0 {
-        bail!("keys `record.queue_capacity` and `record.every_n_cycles` must be > 0");
+    let limits = [
+        ("trajectory.max_velocity_rad_s", v.as_slice()),
+        (
+            "trajectory.max_acceleration_rad_s2",
+            &t.max_acceleration_rad_s2,
+        ),
+        ("trajectory.max_jerk_rad_s3", &t.max_jerk_rad_s3),
+    ];
+    for (key, values) in limits {
+        for (j, &value) in values.iter().enumerate() {
+            if !(value.is_finite() && value > 0.0) {
+                bail!(
+                    "key `{key}` must be finite and > 0 for every joint, got {value} at joint {j}"
+                );
+            }
+        }
     }
-    if c.robot.start_q_rad.iter().any(|q| !q.is_finite()) {
-        bail!("key `robot.start_q_rad` must be finite");
+    Ok(())
+}
+
+fn check_faults(f: &FaultConfig) -> Result<()> {
+    const MAX: f64 = f64::MAX;
+    check_all(&[
+        (
+            "faults.stale_frame_ms",
+            f.stale_frame_ms,
+            POSITIVE,
+            MAX_DELAY_MS,
+        ),
+        // Negative = never resume.
+        (
+            "faults.resume_after_ms",
+            f.resume_after_ms,
+            ANY,
+            MAX_DELAY_MS,
+        ),
+        (
+            "faults.inject_stall_start_s",
+            f.inject_stall_start_s,
+            ANY,
+            MAX,
+        ),
+        (
+            "faults.inject_stall_duration_s",
+            f.inject_stall_duration_s,
+            NON_NEGATIVE,
+            MAX,
+        ),
+        ("faults.inject_nan_start_s", f.inject_nan_start_s, ANY, MAX),
+        (
+            "faults.inject_nan_duration_s",
+            f.inject_nan_duration_s,
+            NON_NEGATIVE,
+            MAX,
+        ),
+    ])
+}
+
+/// The checks that need the arm: explicit velocity limits at most the URDF's.
+pub(crate) fn check_against_urdf(c: &Config, chain: &ca_kin::Chain) -> Result<()> {
+    let urdf = chain.max_velocity_rad_s();
+    for (j, (&v, &max)) in c
+        .trajectory
+        .max_velocity_rad_s
+        .iter()
+        .zip(&urdf)
+        .enumerate()
+    {
+        if v > max {
+            bail!(
+                "key `trajectory.max_velocity_rad_s` must not exceed the URDF's limit: \
+                 joint {j} has {v} rad/s, {} allows {max} rad/s",
+                c.robot.urdf.display()
+            );
+        }
     }
     Ok(())
 }
@@ -446,5 +697,120 @@ mod tests {
         let mut table = toml::Table::new();
         apply_override(&mut table, "session.duration_s=\"x\"").unwrap();
         assert!(Config::deserialize(toml::Value::Table(table)).is_err());
+    }
+
+    /// Each bad value, given as TOML text, is rejected by `validate` with its key named;
+    /// the defaults pass. Includes the inputs of issue 20: a jerk limit of 0 (the realtime
+    /// hang), `perception.lockstep_latency_ms = 1e300` (an overflow) and
+    /// `record.every_n_cycles = 0` (a division by zero in replay).
+    #[test]
+    fn every_out_of_range_key_is_named() {
+        validate(&Config::default()).unwrap();
+        let cases = [
+            (
+                "[trajectory]\nmax_jerk_rad_s3 = [0, 60, 70, 70, 100, 100, 100]",
+                "trajectory.max_jerk_rad_s3",
+            ),
+            (
+                "[trajectory]\nmax_jerk_rad_s3 = [60, 60, 70, 70, 100, 100, inf]",
+                "trajectory.max_jerk_rad_s3",
+            ),
+            (
+                "[trajectory]\nmax_acceleration_rad_s2 = [6, 6, 7, -7, 10, 10, 10]",
+                "trajectory.max_acceleration_rad_s2",
+            ),
+            (
+                "[trajectory]\nmax_velocity_rad_s = [1, 1, 1, 1, 1, 1]",
+                "trajectory.max_velocity_rad_s",
+            ),
+            (
+                "[trajectory]\nmax_velocity_rad_s = [1, 1, 1, nan, 1, 1, 1]",
+                "trajectory.max_velocity_rad_s",
+            ),
+            (
+                "[perception]\nlockstep_latency_ms = 1e300",
+                "perception.lockstep_latency_ms",
+            ),
+            (
+                "[perception]\nlockstep_latency_ms = -1.0",
+                "perception.lockstep_latency_ms",
+            ),
+            (
+                "[perception]\nmin_valid_fraction = 1.5",
+                "perception.min_valid_fraction",
+            ),
+            (
+                "[perception]\nself_filter_margin_m = -0.1",
+                "perception.self_filter_margin_m",
+            ),
+            (
+                "[perception]\nvelocity_jump_gate_m = 0.0",
+                "perception.velocity_jump_gate_m",
+            ),
+            (
+                "[perception]\nvelocity_filter_time_constant_s = nan",
+                "perception.velocity_filter_time_constant_s",
+            ),
+            (
+                "[perception]\nsupport_plane_z_m = inf",
+                "perception.support_plane_z_m",
+            ),
+            (
+                "[control]\nbody_repulsion_scale = 2.0",
+                "control.body_repulsion_scale",
+            ),
+            (
+                "[control]\ndamping_epsilon = 0.0",
+                "control.damping_epsilon",
+            ),
+            (
+                "[control]\nposition_gain_per_s = -1.0",
+                "control.position_gain_per_s",
+            ),
+            (
+                "[control]\nmax_task_angular_speed_rad_s = 0.0",
+                "control.max_task_angular_speed_rad_s",
+            ),
+            ("[faults]\nstale_frame_ms = 1e300", "faults.stale_frame_ms"),
+            (
+                "[faults]\nresume_after_ms = 1e300",
+                "faults.resume_after_ms",
+            ),
+            (
+                "[faults]\ninject_nan_duration_s = -1.0",
+                "faults.inject_nan_duration_s",
+            ),
+            (
+                "[faults]\ninject_stall_start_s = nan",
+                "faults.inject_stall_start_s",
+            ),
+            ("[record]\nevery_n_cycles = 0", "record.every_n_cycles"),
+            ("[record]\nqueue_capacity = 0", "record.queue_capacity"),
+            (
+                "[record]\nqueue_capacity = 1000000000000",
+                "record.queue_capacity",
+            ),
+            ("[session]\nduration_s = 1e300", "session.duration_s"),
+            (
+                "[session]\ncontrol_rate_hz = 1e-300",
+                "session.control_rate_hz",
+            ),
+            (
+                "[session]\nrealtime_priority = 100",
+                "session.realtime_priority",
+            ),
+            (
+                "[robot]\nstart_q_rad = [0, 0, 0, inf, 0, 0, 0]",
+                "robot.start_q_rad",
+            ),
+            ("[camera]\nwidth = 32768\nheight = 32768", "camera.width"),
+            ("[camera]\nrate_hz = 1e-300", "camera.rate_hz"),
+            ("[camera]\nfx = nan", "camera.fx"),
+        ];
+        for (text, key) in cases {
+            let config = parse_str(text, "x.toml").unwrap();
+            let err = format!("{:#}", validate(&config).unwrap_err());
+            assert!(err.contains(key), "{text:?}: {err}");
+        }
     }
 }

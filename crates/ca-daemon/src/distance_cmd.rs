@@ -72,17 +72,9 @@ pub fn run(args: &cli::DistanceArgs) -> anyhow::Result<ExitCode> {
     let query = load_query(&args.query)?;
     let camera = Camera::new(query.camera)
         .with_context(|| format!("query {}: camera", args.query.display()))?;
-    let frame = DepthFrame::load_png_mm(&args.depth).context("cannot load depth frame")?;
-    if frame.width() != camera.width() || frame.height() != camera.height() {
-        bail!(
-            "depth frame {} is {}x{} but the query camera is {}x{}",
-            args.depth.display(),
-            frame.width(),
-            frame.height(),
-            camera.width(),
-            camera.height()
-        );
-    }
+    // The size is checked against the camera from the PNG header, before decoding.
+    let frame = DepthFrame::load_png_mm_sized(&args.depth, camera.width(), camera.height())
+        .with_context(|| format!("cannot load depth frame {}", args.depth.display()))?;
     let params = RepulsionParams {
         rho_m: query.rho_m,
         alpha: query.alpha,

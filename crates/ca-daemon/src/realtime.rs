@@ -52,7 +52,9 @@ struct Shared {
     frames: AtomicU64,
     faults: AtomicU64,
     nearest_mm: AtomicU64,
-    done: AtomicBool,
+    /// Set by the main thread when a sensor or perception thread ended early (an error or
+    /// a panic): the control loop stops at its next cycle, like on a signal.
+    abort: AtomicBool,
 }
 
 /// Runs the session against the wall clock.
@@ -157,8 +159,14 @@ pub fn run(
 
     let mut progress = Progress::new(options.progress, setup.config.session.duration_s);
     let mut perception_time = Histogram::default();
-    while !shared.done.load(Ordering::Acquire) {
+    // Until the control thread ends, however it ends (its loop done, a signal, an error
+    // before or in the loop, a panic). A sensor or perception thread that ends first has
+    // failed: the control loop is told to stop, and the error is reported after the joins.
+    while !control_thread.is_finished() {
         thread::sleep(std::time::Duration::from_millis(20));
+        if sensor_thread.is_finished() || perception_thread.is_finished() {
+            shared.abort.store(true, Ordering::Relaxed);
+        }
         for e in events.try_iter() {
             e.log();
         }
@@ -177,7 +185,6 @@ pub fn run(
     let control = control_thread
         .join()
         .map_err(|_| anyhow!("the control thread panicked"));
-    shared.done.store(true, Ordering::Release);
     for e in events.try_iter() {
         e.log();
     }
@@ -342,7 +349,7 @@ impl ControlThread {
         let mut next_frame_ns = frame_period_ns;
         let mut last_start = Instant::now();
         for k in 0..cycles {
-            if self.stop.load(Ordering::Relaxed) {
+            if self.stop.load(Ordering::Relaxed) || self.shared.abort.load(Ordering::Relaxed) {
                 break;
             }
             let late_ns = if k == 0 { 0 } else { pacer.wait_next() };
@@ -366,7 +373,6 @@ impl ControlThread {
             };
             self.cycle(&mut core, &clock, &mut next_frame_ns, &mut report);
         }
-        self.shared.done.store(true, Ordering::Release);
         (report, CoreOutcome::of(&core))
     }
 
@@ -420,5 +426,51 @@ impl ControlThread {
             .min_distance_m()
             .map_or(u64::MAX, |d| ((d + 1.0).max(0.0) * 1e3) as u64);
         s.nearest_mm.store(nearest, Ordering::Relaxed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use std::time::Duration;
+
+    /// Issue 20, reproduced 2: a realtime session whose control thread fails before its
+    /// loop (here Ruckig rejecting a jerk limit of 0, as `--set
+    /// 'trajectory.max_jerk_rad_s3=[0,60,70,70,100,100,100]'` did before the config loader
+    /// checked it) hung for ever: the main thread waited for a flag that only the loop set.
+    /// The limit is put into an already validated setup, past the loader's check.
+    #[test]
+    fn a_control_thread_error_ends_the_session_within_seconds() {
+        let mut config = crate::config::Config::default();
+        config.robot.urdf =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lwr4.urdf");
+        config.session.duration_s = 60.0;
+        config.session.realtime_priority = 0;
+        let mut setup = Setup::new(config).unwrap();
+        setup.config.trajectory.max_jerk_rad_s3[0] = 0.0;
+        let (tx, rx) = crossbeam_channel::bounded(1);
+        let started = Instant::now();
+        // On a thread of its own: a regression hangs, and the test then fails on the timeout.
+        thread::spawn(move || {
+            let perception = setup.perception().unwrap();
+            let stop = Arc::new(AtomicBool::new(false));
+            let options = RunOptions {
+                record_path: None,
+                progress: false,
+            };
+            let result = run(&setup, perception, None, &stop, &options);
+            let _ = tx.send(result.err().map(|e| format!("{e:#}")));
+        });
+        let outcome = rx
+            .recv_timeout(Duration::from_secs(20))
+            .expect("the session did not end within 20 s of a control thread error");
+        let err = outcome.expect("the session must end with an error");
+        assert!(err.contains("jerk"), "{err}");
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "{:?}",
+            started.elapsed()
+        );
     }
 }

@@ -35,6 +35,11 @@ use crate::session::{self, CoreOutcome, DriverReport, Setup};
 /// Tolerance of the command comparison, rad and rad/s (distances compare exactly).
 const COMMAND_TOLERANCE: f64 = 1e-9;
 
+/// Largest jump of the frame stamps that synthesised cycles bridge (third-party bags), ns:
+/// each cycle is run, so a bag whose first stamp is 0 and the others epoch times would
+/// otherwise take hours.
+const MAX_STAMP_GAP_NS: u64 = 60 * 1_000_000_000;
+
 /// Runs the subcommand.
 pub fn run(args: &ReplayArgs) -> Result<ExitCode> {
     let config = replay_config(args)?;
@@ -112,7 +117,12 @@ fn replay_config(args: &ReplayArgs) -> Result<Config> {
     if let Ok(entries) = ca_record::read_metadata(&args.file) {
         if let Some((_, map)) = entries.iter().find(|(name, _)| name == "ca_config") {
             if let Some(text) = map.get("toml") {
-                return config::parse_str(text, "config embedded in the recording");
+                // Validated before anything of it is used (it names the URDF that is opened).
+                const NAME: &str = "config embedded in the recording";
+                let config = config::parse_str(text, NAME)?;
+                config::validate(&config)
+                    .with_context(|| format!("{NAME}: invalid config (pass --config)"))?;
+                return Ok(config);
             }
         }
     }
@@ -195,6 +205,24 @@ impl Replay {
         Ok(())
     }
 
+    /// A depth frame must have the size of the camera the stages were built for (from the
+    /// first camera info or the config).
+    fn check_frame_size(&self, d: &ca_record::DepthInput) -> Result<()> {
+        let Some(setup) = &self.setup else {
+            return Ok(());
+        };
+        let (w, h) = (setup.camera.width(), setup.camera.height());
+        if (d.width, d.height) != (w, h) {
+            bail!(
+                "depth frame at t = {:.3} s is {}×{} but the camera (camera info or config) is {w}×{h}",
+                d.stamp_ns as f64 * 1e-9,
+                d.width,
+                d.height
+            );
+        }
+        Ok(())
+    }
+
     /// Handles all messages of one log time.
     fn instant(&mut self, group: &mut Vec<InputMessage>) -> Result<(), Stop> {
         let messages = std::mem::take(group);
@@ -208,10 +236,12 @@ impl Replay {
                     (c.width, c.height, c.fx, c.fy, c.cx, c.cy) =
                         (ci.width, ci.height, ci.fx, ci.fy, ci.cx, ci.cy);
                     self.ensure_setup(ci.width, ci.height)
+                        .context("with the camera info of the recording")
                         .map_err(Stop::Error)?;
                 }
                 InputMessage::Depth(d) => {
                     self.ensure_setup(d.width, d.height).map_err(Stop::Error)?;
+                    self.check_frame_size(&d).map_err(Stop::Error)?;
                     let frame = DepthFrame::from_m_f32(d.width, d.height, &d.depth_m)
                         .map_err(|e| Stop::Error(e.into()))?;
                     self.frames.push_back((d.stamp_ns, frame));
@@ -251,7 +281,7 @@ impl Replay {
     }
 
     /// Cycles at the control rate up to the newest frame (third-party bags).
-    fn synthesized_cycles(&mut self, measured: Option<(u64, [f64; 7])>) -> Result<(), String> {
+    fn synthesized_cycles(&mut self, measured: Option<(u64, [f64; 7])>) -> Result<(), Stop> {
         if let Some((t, q)) = measured {
             self.history.push(t, &q);
         }
@@ -260,8 +290,17 @@ impl Replay {
         };
         let period = self.setup.as_ref().map_or(1_000_000, |s| s.period_ns);
         let mut t = *self.next_cycle_ns.get_or_insert(newest);
+        if newest.saturating_sub(t) > MAX_STAMP_GAP_NS {
+            return Err(Stop::Error(anyhow::anyhow!(
+                "depth frame stamps jump from t = {:.3} s to t = {:.3} s: replay runs every \
+                 control cycle in between and bridges gaps of at most {} s (re-stamp the bag)",
+                t as f64 * 1e-9,
+                newest as f64 * 1e-9,
+                MAX_STAMP_GAP_NS / 1_000_000_000
+            )));
+        }
         // Up to the first cycle at or after the newest frame, which perceives it.
-        while t < newest + period {
+        while t < newest.saturating_add(period) {
             let q = match &self.plant {
                 Some(p) => p.measured_rad(),
                 None => self.history.at(t).unwrap_or(self.config.robot.start_q_rad),
@@ -323,7 +362,7 @@ impl Replay {
         while let Some(r) = self.results.front() {
             let due = match frame_stamp {
                 Some(f) => r.stamp_ns <= f,
-                None => r.stamp_ns + latency_ns <= t,
+                None => r.stamp_ns.saturating_add(latency_ns) <= t,
             };
             if !due {
                 break;

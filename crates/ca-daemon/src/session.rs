@@ -43,10 +43,14 @@ pub struct Setup {
 }
 
 impl Setup {
-    /// Loads the URDF and derives the camera and timing from the config.
+    /// Validates the config (again: replay changes the camera from the recording's camera
+    /// info), loads the URDF, checks the limits against it and derives the camera and
+    /// timing from the config.
     pub fn new(config: Config) -> Result<Self> {
+        crate::config::validate(&config)?;
         let chain = Chain::from_urdf_path(&config.robot.urdf)
             .with_context(|| format!("key `robot.urdf` ({})", config.robot.urdf.display()))?;
+        crate::config::check_against_urdf(&config, &chain)?;
         let camera = Camera::new(config.camera.intrinsics()).context("key `camera`")?;
         let world_from_camera = config.camera.world_from_camera().context("key `camera`")?;
         let period_ns = (1e9 / config.session.control_rate_hz).round() as u64;

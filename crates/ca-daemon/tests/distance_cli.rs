@@ -123,3 +123,26 @@ fn bad_input_is_one_line_and_exit_2() {
     // --repeat 0.
     assert_one_line_error(&run(&png, &q, &["--repeat", "0"]), "--repeat");
 }
+
+/// Issue 20, reproduced 1: `distance` on a ~80-byte PNG whose IHDR claims 30000 × 2147483647
+/// pixels aborted ("memory allocation of 128849018820000 bytes failed"); 60000 × 60000 got a
+/// 7.2 GB allocation. Now: exit 2 from the header, within seconds.
+#[test]
+fn a_png_claiming_a_huge_size_is_one_line_and_exit_2_within_seconds() {
+    let dir = tempfile::tempdir().unwrap();
+    let good_point = r#"{"name": "ee", "center_in_camera_m": [0.0, 0.0, 1.5], "radius_m": 0.08}"#;
+    let q = dir.path().join("q.json");
+    std::fs::write(&q, query_json(good_point, 640)).unwrap();
+    for (w, h) in [(30_000u32, 2_147_483_647u32), (60_000, 60_000)] {
+        let png = dir.path().join(format!("huge_{w}x{h}.png"));
+        std::fs::write(&png, ca_testkit::crafted::png_claiming(w, h)).unwrap();
+        let started = std::time::Instant::now();
+        let out = run(&png, &q, &[]);
+        assert_one_line_error(&out, &format!("{w}x{h}"));
+        assert!(
+            started.elapsed().as_secs_f64() < 5.0,
+            "{:?}",
+            started.elapsed()
+        );
+    }
+}

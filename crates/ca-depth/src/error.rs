@@ -83,6 +83,18 @@ pub enum DepthError {
         /// Bit depth found.
         bit_depth: u8,
     },
+    /// A PNG header claims more pixels than a depth frame may have.
+    #[error("{}: PNG header claims {width}x{height} pixels, more than the {max_pixels} a depth frame may have", path.display())]
+    PngTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Width in the header, pixels.
+        width: u32,
+        /// Height in the header, pixels.
+        height: u32,
+        /// The limit, pixels.
+        max_pixels: u64,
+    },
     /// A control point's centre is at or behind the camera plane (z ≤ 0, camera frame).
     #[error("control point {index} is behind the camera (z = {z_m} m in the camera frame)")]
     PointBehindCamera {

@@ -79,13 +79,15 @@ impl DepthFrame {
         data: &[u8],
     ) -> Result<DepthFrame, DepthError> {
         let w = width as usize;
-        let row_bytes = w * bytes_per_pixel;
+        let row_bytes = w.saturating_mul(bytes_per_pixel);
         let bad_bpp = bytes_per_pixel != 2 && bytes_per_pixel != 4;
-        if bad_bpp || step < row_bytes || data.len() < step * height as usize {
+        // Saturating: a crafted step or size must give this error, not an overflow.
+        let needed = step.saturating_mul(height as usize);
+        if bad_bpp || step < row_bytes || data.len() < needed {
             return Err(DepthError::BufferSize {
                 width,
                 height,
-                expected: step.max(row_bytes) * height as usize,
+                expected: step.max(row_bytes).saturating_mul(height as usize),
                 actual: data.len(),
             });
         }
@@ -105,8 +107,24 @@ impl DepthFrame {
     }
 
     /// Loads a 16-bit greyscale PNG in millimetres (0 = invalid). Any other colour type or
-    /// bit depth is an error.
+    /// bit depth is an error, and so is a header claiming more than [`MAX_FRAME_PIXELS`]
+    /// pixels (checked before anything is allocated for the image).
     pub fn load_png_mm(path: &Path) -> Result<DepthFrame, DepthError> {
+        Self::load_png(path, None)
+    }
+
+    /// [`DepthFrame::load_png_mm`] for a camera of `width × height`: a PNG of any other size
+    /// is a [`DepthError::FrameSize`] error, found from its header before the image is
+    /// decoded or any buffer for it allocated.
+    pub fn load_png_mm_sized(
+        path: &Path,
+        width: u32,
+        height: u32,
+    ) -> Result<DepthFrame, DepthError> {
+        Self::load_png(path, Some((width, height)))
+    }
+
+    fn load_png(path: &Path, expected: Option<(u32, u32)>) -> Result<DepthFrame, DepthError> {
         let file = File::open(path).map_err(|source| DepthError::Io {
             path: path.to_path_buf(),
             source,
@@ -118,10 +136,11 @@ impl DepthFrame {
         let mut decoder = png::Decoder::new(BufReader::new(file));
         decoder.set_transformations(png::Transformations::IDENTITY);
         let mut reader = decoder.read_info().map_err(decode_err)?;
-        let (color, depth) = {
+        let (color, depth, width, height) = {
             let info = reader.info();
-            (info.color_type, info.bit_depth)
+            (info.color_type, info.bit_depth, info.width, info.height)
         };
+        check_png_size(path, width, height, expected)?;
         if color != png::ColorType::Grayscale || depth != png::BitDepth::Sixteen {
             return Err(DepthError::PngFormat {
                 path: path.to_path_buf(),
@@ -221,6 +240,37 @@ impl DepthFrame {
         } else {
             self.depth_m.clone_from(&other.depth_m);
         }
+    }
+}
+
+/// Largest depth image the loaders and the camera configs accept, pixels (4096 × 4096:
+/// 64 MiB as `f32`; a Kinect frame has 307 200). Checked before anything of that size is
+/// allocated.
+pub const MAX_FRAME_PIXELS: u64 = 1 << 24;
+
+/// The header's size against the expected one, else against [`MAX_FRAME_PIXELS`].
+fn check_png_size(
+    path: &Path,
+    width: u32,
+    height: u32,
+    expected: Option<(u32, u32)>,
+) -> Result<(), DepthError> {
+    match expected {
+        Some((w, h)) if (w, h) != (width, height) => Err(DepthError::FrameSize {
+            frame_width: width,
+            frame_height: height,
+            camera_width: w,
+            camera_height: h,
+        }),
+        _ if u64::from(width) * u64::from(height) > MAX_FRAME_PIXELS => {
+            Err(DepthError::PngTooLarge {
+                path: path.to_path_buf(),
+                width,
+                height,
+                max_pixels: MAX_FRAME_PIXELS,
+            })
+        }
+        _ => Ok(()),
     }
 }
 

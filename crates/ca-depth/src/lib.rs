@@ -40,7 +40,7 @@ mod self_filter;
 
 pub use camera::{Camera, CameraIntrinsics, PixelWindow};
 pub use error::DepthError;
-pub use frame::{quantise_mm_slice, DepthFrame};
+pub use frame::{quantise_mm_slice, DepthFrame, MAX_FRAME_PIXELS};
 pub use geometry::{Capsule, Primitive, Sphere};
 pub use kernel::{
     repulsive_magnitude, ControlSphere, DistanceKernel, PointDistance, RepulsionParams,

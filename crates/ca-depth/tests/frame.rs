@@ -124,3 +124,45 @@ fn millimetre_quantisation_matches_libm_round_on_edge_values() {
         assert_eq!(d.to_bits(), (f32::from(m) * 1e-3).to_bits());
     }
 }
+
+/// Issue 20, reproduced 1: a ~80-byte PNG whose IHDR claims 30000 × 2147483647 (and one of
+/// 60000 × 60000) pixels is rejected from its header: the loader used to allocate the
+/// decoder's output buffer first (128 TB: abort; 7.2 GB: allocated, then a decode error).
+#[test]
+fn a_png_header_claiming_a_huge_image_is_rejected_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    for (w, h) in [(30_000u32, 2_147_483_647u32), (60_000, 60_000)] {
+        let path = dir.path().join(format!("claims_{w}x{h}.png"));
+        let bytes = ca_testkit::crafted::png_claiming(w, h);
+        assert!(bytes.len() < 100, "{} bytes", bytes.len());
+        std::fs::write(&path, &bytes).unwrap();
+        let err = DepthFrame::load_png_mm(&path).unwrap_err();
+        assert!(
+            matches!(err, DepthError::PngTooLarge { width, height, .. } if (width, height) == (w, h)),
+            "{err}"
+        );
+        assert!(err.to_string().contains(&format!("{w}x{h}")), "{err}");
+        // Against a camera: the size mismatch is found from the header as well.
+        let err = DepthFrame::load_png_mm_sized(&path, 640, 480).unwrap_err();
+        assert!(matches!(err, DepthError::FrameSize { .. }), "{err}");
+    }
+    // The same crafted layout at a plausible size decodes past the header (and then fails on
+    // the missing rows): the check is on the size, not on the crafted file.
+    let path = dir.path().join("claims_4x4.png");
+    std::fs::write(&path, ca_testkit::crafted::png_claiming(4, 4)).unwrap();
+    let err = DepthFrame::load_png_mm(&path).unwrap_err();
+    assert!(matches!(err, DepthError::PngDecode { .. }), "{err}");
+    // A real frame of the camera's size still loads through the sized loader.
+    let ok = dir.path().join("ok.png");
+    DepthFrame::from_mm_u16(4, 2, &[1000; 8])
+        .unwrap()
+        .save_png_mm(&ok)
+        .unwrap();
+    assert_eq!(DepthFrame::load_png_mm_sized(&ok, 4, 2).unwrap().width(), 4);
+}
+
+#[test]
+fn raw_bytes_with_a_huge_step_are_an_error_not_an_overflow() {
+    let err = DepthFrame::from_raw_bytes(2, 3, usize::MAX / 2, 2, false, &[0; 16]).unwrap_err();
+    assert!(matches!(err, DepthError::BufferSize { .. }), "{err}");
+}

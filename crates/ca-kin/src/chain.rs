@@ -1,5 +1,6 @@
 //! The serial chain: flat fixed-size model, forward kinematics and Jacobians.
 
+use std::io::Read;
 use std::path::Path;
 
 use ca_depth::Primitive;
@@ -24,6 +25,9 @@ pub const DOF: usize = 7;
 /// arrays in [`Chain`] and [`LinkPoses`] have this fixed size so that no per-cycle call
 /// allocates.
 pub const MAX_LINKS: usize = 16;
+
+/// Largest URDF file read, bytes (ours is a few kB).
+pub const MAX_URDF_BYTES: u64 = 16 << 20;
 
 /// A serial kinematic chain with [`DOF`] revolute joints, loaded once from URDF.
 ///
@@ -63,10 +67,21 @@ impl Chain {
     /// # Errors
     /// [`KinError::Read`] if the file cannot be read, otherwise as [`Chain::from_urdf_str`].
     pub fn from_urdf_path(path: &Path) -> Result<Chain, KinError> {
-        let text = std::fs::read_to_string(path).map_err(|source| KinError::Read {
+        let read_err = |source| KinError::Read {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
+        // Bounded: the path may come from a recording's embedded config (or be /dev/zero).
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_URDF_BYTES + 1).read_to_string(&mut text))
+            .map_err(read_err)?;
+        if text.len() as u64 > MAX_URDF_BYTES {
+            return Err(read_err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("larger than {MAX_URDF_BYTES} bytes"),
+            )));
+        }
         Chain::from_urdf_str(&text)
     }
 

@@ -94,6 +94,22 @@ pub enum RecordError {
         /// The encoding string found.
         encoding: String,
     },
+    /// The file's messages are so far out of log-time order that delivering them in order
+    /// would hold more than the reader's reorder limit in memory (found by the first pass,
+    /// before anything is decoded).
+    #[error(
+        "{}: messages are too far out of log-time order: delivering them in order would hold \
+         {held_bytes} bytes of payload back, the limit is {limit_bytes} bytes",
+        path.display()
+    )]
+    OutOfOrder {
+        /// The file.
+        path: PathBuf,
+        /// Largest payload held back at once, bytes.
+        held_bytes: u64,
+        /// The limit, bytes.
+        limit_bytes: u64,
+    },
     /// A requested topic is not in the file or has the wrong type.
     #[error("{}: topic {topic} not found with type {expected_type}", path.display())]
     MissingTopic {

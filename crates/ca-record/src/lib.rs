@@ -142,10 +142,29 @@ pub use msgs::{
     FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
     MarkersRecord, MaskRecord, Record, TfRecord, TransformRecord,
 };
-pub use reader::{ResolvedTopics, SessionReader, TopicSelection};
+pub use reader::{ResolvedTopics, SessionReader, TopicSelection, REORDER_LIMIT_BYTES};
 pub use schema::{
     TOPIC_CAMERA_INFO, TOPIC_CONTROL_STATE, TOPIC_DEPTH, TOPIC_DISTANCES, TOPIC_FAULTS,
     TOPIC_GROUND_TRUTH, TOPIC_JOINT_COMMAND, TOPIC_JOINT_STATES, TOPIC_MARKERS, TOPIC_MASK,
     TOPIC_TF, TOPIC_TF_STATIC,
 };
 pub use writer::{RecordSender, RecordStats, Recorder, RecorderConfig, SendStatus};
+
+/// The payload decoders, for the fuzz targets (feature `fuzzing`; not a stable API).
+#[cfg(feature = "fuzzing")]
+#[doc(hidden)]
+pub mod fuzzing {
+    /// Runs every decoder the reader uses on `data` as one message payload.
+    pub fn decode_all(data: &[u8]) {
+        use crate::decode;
+        let _ = decode::image_encoding(data);
+        let _ = decode::depth(data, 0);
+        let _ = decode::camera_info(data, 0);
+        let _ = decode::joint_state(data, 0, crate::JointTopic::Measured);
+        let _ = decode::distances(data, 0);
+        let _ = decode::ground_truth(data, 0);
+        let _ = decode::fault(data, 0);
+        let _ = decode::control_state(data, 0);
+        let _ = decode::mask(data, 0);
+    }
+}

@@ -4,6 +4,11 @@
 //! reads channels and the log time of every selected message, resolves topics by type and
 //! computes the log-time order; the second decodes and delivers messages in that order,
 //! holding back only those that arrive ahead of their turn (a few, for our files).
+//!
+//! What is held back is bounded: the first pass computes the largest payload that the
+//! second would hold at once, and a file needing more than [`REORDER_LIMIT_BYTES`] (e.g.
+//! one written in descending log time) is refused by `open` with
+//! [`RecordError::OutOfOrder`] before anything is decoded.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -73,6 +78,11 @@ struct Feed {
 
 /// Largest record (or chunk, compressed or not) we accept; guards allocations against corrupt lengths.
 const RECORD_LIMIT_BYTES: usize = 256 << 20;
+
+/// Largest payload (message bytes as in the file) [`SessionReader`] holds back to deliver
+/// in log-time order; decoded, that is at most about twice as much (16-bit depth becomes
+/// `f32`). Our files hold back a few frames' worth.
+pub const REORDER_LIMIT_BYTES: u64 = 256 << 20;
 
 impl Feed {
     fn open(path: &Path) -> Result<Feed, RecordError> {
@@ -178,14 +188,24 @@ impl SessionReader {
     /// corrupt file with nothing readable. A file corrupt after some messages opens; the
     /// iterator delivers the readable prefix and then one [`RecordError::Corrupt`].
     pub fn open(path: &Path, selection: &TopicSelection) -> Result<SessionReader, RecordError> {
+        Self::open_with_reorder_limit(path, selection, REORDER_LIMIT_BYTES)
+    }
+
+    /// [`SessionReader::open`] with another bound than [`REORDER_LIMIT_BYTES`] on the
+    /// payload held back for reordering.
+    pub fn open_with_reorder_limit(
+        path: &Path,
+        selection: &TopicSelection,
+        limit_bytes: u64,
+    ) -> Result<SessionReader, RecordError> {
         let path = resolve_bag_path(path)?;
         let (channels, messages, scan_error) = scan(&path)?;
         let (roles, topics) = resolve(&path, &channels, selection)?;
-        let selected: Vec<u64> = messages
+        let (selected, sizes): (Vec<u64>, Vec<u64>) = messages
             .iter()
-            .filter(|(c, _)| roles.contains_key(c))
-            .map(|&(_, t)| t)
-            .collect();
+            .filter(|(c, _, _)| roles.contains_key(c))
+            .map(|&(_, t, n)| (t, n))
+            .unzip();
         let tail_error = scan_error.map(|(offset, source)| RecordError::Corrupt {
             path: path.clone(),
             offset,
@@ -202,6 +222,14 @@ impl SessionReader {
         let mut ranks = vec![0u32; selected.len()];
         for (rank, &i) in order.iter().enumerate() {
             ranks[i] = rank as u32;
+        }
+        let held_bytes = peak_held_bytes(&ranks, &sizes);
+        if held_bytes > limit_bytes {
+            return Err(RecordError::OutOfOrder {
+                path,
+                held_bytes,
+                limit_bytes,
+            });
         }
         let feed = Feed::open(&path)?;
         Ok(SessionReader {
@@ -319,6 +347,27 @@ impl Iterator for SessionReader {
     }
 }
 
+/// The largest sum of payload sizes held back at once when messages arriving in file order
+/// (the k-th with rank `ranks[k]` in log-time order and `sizes[k]` bytes) are delivered in
+/// rank order, as [`SessionReader`]'s iterator does.
+fn peak_held_bytes(ranks: &[u32], sizes: &[u64]) -> u64 {
+    let mut size_of_rank = vec![0u64; ranks.len()];
+    let mut arrived = vec![false; ranks.len()];
+    let (mut next, mut held, mut peak) = (0usize, 0u64, 0u64);
+    for (&rank, &size) in ranks.iter().zip(sizes) {
+        let rank = rank as usize;
+        size_of_rank[rank] = size;
+        arrived[rank] = true;
+        held += size;
+        peak = peak.max(held);
+        while arrived.get(next).copied().unwrap_or(false) {
+            held -= size_of_rank[next];
+            next += 1;
+        }
+    }
+    peak
+}
+
 /// A rosbag2 directory → the single `.mcap` inside (first in name order).
 fn resolve_bag_path(path: &Path) -> Result<PathBuf, RecordError> {
     if !path.is_dir() {
@@ -342,11 +391,12 @@ fn resolve_bag_path(path: &Path) -> Result<PathBuf, RecordError> {
 
 type Scan = (
     BTreeMap<u16, ChannelInfo>,
-    Vec<(u16, u64)>,
+    Vec<(u16, u64, u64)>,
     Option<(u64, McapError)>,
 );
 
-/// Pass 1: channels, (channel, log time) of messages of interesting types, first error.
+/// Pass 1: channels, (channel, log time, payload bytes) of messages of interesting types,
+/// first error.
 fn scan(path: &Path) -> Result<Scan, RecordError> {
     let mut feed = Feed::open(path)?;
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
@@ -382,7 +432,7 @@ fn scan(path: &Path) -> Result<Scan, RecordError> {
         if info.type_name == schema::IMAGE && info.first_image_encoding.is_none() {
             info.first_image_encoding = decode::image_encoding(&m.data);
         }
-        messages.push((id, m.log_time));
+        messages.push((id, m.log_time, m.data.len() as u64));
     }
     Ok((channels, messages, None))
 }

@@ -103,6 +103,104 @@ proptest! {
     }
 }
 
+/// The messages of `bytes` written again with mcap's writer (new chunk and data CRCs), the
+/// `index`-th message (in file order) with bit `bit` of byte `at` (modulo its length) flipped.
+/// A flip in the written file stops at the CRC checks; this one reaches the CDR decoders.
+fn flipped_and_rechecksummed(bytes: &[u8], index: usize, at: usize, bit: u8) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    let mut writer = mcap::Writer::new(&mut out).unwrap();
+    for (k, m) in mcap::MessageStream::new(bytes).unwrap().enumerate() {
+        let mut m = m.unwrap();
+        if k == index && !m.data.is_empty() {
+            let mut data = m.data.into_owned();
+            let at = at % data.len();
+            data[at] ^= 1 << bit;
+            m.data = std::borrow::Cow::Owned(data);
+        }
+        writer.write(&m).unwrap();
+    }
+    writer.finish().unwrap();
+    drop(writer);
+    out.into_inner()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+    /// Issue 20: a flip inside a message payload, with the checksums made right again, so
+    /// that every decoder sees damaged data. Half the cases hit the first 64 bytes (header,
+    /// lengths, sizes), the rest anywhere. Never a panic; a damaged message is at most one
+    /// error item, so the count of items does not change.
+    #[test]
+    fn a_flipped_payload_bit_reaches_the_decoders_and_never_panics(
+        index in 0usize..4000,
+        at in 0usize..1_000_000,
+        head in any::<bool>(),
+        bit in 0u8..8,
+    ) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.mcap");
+        record(&path, &sample_records(), config(&path));
+        let bytes = std::fs::read(&path).unwrap();
+        let count = mcap::MessageStream::new(&bytes).unwrap().count();
+        let at = if head { at % 64 } else { at };
+        let flipped = flipped_and_rechecksummed(&bytes, index % count, at, bit);
+        let flip = dir.path().join("flip.mcap");
+        std::fs::write(&flip, &flipped).unwrap();
+        let full = SessionReader::open(&path, &TopicSelection::default()).unwrap().count();
+        // The flip may change a channel's type detection (the first image's encoding), so
+        // the count may differ; reading must end cleanly, without a corruption error.
+        let mut items = 0;
+        for item in SessionReader::open(&flip, &TopicSelection::default()).unwrap() {
+            items += 1;
+            if let Err(e) = item {
+                prop_assert!(!matches!(e, RecordError::Corrupt { .. }), "{e}");
+                prop_assert!(e.to_string().contains("flip.mcap"), "{e}");
+            }
+        }
+        prop_assert!(items <= full, "{items} items from a file of {full}");
+    }
+}
+
+/// The re-checksummed flips do reach the decoders: a broken CDR encapsulation header in
+/// each joint state, camera info and ground truth message is one decode error for that
+/// message, and reading goes on.
+#[test]
+fn a_rechecksummed_flip_of_the_cdr_header_is_one_decode_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.mcap");
+    record(&path, &sample_records(), config(&path));
+    let bytes = std::fs::read(&path).unwrap();
+    let full = SessionReader::open(&path, &TopicSelection::default())
+        .unwrap()
+        .count();
+    let topics: Vec<String> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap().channel.topic.clone())
+        .collect();
+    let wanted = [
+        "/joint_states",
+        "/camera/depth/camera_info",
+        "/sim/ground_truth",
+    ];
+    for topic in wanted {
+        let index = topics.iter().position(|t| t == topic).unwrap();
+        let flip = dir.path().join("flip.mcap");
+        // Byte 0 of 00 01 (CDR_LE) becomes 01: no known encapsulation.
+        std::fs::write(&flip, flipped_and_rechecksummed(&bytes, index, 0, 0)).unwrap();
+        let items: Vec<_> = SessionReader::open(&flip, &TopicSelection::default())
+            .unwrap()
+            .collect();
+        assert_eq!(items.len(), full, "{topic}");
+        let errors: Vec<String> = items
+            .iter()
+            .filter_map(|i| i.as_ref().err().map(ToString::to_string))
+            .collect();
+        assert_eq!(errors.len(), 1, "{topic}: {errors:?}");
+        assert!(errors[0].contains(topic), "{}", errors[0]);
+    }
+}
+
 #[test]
 fn a_killed_writer_leaves_a_readable_prefix() {
     let dir = tempfile::tempdir().unwrap();
@@ -156,4 +254,51 @@ fn a_named_topic_that_is_absent_is_an_error() {
     };
     let err = SessionReader::open(&path, &sel).unwrap_err();
     assert!(matches!(err, RecordError::MissingTopic { .. }), "{err}");
+}
+
+/// Issue 20: the reorder buffer was unbounded; a file in descending log time was decoded
+/// entirely into memory before the first message was delivered. The reader now computes
+/// what it would hold back (here: every message, since the first in log time comes last),
+/// refuses the file above its limit, and reads it in order at or below it.
+#[test]
+fn a_file_in_descending_log_time_is_bounded_by_the_reorder_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("descending.mcap");
+    let n = 200u64;
+    let records: Vec<Record> = (0..n)
+        .rev()
+        .map(|k| {
+            Record::JointState(ca_record::JointStateRecord {
+                topic: ca_record::JointTopic::Measured,
+                stamp_ns: k * 1_000_000,
+                position_rad: joint_position(k),
+                velocity_rad_s: [0.0; 7],
+                effort_nm: None,
+            })
+        })
+        .collect();
+    record(&path, &records, config(&path));
+    // Oracle: the payload bytes of every joint state, summed with mcap's own reader.
+    let bytes = std::fs::read(&path).unwrap();
+    let total: u64 = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/joint_states")
+        .map(|m| m.data.len() as u64)
+        .sum();
+    assert!(total > 0);
+    let sel = TopicSelection::default();
+    let err = SessionReader::open_with_reorder_limit(&path, &sel, total - 1).unwrap_err();
+    match &err {
+        RecordError::OutOfOrder { held_bytes, .. } => assert_eq!(*held_bytes, total, "{err}"),
+        other => panic!("expected OutOfOrder, got {other}"),
+    }
+    assert!(err.to_string().contains("descending.mcap"), "{err}");
+    let reader = SessionReader::open_with_reorder_limit(&path, &sel, total).unwrap();
+    let times: Vec<u64> = reader.map(|m| m.unwrap().log_time_ns()).collect();
+    assert_eq!(times, (0..n).map(|k| k * 1_000_000).collect::<Vec<_>>());
+    // Our own files hold back only a few messages: the default limit reads them.
+    let sample = dir.path().join("sample.mcap");
+    record(&sample, &sample_records(), config(&sample));
+    assert!(SessionReader::open(&sample, &sel).is_ok());
 }

@@ -186,6 +186,24 @@ impl KinectConfig {
                 "image size must be non-zero",
             ));
         }
+        if u64::from(self.width) * u64::from(self.height) > ca_depth::MAX_FRAME_PIXELS {
+            return Err(SimError::config(
+                "camera.width",
+                format!(
+                    "image of {}x{} pixels is larger than the {} a depth frame may have",
+                    self.width,
+                    self.height,
+                    ca_depth::MAX_FRAME_PIXELS
+                ),
+            ));
+        }
+        // The frame period is converted to ns and added up over a session.
+        if !(0.1..=1000.0).contains(&self.rate_hz) {
+            return Err(SimError::config(
+                "camera.rate_hz",
+                format!("must be 0.1 to 1000 Hz, got {}", self.rate_hz),
+            ));
+        }
         check_finite3("camera.position_m", &self.position_m)?;
         check_finite3("camera.look_at_m", &self.look_at_m)?;
         self.world_from_camera().map(|_| ())

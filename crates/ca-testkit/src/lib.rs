@@ -31,7 +31,10 @@ static ALL_THREADS: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
     static THIS_THREAD: Cell<usize> = const { Cell::new(0) };
+    static LARGEST_THIS_THREAD: Cell<usize> = const { Cell::new(0) };
 }
+
+pub mod crafted;
 
 /// Forwards every call to the system allocator unchanged and counts each allocation,
 /// zeroed allocation and reallocation (frees are not counted), over all threads and per
@@ -39,10 +42,11 @@ thread_local! {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CountingAllocator;
 
-fn count() {
+fn count(bytes: usize) {
     ALL_THREADS.fetch_add(1, Ordering::Relaxed);
     // `try_with`: a thread being torn down may still free or allocate.
     let _ = THIS_THREAD.try_with(|n| n.set(n.get().wrapping_add(1)));
+    let _ = LARGEST_THIS_THREAD.try_with(|m| m.set(m.get().max(bytes)));
 }
 
 // SAFETY: every method forwards to `System` with the caller's arguments, so it keeps the
@@ -50,13 +54,13 @@ fn count() {
 // const-initialised thread-local `Cell`, neither of which allocates.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
+        count(layout.size());
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
+        count(layout.size());
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc_zeroed(layout) }
     }
@@ -67,7 +71,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
+        count(new_size);
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -83,4 +87,16 @@ pub fn allocations_all_threads() -> usize {
 /// allocator (unaffected by what other tests or threads do meanwhile).
 pub fn allocations_this_thread() -> usize {
     THIS_THREAD.with(Cell::get)
+}
+
+/// The largest single allocation (bytes requested) the calling thread made since the last
+/// [`reset_largest_allocation_this_thread`], while [`CountingAllocator`] is the global
+/// allocator: the oracle of "bounded memory" tests on crafted input.
+pub fn largest_allocation_this_thread() -> usize {
+    LARGEST_THIS_THREAD.with(Cell::get)
+}
+
+/// Starts a new measurement of [`largest_allocation_this_thread`].
+pub fn reset_largest_allocation_this_thread() {
+    LARGEST_THIS_THREAD.with(|m| m.set(0));
 }
