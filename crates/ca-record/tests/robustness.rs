@@ -302,3 +302,44 @@ fn a_file_in_descending_log_time_is_bounded_by_the_reorder_limit() {
     record(&sample, &sample_records(), config(&sample));
     assert!(SessionReader::open(&sample, &sel).is_ok());
 }
+
+/// Found by fuzz/mcap_reader: an uncompressed chunk whose inner record claims more bytes
+/// than the chunk holds (the bytes exist after the chunk) made mcap's reader subtract with
+/// overflow, a panic in dev and test builds. Now a clear error naming the file.
+#[test]
+fn an_inner_record_longer_than_its_uncompressed_chunk_is_an_error() {
+    fn record(out: &mut Vec<u8>, opcode: u8, body: &[u8]) {
+        out.push(opcode);
+        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        out.extend_from_slice(body);
+    }
+    fn string(out: &mut Vec<u8>, s: &str) {
+        out.extend_from_slice(&(s.len() as u32).to_le_bytes());
+        out.extend_from_slice(s.as_bytes());
+    }
+    let mut file = mcap::MAGIC.to_vec();
+    let mut header = Vec::new();
+    string(&mut header, "ros2");
+    string(&mut header, "crafted");
+    record(&mut file, 0x01, &header);
+    // The chunk's records: 9 bytes, the opcode and length of a message record of 16 bytes.
+    let mut inner = vec![0x05];
+    inner.extend_from_slice(&16u64.to_le_bytes());
+    let mut chunk = Vec::new();
+    chunk.extend_from_slice(&0u64.to_le_bytes()); // message start time
+    chunk.extend_from_slice(&0u64.to_le_bytes()); // message end time
+    chunk.extend_from_slice(&(inner.len() as u64).to_le_bytes()); // uncompressed size
+    chunk.extend_from_slice(&0u32.to_le_bytes()); // uncompressed CRC: 0 = not checked
+    string(&mut chunk, ""); // no compression
+    chunk.extend_from_slice(&(inner.len() as u64).to_le_bytes());
+    chunk.extend_from_slice(&inner);
+    record(&mut file, 0x06, &chunk);
+    file.extend_from_slice(&[0u8; 16]); // what the inner record claims, past the chunk
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long_inner_record.mcap");
+    std::fs::write(&path, &file).unwrap();
+    let (msgs, error) = drain(&path);
+    assert!(msgs.is_empty());
+    let error = error.expect("the file must be reported");
+    assert!(error.contains("long_inner_record.mcap"), "{error}");
+}
