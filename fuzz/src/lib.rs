@@ -40,7 +40,9 @@ pub fn depth_raw(data: &[u8]) {
     let big_endian = head[9] & 1 == 1;
     // Larger steps than the data could hold are errors; keep them plausible half the time.
     let step = if head[10] & 1 == 0 { step % 4096 } else { step };
-    if let Ok(f) = ca_depth::DepthFrame::from_raw_bytes(width, height, step, bpp, big_endian, pixels) {
+    if let Ok(f) =
+        ca_depth::DepthFrame::from_raw_bytes(width, height, step, bpp, big_endian, pixels)
+    {
         assert_eq!(f.depth_m().len(), width as usize * height as usize);
         assert!(f.depth_m().iter().all(|d| d.is_finite() && *d >= 0.0));
     }
@@ -54,7 +56,8 @@ pub fn cdr_decoders(data: &[u8]) {
 /// `SessionReader` (open, drain) and `read_metadata` on `data` as an MCAP file.
 pub fn mcap_reader(data: &[u8]) {
     let path = scratch("bag.mcap", data);
-    if let Ok(reader) = ca_record::SessionReader::open(&path, &ca_record::TopicSelection::default()) {
+    if let Ok(reader) = ca_record::SessionReader::open(&path, &ca_record::TopicSelection::default())
+    {
         for item in reader {
             let _ = item;
         }
