@@ -706,111 +706,56 @@ mod tests {
     #[test]
     fn every_out_of_range_key_is_named() {
         validate(&Config::default()).unwrap();
+        // "table.key = value" (several joined by "; "); the first key must be named.
         let cases = [
-            (
-                "[trajectory]\nmax_jerk_rad_s3 = [0, 60, 70, 70, 100, 100, 100]",
-                "trajectory.max_jerk_rad_s3",
-            ),
-            (
-                "[trajectory]\nmax_jerk_rad_s3 = [60, 60, 70, 70, 100, 100, inf]",
-                "trajectory.max_jerk_rad_s3",
-            ),
-            (
-                "[trajectory]\nmax_acceleration_rad_s2 = [6, 6, 7, -7, 10, 10, 10]",
-                "trajectory.max_acceleration_rad_s2",
-            ),
-            (
-                "[trajectory]\nmax_velocity_rad_s = [1, 1, 1, 1, 1, 1]",
-                "trajectory.max_velocity_rad_s",
-            ),
-            (
-                "[trajectory]\nmax_velocity_rad_s = [1, 1, 1, nan, 1, 1, 1]",
-                "trajectory.max_velocity_rad_s",
-            ),
-            (
-                "[perception]\nlockstep_latency_ms = 1e300",
-                "perception.lockstep_latency_ms",
-            ),
-            (
-                "[perception]\nlockstep_latency_ms = -1.0",
-                "perception.lockstep_latency_ms",
-            ),
-            (
-                "[perception]\nmin_valid_fraction = 1.5",
-                "perception.min_valid_fraction",
-            ),
-            (
-                "[perception]\nself_filter_margin_m = -0.1",
-                "perception.self_filter_margin_m",
-            ),
-            (
-                "[perception]\nvelocity_jump_gate_m = 0.0",
-                "perception.velocity_jump_gate_m",
-            ),
-            (
-                "[perception]\nvelocity_filter_time_constant_s = nan",
-                "perception.velocity_filter_time_constant_s",
-            ),
-            (
-                "[perception]\nsupport_plane_z_m = inf",
-                "perception.support_plane_z_m",
-            ),
-            (
-                "[control]\nbody_repulsion_scale = 2.0",
-                "control.body_repulsion_scale",
-            ),
-            (
-                "[control]\ndamping_epsilon = 0.0",
-                "control.damping_epsilon",
-            ),
-            (
-                "[control]\nposition_gain_per_s = -1.0",
-                "control.position_gain_per_s",
-            ),
-            (
-                "[control]\nmax_task_angular_speed_rad_s = 0.0",
-                "control.max_task_angular_speed_rad_s",
-            ),
-            ("[faults]\nstale_frame_ms = 1e300", "faults.stale_frame_ms"),
-            (
-                "[faults]\nresume_after_ms = 1e300",
-                "faults.resume_after_ms",
-            ),
-            (
-                "[faults]\ninject_nan_duration_s = -1.0",
-                "faults.inject_nan_duration_s",
-            ),
-            (
-                "[faults]\ninject_stall_start_s = nan",
-                "faults.inject_stall_start_s",
-            ),
-            ("[record]\nevery_n_cycles = 0", "record.every_n_cycles"),
-            ("[record]\nqueue_capacity = 0", "record.queue_capacity"),
-            (
-                "[record]\nqueue_capacity = 1000000000000",
-                "record.queue_capacity",
-            ),
-            ("[session]\nduration_s = 1e300", "session.duration_s"),
-            (
-                "[session]\ncontrol_rate_hz = 1e-300",
-                "session.control_rate_hz",
-            ),
-            (
-                "[session]\nrealtime_priority = 100",
-                "session.realtime_priority",
-            ),
-            (
-                "[robot]\nstart_q_rad = [0, 0, 0, inf, 0, 0, 0]",
-                "robot.start_q_rad",
-            ),
-            ("[camera]\nwidth = 32768\nheight = 32768", "camera.width"),
-            ("[camera]\nrate_hz = 1e-300", "camera.rate_hz"),
-            ("[camera]\nfx = nan", "camera.fx"),
+            "trajectory.max_jerk_rad_s3 = [0, 60, 70, 70, 100, 100, 100]",
+            "trajectory.max_jerk_rad_s3 = [60, 60, 70, 70, 100, 100, inf]",
+            "trajectory.max_acceleration_rad_s2 = [6, 6, 7, -7, 10, 10, 10]",
+            "trajectory.max_velocity_rad_s = [1, 1, 1, 1, 1, 1]",
+            "trajectory.max_velocity_rad_s = [1, 1, 1, nan, 1, 1, 1]",
+            "perception.lockstep_latency_ms = 1e300",
+            "perception.lockstep_latency_ms = -1.0",
+            "perception.min_valid_fraction = 1.5",
+            "perception.self_filter_margin_m = -0.1",
+            "perception.velocity_jump_gate_m = 0.0",
+            "perception.velocity_filter_time_constant_s = nan",
+            "perception.support_plane_z_m = inf",
+            "control.body_repulsion_scale = 2.0",
+            "control.damping_epsilon = 0.0",
+            "control.position_gain_per_s = -1.0",
+            "control.max_task_angular_speed_rad_s = 0.0",
+            "faults.stale_frame_ms = 1e300",
+            "faults.resume_after_ms = 1e300",
+            "faults.inject_nan_duration_s = -1.0",
+            "faults.inject_stall_start_s = nan",
+            "record.every_n_cycles = 0",
+            "record.queue_capacity = 0",
+            "record.queue_capacity = 1000000000000",
+            "session.duration_s = 1e300",
+            "session.control_rate_hz = 1e-300",
+            "session.realtime_priority = 100",
+            "robot.start_q_rad = [0, 0, 0, inf, 0, 0, 0]",
+            "camera.width = 32768; camera.height = 32768",
+            "camera.rate_hz = 1e-300",
+            "camera.fx = nan",
+            "camera.axial_sigma_quad_per_m = -0.1",
         ];
-        for (text, key) in cases {
-            let config = parse_str(text, "x.toml").unwrap();
+        for case in cases {
+            let mut text = String::new();
+            let mut last_table = "";
+            for item in case.split("; ") {
+                let (key, value) = item.split_once(" = ").unwrap();
+                let (table, name) = key.split_once('.').unwrap();
+                if table != last_table {
+                    text.push_str(&format!("[{table}]\n"));
+                    last_table = table;
+                }
+                text.push_str(&format!("{name} = {value}\n"));
+            }
+            let key = case.split(" = ").next().unwrap();
+            let config = parse_str(&text, "x.toml").unwrap();
             let err = format!("{:#}", validate(&config).unwrap_err());
-            assert!(err.contains(key), "{text:?}: {err}");
+            assert!(err.contains(key), "{case:?}: {err}");
         }
     }
 }

@@ -168,6 +168,14 @@ impl KinectConfig {
                 return Err(SimError::config(key, "must be finite"));
             }
         }
+        for (key, value) in [
+            ("camera.axial_sigma_const_m", self.axial_sigma_const_m),
+            ("camera.axial_sigma_quad_per_m", self.axial_sigma_quad_per_m),
+        ] {
+            if value < 0.0 {
+                return Err(SimError::config(key, format!("must be >= 0, got {value}")));
+            }
+        }
         if !(self.max_range_m > self.min_range_m) || !self.max_range_m.is_finite() {
             return Err(SimError::config(
                 "camera.max_range_m",
