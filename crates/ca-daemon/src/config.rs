@@ -423,14 +423,21 @@ fn check_range(key: &str, value: f64, low: Low, high: f64) -> Result<()> {
     if value.is_finite() && ok_low && value <= high {
         return Ok(());
     }
-    let low_text = match low {
-        Low::Above(b) => format!("> {b}"),
-        Low::AtLeast(b) => format!(">= {b}"),
-    };
-    if high == f64::MAX {
-        bail!("key `{key}` must be a finite number {low_text}, got {value}");
+    let mut bounds = Vec::new();
+    match low {
+        Low::Above(b) => bounds.push(format!("> {b}")),
+        Low::AtLeast(b) if b > f64::MIN => bounds.push(format!(">= {b}")),
+        Low::AtLeast(_) => {}
     }
-    bail!("key `{key}` must be a finite number {low_text} and <= {high}, got {value}");
+    if high < f64::MAX {
+        bounds.push(format!("<= {high}"));
+    }
+    let bounds = if bounds.is_empty() {
+        String::new()
+    } else {
+        format!(" {}", bounds.join(" and "))
+    };
+    bail!("key `{key}` must be a finite number{bounds}, got {value}");
 }
 
 const POSITIVE: Low = Low::Above(0.0);
