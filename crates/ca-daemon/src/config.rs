@@ -425,19 +425,20 @@ fn check_range(key: &str, value: f64, low: Low, high: f64) -> Result<()> {
     }
     let mut bounds = Vec::new();
     match low {
-        Low::Above(b) => bounds.push(format!("> {b}")),
-        Low::AtLeast(b) if b > f64::MIN => bounds.push(format!(">= {b}")),
+        Low::Above(b) => bounds.push(format!("> {b:?}")),
+        Low::AtLeast(b) if b > f64::MIN => bounds.push(format!(">= {b:?}")),
         Low::AtLeast(_) => {}
     }
     if high < f64::MAX {
-        bounds.push(format!("<= {high}"));
+        bounds.push(format!("<= {high:?}"));
     }
     let bounds = if bounds.is_empty() {
         String::new()
     } else {
         format!(" {}", bounds.join(" and "))
     };
-    bail!("key `{key}` must be a finite number{bounds}, got {value}");
+    // `{:?}`: 1e300 prints as such, not as 301 digits.
+    bail!("key `{key}` must be a finite number{bounds}, got {value:?}");
 }
 
 const POSITIVE: Low = Low::Above(0.0);
@@ -601,7 +602,7 @@ fn check_trajectory(t: &TrajectoryConfig) -> Result<()> {
         for (j, &value) in values.iter().enumerate() {
             if !(value.is_finite() && value > 0.0) {
                 bail!(
-                    "key `{key}` must be finite and > 0 for every joint, got {value} at joint {j}"
+                    "key `{key}` must be finite and > 0 for every joint, got {value:?} at joint {j}"
                 );
             }
         }
