@@ -3,6 +3,10 @@
 
 use ca_depth::{DepthError, DepthFrame};
 
+// The oracle of "bounded memory" below: the largest single allocation.
+#[global_allocator]
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
+
 #[test]
 fn png_round_trip_in_millimetres() {
     let dir = std::env::temp_dir().join(format!("ca-depth-frame-{}", std::process::id()));
@@ -136,7 +140,10 @@ fn a_png_header_claiming_a_huge_image_is_rejected_before_allocating() {
         let bytes = ca_testkit::crafted::png_claiming(w, h);
         assert!(bytes.len() < 100, "{} bytes", bytes.len());
         std::fs::write(&path, &bytes).unwrap();
+        ca_testkit::reset_largest_allocation_this_thread();
         let err = DepthFrame::load_png_mm(&path).unwrap_err();
+        let largest = ca_testkit::largest_allocation_this_thread();
+        assert!(largest < 1 << 20, "{largest} bytes allocated at once");
         assert!(
             matches!(err, DepthError::PngTooLarge { width, height, .. } if (width, height) == (w, h)),
             "{err}"
