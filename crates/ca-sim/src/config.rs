@@ -168,6 +168,14 @@ impl KinectConfig {
                 return Err(SimError::config(key, "must be finite"));
             }
         }
+        for (key, value) in [
+            ("camera.axial_sigma_const_m", self.axial_sigma_const_m),
+            ("camera.axial_sigma_quad_per_m", self.axial_sigma_quad_per_m),
+        ] {
+            if value < 0.0 {
+                return Err(SimError::config(key, format!("must be >= 0, got {value}")));
+            }
+        }
         if !(self.max_range_m > self.min_range_m) || !self.max_range_m.is_finite() {
             return Err(SimError::config(
                 "camera.max_range_m",
@@ -184,6 +192,24 @@ impl KinectConfig {
             return Err(SimError::config(
                 "camera.width",
                 "image size must be non-zero",
+            ));
+        }
+        if u64::from(self.width) * u64::from(self.height) > ca_depth::MAX_FRAME_PIXELS {
+            return Err(SimError::config(
+                "camera.width",
+                format!(
+                    "image of {}x{} pixels is larger than the {} a depth frame may have",
+                    self.width,
+                    self.height,
+                    ca_depth::MAX_FRAME_PIXELS
+                ),
+            ));
+        }
+        // The frame period is converted to ns and added up over a session.
+        if !(0.1..=1000.0).contains(&self.rate_hz) {
+            return Err(SimError::config(
+                "camera.rate_hz",
+                format!("must be 0.1 to 1000 Hz, got {}", self.rate_hz),
             ));
         }
         check_finite3("camera.position_m", &self.position_m)?;
