@@ -455,7 +455,8 @@ mod tests {
         config.session.duration_s = 60.0;
         config.session.realtime_priority = 0;
         let mut setup = Setup::new(config).unwrap();
-        setup.config.trajectory.max_jerk_rad_s3[0] = 0.0;
+        // The core is built from the controller's settings (derived from the config).
+        setup.settings.trajectory.max_jerk_rad_s3[0] = 0.0;
         let (tx, rx) = crossbeam_channel::bounded(1);
         let started = Instant::now();
         // On a thread of its own: a regression hangs, and the test then fails on the timeout.
@@ -466,7 +467,22 @@ mod tests {
                 record_path: None,
                 progress: false,
             };
-            let result = run(&setup, perception, None, &stop, &options);
+            let c = &setup.config;
+            let sensor =
+                crate::sensor::SimSensor::new(c, &setup.camera, &setup.world_from_camera).unwrap();
+            let plant = crate::plant::Plant::new(c, setup.chain.clone(), None).unwrap();
+            let none: Option<crate::records::Sink> = None;
+            let result = run(
+                &setup,
+                perception,
+                sensor,
+                plant,
+                none.clone(),
+                none,
+                &stop,
+                &options,
+            )
+            .map(|_| ());
             let _ = tx.send(result.err().map(|e| format!("{e:#}")));
         });
         let outcome = rx
