@@ -1,8 +1,8 @@
 //! `ca-daemon report FILE.mcap --out DIR`: pictures and numbers of a recorded session
 //! (issue 8): `distance.png`, `repulsion.png`, `joints.png`, `closest.png` and `summary.md`.
 //!
-//! One streaming pass over the file ([`data`]); the session's config comes from the
-//! recording's `ca_config` metadata ([`setup`]), with defaults (and a note) when absent.
+//! One streaming pass over the file (`data.rs`); the session's config comes from the
+//! recording's `ca_config` metadata (`setup.rs`), with defaults (and a note) when absent.
 //! Bad input (missing, not MCAP, no depth frames) is an `Err` (exit 2); a truncated file is
 //! reported as far as it is readable, with a warning in `summary.md` and on stderr.
 
