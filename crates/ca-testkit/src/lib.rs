@@ -20,8 +20,8 @@
 //! }
 //! ```
 //!
-//! Only dev-dependencies use this crate; it is the one place of the workspace with `unsafe`
-//! (implementing [`GlobalAlloc`] requires it).
+//! Only dev-dependencies use this crate; besides ca-traj's cxx bridge declarations it is the
+//! one place of the workspace that allows `unsafe` (implementing [`GlobalAlloc`] requires it).
 #![allow(unsafe_code)]
 #![warn(missing_docs)]
 
