@@ -457,32 +457,44 @@ fn sensor_stall_stops_within_the_bound_and_resumes() {
     assert!(resumed, "the arm never moved again after the fault cleared");
 }
 
-#[test]
-fn sigterm_ends_a_realtime_session_cleanly() {
-    let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("term.mcap");
-    let child = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+/// A realtime session of `config/scenarios/empty.toml` for `duration_s` in a child process
+/// (output piped), recording to `rec`, with `extra` flags.
+fn spawn_realtime_empty(duration_s: &str, rec: &Path, extra: &[&Path]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
         .current_dir(workspace())
         .args([
             "config/scenarios/empty.toml",
             "--clock",
             "realtime",
             "--duration-s",
-            "60",
+            duration_s,
             "-q",
             "--record",
         ])
-        .arg(&rec)
+        .arg(rec)
+        .args(extra)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(2500));
-    let kill = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .unwrap()
+}
+
+/// Sends `sig` (e.g. `-TERM`) to `child` with kill(1).
+fn signal(child: &std::process::Child, sig: &str) {
+    let status = Command::new("kill")
+        .args([sig, &child.id().to_string()])
         .status()
         .unwrap();
-    assert!(kill.success());
+    assert!(status.success());
+}
+
+#[test]
+fn sigterm_ends_a_realtime_session_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("term.mcap");
+    let child = spawn_realtime_empty("60", &rec, &[]);
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    signal(&child, "-TERM");
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("session summary"));
@@ -504,35 +516,12 @@ fn sigterm_ends_a_realtime_session_cleanly() {
 fn a_stalled_realtime_process_trips_staleness() {
     let dir = tempfile::tempdir().unwrap();
     let sum = dir.path().join("stop.json");
-    let child = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
-        .current_dir(workspace())
-        .args([
-            "config/scenarios/empty.toml",
-            "--clock",
-            "realtime",
-            "--duration-s",
-            "3",
-            "-q",
-            "--record",
-        ])
-        .arg(dir.path().join("stop.mcap"))
-        .arg("--summary-json")
-        .arg(&sum)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let signal = |sig: &str| {
-        let status = Command::new("kill")
-            .args([sig, &child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-    };
+    let summary_flag = Path::new("--summary-json");
+    let child = spawn_realtime_empty("3", &dir.path().join("stop.mcap"), &[summary_flag, &sum]);
     std::thread::sleep(std::time::Duration::from_millis(1200));
-    signal("-STOP");
+    signal(&child, "-STOP");
     std::thread::sleep(std::time::Duration::from_millis(500));
-    signal("-CONT");
+    signal(&child, "-CONT");
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     let s = summary(&sum);
