@@ -78,6 +78,10 @@ pub struct SessionConfig {
     pub perception_cpus: Vec<usize>,
     /// Realtime clock: lock the process's memory (`mlockall`) where permitted.
     pub lock_memory: bool,
+    /// Realtime clock: count the allocations the control thread makes after its first second
+    /// (a counting global allocator, in the normal build) and report them in the summary as
+    /// `control_thread_allocations` (0 is the contract).
+    pub count_allocations: bool,
 }
 
 impl Default for SessionConfig {
@@ -93,6 +97,7 @@ impl Default for SessionConfig {
             sensor_cpus: Vec::new(),
             perception_cpus: Vec::new(),
             lock_memory: true,
+            count_allocations: false,
         }
     }
 }

@@ -29,7 +29,14 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 
+/// Counts allocations per thread when `session.count_allocations` asks for it (the realtime
+/// control thread's count is in the summary); otherwise it only forwards to the system
+/// allocator.
+#[global_allocator]
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
+
 fn main() -> ExitCode {
+    ca_testkit::set_counting(false);
     let cli = cli::Cli::parse();
     init_logging();
     let result = match cli.command {

@@ -152,6 +152,7 @@ where
     let (frame_period_ns, cycles) = (setup.frame_period_ns, setup.cycles);
     let (priority, control_cpus) = (session.realtime_priority, session.control_cpus.clone());
     let memory_locked = crate::sched::lock_memory(session.lock_memory);
+    ca_testkit::set_counting(session.count_allocations);
     // The core is built on the control thread: Ruckig's handle is not `Send`.
     let core_setup = CoreSetup {
         settings: setup.settings.clone(),
@@ -337,6 +338,10 @@ struct CycleClock {
     frame_period_ns: u64,
 }
 
+/// Session time after which the control thread's allocations are counted
+/// (`session.count_allocations`): the first second holds start-up.
+const ALLOCATION_WARM_UP_NS: u64 = 1_000_000_000;
+
 /// The control thread's state.
 struct ControlThread<B: RobotBackend> {
     plant: B,
@@ -363,6 +368,8 @@ impl<B: RobotBackend> ControlThread<B> {
         let session_start = Instant::now();
         let mut last_start = session_start;
         let end_ns = cycles.saturating_mul(period_ns);
+        // Allocations on this thread once the first second (start-up, first frames) is over.
+        let mut allocations_at_1s = None;
         for k in 0..cycles {
             if self.stop.load(Ordering::Relaxed) || self.shared.abort.load(Ordering::Relaxed) {
                 break;
@@ -381,6 +388,9 @@ impl<B: RobotBackend> ControlThread<B> {
             if t >= end_ns {
                 break;
             }
+            if allocations_at_1s.is_none() && t >= ALLOCATION_WARM_UP_NS {
+                allocations_at_1s = Some(ca_testkit::allocations_this_thread());
+            }
             let late = late_ns > period_ns / 2;
             report.deadline_misses += u64::from(late);
             core.cycle_timing(late, t);
@@ -390,6 +400,10 @@ impl<B: RobotBackend> ControlThread<B> {
                 frame_period_ns,
             };
             self.cycle(&mut core, &clock, &mut next_frame_ns, &mut report);
+        }
+        if ca_testkit::counting() {
+            report.control_thread_allocations =
+                allocations_at_1s.map(|base| (ca_testkit::allocations_this_thread() - base) as u64);
         }
         (report, CoreOutcome::of(&core), self.plant)
     }

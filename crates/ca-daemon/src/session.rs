@@ -228,6 +228,9 @@ pub struct DriverReport {
     pub end_ns: u64,
     /// Realtime only: what the threads were granted (priorities, affinity, locked memory).
     pub scheduling: Option<crate::sched::Scheduling>,
+    /// Realtime with `session.count_allocations`: allocations made on the control thread
+    /// after its first second.
+    pub control_thread_allocations: Option<u64>,
 }
 
 /// What the control core ends a session with (the core itself stays on its thread: the
@@ -370,5 +373,6 @@ pub fn summarise(
         },
         recording: recording.map(|p| p.display().to_string()),
         scheduling: report.scheduling.clone(),
+        control_thread_allocations: report.control_thread_allocations,
     }
 }

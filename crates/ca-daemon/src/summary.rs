@@ -126,6 +126,9 @@ pub struct Summary {
     /// Realtime only (null otherwise): each thread's granted scheduling policy and CPU
     /// affinity, and whether memory is locked.
     pub scheduling: Option<crate::sched::Scheduling>,
+    /// Realtime with `session.count_allocations = true` (null otherwise): allocations made on
+    /// the control thread after its first second; 0 is the contract.
+    pub control_thread_allocations: Option<u64>,
 }
 
 impl Summary {
@@ -185,6 +188,9 @@ impl Summary {
         );
         for (k, v) in rows {
             let _ = writeln!(s, "  {k:<36} {v}");
+        }
+        if let Some(n) = self.control_thread_allocations {
+            let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");
         }
         if let Some(path) = &self.recording {
             let _ = writeln!(s, "  {:<36} {path}", "recording");

@@ -608,3 +608,36 @@ fn realtime_summary_reports_each_threads_scheduling() {
     let (_, lock) = lockstep(dir.path(), "ls", &["--duration-s", "0.2"]);
     assert!(lock["scheduling"].is_null());
 }
+
+/// With `session.count_allocations`, the realtime lab session reports the allocations its
+/// control thread made after its first second, counted by the global allocator: none (the
+/// per-cycle path, Ruckig included, allocates nothing). The person walks in, so perception
+/// results, repulsion, faults-free evasion and recording all run. Without the key: null.
+#[test]
+fn the_realtime_control_thread_allocates_nothing_after_its_first_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("alloc.json");
+    let rec = dir.path().join("alloc.mcap");
+    let out = daemon(&[
+        "config/lab.toml",
+        "--duration-s",
+        "4",
+        "-q",
+        "--set",
+        "session.count_allocations=true",
+        "--set",
+        "human.enter_time_s=0",
+        "--set",
+        "human.hand.start_s=1.0",
+        "--record",
+        rec.to_str().unwrap(),
+        "--summary-json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = summary(&json);
+    assert!(s["frames"].as_u64().unwrap() > 60, "{s}");
+    assert_eq!(s["control_thread_allocations"], 0, "{s}");
+    let (_, lock) = lockstep(dir.path(), "noalloc", &["--duration-s", "0.2"]);
+    assert!(lock["control_thread_allocations"].is_null());
+}

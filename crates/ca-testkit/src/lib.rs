@@ -31,9 +31,24 @@ pub use python::{python, workspace_root};
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 static ALL_THREADS: AtomicUsize = AtomicUsize::new(0);
+
+/// Whether allocations are counted (on by default, as the tests need; a binary that installs
+/// the allocator for an optional whole-session count switches it off until asked).
+static COUNTING: AtomicBool = AtomicBool::new(true);
+
+/// Switches counting on or off for the whole process (allocation itself is unaffected; off,
+/// an allocation costs one relaxed atomic load more than the system allocator's).
+pub fn set_counting(on: bool) {
+    COUNTING.store(on, Ordering::SeqCst);
+}
+
+/// Whether [`CountingAllocator`] counts (see [`set_counting`]).
+pub fn counting() -> bool {
+    COUNTING.load(Ordering::Relaxed)
+}
 
 thread_local! {
     static THIS_THREAD: Cell<usize> = const { Cell::new(0) };
@@ -49,6 +64,9 @@ pub mod crafted;
 pub struct CountingAllocator;
 
 fn count(bytes: usize) {
+    if !COUNTING.load(Ordering::Relaxed) {
+        return;
+    }
     ALL_THREADS.fetch_add(1, Ordering::Relaxed);
     // `try_with`: a thread being torn down may still free or allocate.
     let _ = THIS_THREAD.try_with(|n| n.set(n.get().wrapping_add(1)));
