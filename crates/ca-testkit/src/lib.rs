@@ -20,8 +20,10 @@
 //! }
 //! ```
 //!
-//! Only dev-dependencies use this crate; besides ca-traj's cxx bridge declarations it is the
-//! one place of the workspace that allows `unsafe` (implementing [`GlobalAlloc`] requires it).
+//! The tests use it as a dev-dependency; the daemon installs [`CountingAllocator`] too, with
+//! counting off ([`set_counting`]) unless `session.count_allocations` asks for the control
+//! thread's count. Besides ca-traj's cxx bridge declarations it is the one place of the
+//! workspace that allows `unsafe` (implementing [`GlobalAlloc`] requires it).
 #![allow(unsafe_code)]
 #![warn(missing_docs)]
 
