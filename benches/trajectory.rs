@@ -1,12 +1,13 @@
 //! One `TrajectoryStage::update` per 1 kHz cycle, 7 joints (what the control loop does),
-//! beside what the Ruckig bindings' per-call heap allocations cost on their own, measured in
-//! the same run.
+//! beside the `ruckig` crate's own wrapper of the same core measured in the same run.
 //!
-//! The bindings allocate 14 small vectors per `update` (3 Rust `Vec<f64>` for the outputs,
-//! 11 C++ `std::vector<double>` for the inputs; counted in `crates/ca-traj/tests/alloc.rs`).
-//! They cannot be removed through the public bindings, so the "without" side is priced by
-//! `alloc_pattern_14x7` — the same 14 allocate/free pairs of 7 doubles through the same
-//! system malloc — and by `hold`, the stage's own per-cycle path without the backend.
+//! The stage runs Ruckig through our bridge to `ruckig::Ruckig<7>` (no allocation per
+//! update; `crates/ca-traj/tests/alloc.rs`). The baseline `upstream_wrapper_*` drives the
+//! `ruckig` crate's `Ruckig<0>` wrapper (which copies eleven input `std::vector`s and three
+//! output `Vec`s per call: the backend the stage had before) with the same targets and the
+//! same settings (velocity interface, phase synchronisation), its output fed back as the next
+//! input — Ruckig alone, without the stage's shaping and guard. `hold_no_backend` is the
+//! stage's own per-cycle path without Ruckig.
 
 #![allow(clippy::panic)] // bench setup with constant, valid inputs
 
@@ -57,6 +58,50 @@ fn stage() -> TrajectoryStage {
     }
 }
 
+/// The `ruckig` crate's `Ruckig<0>` wrapper set up as the stage's backend is.
+struct Upstream {
+    ruckig: ruckig::Ruckig,
+    input: ruckig::InputParameter,
+    output: ruckig::OutputParameter,
+}
+
+impl Upstream {
+    fn new() -> Self {
+        let l = limits();
+        let mut input = ruckig::InputParameter::new(DOF);
+        input.control_interface = ruckig::ControlInterface::Velocity;
+        input.synchronization = ruckig::Synchronization::Phase;
+        input.max_velocity = l.max_velocity_rad_s.to_vec();
+        input.max_acceleration = l.max_acceleration_rad_s2.to_vec();
+        input.max_jerk = l.max_jerk_rad_s3.to_vec();
+        Self {
+            ruckig: ruckig::Ruckig::new_direct(DOF, PERIOD_NS as f64 * 1e-9),
+            input,
+            output: ruckig::OutputParameter::new_direct(DOF),
+        }
+    }
+
+    /// One cycle toward `target`; the new state becomes the next current state.
+    fn update(&mut self, target: &[f64; DOF]) -> f64 {
+        for (t, v) in self.input.target_velocity.iter_mut().zip(target) {
+            *t = *v;
+        }
+        let _ = self.ruckig.update(&mut self.input, &mut self.output);
+        // Element-wise into the existing vectors, as the old backend did (no allocation of ours).
+        let out = &self.output;
+        for (dst, src) in [
+            (&mut self.input.current_position, &out.new_position),
+            (&mut self.input.current_velocity, &out.new_velocity),
+            (&mut self.input.current_acceleration, &out.new_acceleration),
+        ] {
+            for (d, v) in dst.iter_mut().zip(src) {
+                *d = *v;
+            }
+        }
+        self.output.new_position.first().copied().unwrap_or(0.0)
+    }
+}
+
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("trajectory_update_7dof_1khz");
     group.throughput(Throughput::Elements(1));
@@ -91,12 +136,13 @@ fn bench(c: &mut Criterion) {
         b.iter(|| black_box(s.update(black_box(&target), &mut out)))
     });
 
-    // The bindings' allocations alone: 14 allocate/free pairs of 7 f64.
-    group.bench_function("alloc_pattern_14x7", |b| {
+    // Baseline: the ruckig crate's wrapper alone, same targets, output fed back.
+    let mut upstream = Upstream::new();
+    let mut k = 0usize;
+    group.bench_function("upstream_wrapper_new_target_each_cycle", |b| {
         b.iter(|| {
-            for _ in 0..14 {
-                black_box(vec![0.0f64; DOF]);
-            }
+            k = (k + 1) % targets.len();
+            black_box(upstream.update(black_box(&targets[k])));
         })
     });
     group.finish();
