@@ -171,3 +171,19 @@ impl<R: RecordSink> RecordSink for Option<R> {
         }
     }
 }
+
+/// Records to both sinks (a tee: the daemon's MCAP recorder and its live view).
+impl<A: RecordSink, B: RecordSink> RecordSink for (A, B) {
+    fn cycle(&mut self, record: &CycleRecord) {
+        self.0.cycle(record);
+        self.1.cycle(record);
+    }
+    fn fault(&mut self, event: &FaultEvent) {
+        self.0.fault(event);
+        self.1.fault(event);
+    }
+    fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
+        self.0.frame(frame, perception, result);
+        self.1.frame(frame, perception, result);
+    }
+}

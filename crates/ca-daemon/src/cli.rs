@@ -44,6 +44,10 @@ pub struct RunArgs {
     /// No progress line while running.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Serve a Foxglove live view of a realtime session (default address `live.address`,
+    /// 127.0.0.1:8765; port 0 = a free port). Turns `live.enabled` on.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = "")]
+    pub live: Option<String>,
 }
 
 /// Tool subcommands.

@@ -37,6 +37,8 @@ pub struct Config {
     pub faults: FaultConfig,
     /// MCAP recording.
     pub record: RecordConfig,
+    /// The Foxglove live view (issue 16).
+    pub live: crate::live::LiveConfig,
 }
 
 /// How session time advances.
@@ -328,6 +330,7 @@ pub(crate) fn validate(c: &Config) -> Result<()> {
     check_control(&c.control)?;
     check_trajectory(&c.trajectory)?;
     check_faults(&c.faults)?;
+    c.live.validate()?;
     if c.record.queue_capacity == 0 || c.record.queue_capacity > MAX_QUEUE_RECORDS {
         bail!(
             "key `record.queue_capacity` must be 1 to {MAX_QUEUE_RECORDS}, got {}",

@@ -8,6 +8,7 @@ mod cli;
 mod config;
 mod distance_cmd;
 mod fk_cmd;
+mod live;
 mod lockstep;
 mod pacer;
 mod plant;
@@ -61,13 +62,19 @@ fn one_line(err: &anyhow::Error) -> String {
 }
 
 fn init_logging() {
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    use tracing_subscriber::Layer as _;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_target(false)
         .compact()
+        .with_filter(filter);
+    tracing_subscriber::registry()
+        .with(fmt)
+        .with(live::count_sdk_overflows())
         .init();
 }
 
@@ -84,6 +91,13 @@ fn run_session(config_path: Option<&Path>, args: &cli::RunArgs) -> Result<ExitCo
     let mut config = config::load(path, &args.overrides)?;
     if let Some(clock) = args.clock {
         config.session.clock = clock;
+    }
+    if let Some(address) = &args.live {
+        config.live.enabled = true;
+        if !address.is_empty() {
+            config.live.address.clone_from(address);
+        }
+        config.live.validate().context("--live")?;
     }
     if let Some(d) = args.duration_s {
         if !(d.is_finite() && d > 0.0) {

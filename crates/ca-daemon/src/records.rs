@@ -118,47 +118,58 @@ impl Sink {
 impl RecordSink for Sink {
     /// `/joint_states`, `/ca/joint_command` and `/ca/control_state` of one cycle.
     fn cycle(&mut self, c: &CycleRecord) {
-        self.send(Record::JointState(JointStateRecord {
-            topic: JointTopic::Measured,
-            stamp_ns: c.stamp_ns,
-            position_rad: c.q_measured_rad,
-            velocity_rad_s: [0.0; 7],
-            effort_nm: None,
-        }));
-        self.send(Record::JointState(JointStateRecord {
-            topic: JointTopic::Command,
-            stamp_ns: c.stamp_ns,
-            position_rad: c.command.position_rad,
-            velocity_rad_s: c.command.velocity_rad_s,
-            effort_nm: None,
-        }));
-        let (r, tool) = (&c.repulsive_ee_in_world_m_s, &c.tool_in_world);
-        self.send(Record::ControlState(ControlStateRecord {
-            stamp_ns: c.stamp_ns,
-            frame_stamp_ns: c.frame_stamp_ns,
-            hold: c.hold,
-            fault_bits: c.fault_bits,
-            repulsive_ee_in_world_m_s: [r.x, r.y, r.z],
-            tool_in_world_m: [tool.x, tool.y, tool.z],
-            tool_displacement_m: c.tool_displacement_m,
-            desired_velocity_rad_s: c.desired_velocity_rad_s,
-        }));
+        cycle_records(c, |r| self.send(r));
     }
 
     /// `/ca/faults`.
     fn fault(&mut self, e: &FaultEvent) {
-        self.send(Record::Fault(FaultRecord {
-            stamp_ns: e.t_ns,
-            kind: e.edge.kind.name().into(),
-            message: e.why.into(),
-            active: e.edge.active,
-        }));
+        self.send(fault_record(e));
     }
 
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
         let intrinsics = self.intrinsics;
-        send_frame(self, &intrinsics, &frame.mm, perception, result);
+        frame_records(&intrinsics, &frame.mm, perception, result, |r| self.send(r));
     }
+}
+
+/// The records of one control cycle: `/joint_states`, `/ca/joint_command` and
+/// `/ca/control_state`, handed to `out` (fixed-size: nothing allocated).
+pub fn cycle_records(c: &CycleRecord, mut out: impl FnMut(Record)) {
+    out(Record::JointState(JointStateRecord {
+        topic: JointTopic::Measured,
+        stamp_ns: c.stamp_ns,
+        position_rad: c.q_measured_rad,
+        velocity_rad_s: [0.0; 7],
+        effort_nm: None,
+    }));
+    out(Record::JointState(JointStateRecord {
+        topic: JointTopic::Command,
+        stamp_ns: c.stamp_ns,
+        position_rad: c.command.position_rad,
+        velocity_rad_s: c.command.velocity_rad_s,
+        effort_nm: None,
+    }));
+    let (r, tool) = (&c.repulsive_ee_in_world_m_s, &c.tool_in_world);
+    out(Record::ControlState(ControlStateRecord {
+        stamp_ns: c.stamp_ns,
+        frame_stamp_ns: c.frame_stamp_ns,
+        hold: c.hold,
+        fault_bits: c.fault_bits,
+        repulsive_ee_in_world_m_s: [r.x, r.y, r.z],
+        tool_in_world_m: [tool.x, tool.y, tool.z],
+        tool_displacement_m: c.tool_displacement_m,
+        desired_velocity_rad_s: c.desired_velocity_rad_s,
+    }));
+}
+
+/// The `/ca/faults` record of a fault edge.
+pub fn fault_record(e: &FaultEvent) -> Record {
+    Record::Fault(FaultRecord {
+        stamp_ns: e.t_ns,
+        kind: e.edge.kind.name().into(),
+        message: e.why.into(),
+        active: e.edge.active,
+    })
 }
 
 /// Length of a repulsive arrow per m/s of repulsive speed, metres.
@@ -171,9 +182,20 @@ pub fn send_static(
     camera_frame: &'static str,
     intrinsics: &ca_depth::CameraIntrinsics,
 ) {
+    for r in static_records(world_from_camera, camera_frame, intrinsics) {
+        rec.send(r);
+    }
+}
+
+/// The session's static records: `/tf_static` world → camera and the camera info.
+pub fn static_records(
+    world_from_camera: &Isometry3<f64>,
+    camera_frame: &'static str,
+    intrinsics: &ca_depth::CameraIntrinsics,
+) -> [Record; 2] {
     let t = world_from_camera.translation.vector;
     let q = world_from_camera.rotation;
-    rec.send(Record::Tf(TfRecord {
+    let tf = Record::Tf(TfRecord {
         stamp_ns: 0,
         is_static: true,
         transforms: vec![TransformRecord {
@@ -182,8 +204,8 @@ pub fn send_static(
             translation_m: [t.x, t.y, t.z],
             rotation_xyzw: [q.i, q.j, q.k, q.w],
         }],
-    }));
-    rec.send(camera_info(0, intrinsics));
+    });
+    [tf, camera_info(0, intrinsics)]
 }
 
 /// A camera-info record.
@@ -202,35 +224,35 @@ pub fn camera_info(stamp_ns: u64, k: &ca_depth::CameraIntrinsics) -> Record {
 /// The frame-rate records of one processed frame: depth image, camera info, self-filter mask,
 /// distances, markers (control spheres coloured by distance, repulsive arrows) and `/tf`
 /// (every link of the arm at the capture time, as a child of `world`).
-pub fn send_frame(
-    rec: &Sink,
+pub fn frame_records(
     intrinsics: &ca_depth::CameraIntrinsics,
     mm: &[u16],
     perception: &Perception,
     result: &PerceptionResult,
+    mut out: impl FnMut(Record),
 ) {
     let mask = perception.mask();
     let (width, height, stamp_ns) = (intrinsics.width, intrinsics.height, result.stamp_ns);
-    rec.send(Record::DepthImage(DepthImageRecord {
+    out(Record::DepthImage(DepthImageRecord {
         stamp_ns,
         width,
         height,
         mm: mm.to_vec(),
     }));
-    rec.send(camera_info(stamp_ns, intrinsics));
-    rec.send(Record::Mask(MaskRecord {
+    out(camera_info(stamp_ns, intrinsics));
+    out(Record::Mask(MaskRecord {
         stamp_ns,
         width,
         height,
         // Robot pixels only (the perception mask also marks the support surface with 2).
         data: mask.iter().map(|m| u8::from(*m == 1)).collect(),
     }));
-    rec.send(Record::Distances(distances(result)));
-    rec.send(Record::Markers(markers(
+    out(Record::Distances(distances(result)));
+    out(Record::Markers(markers(
         result,
         perception.spheres_in_world(),
     )));
-    rec.send(Record::Tf(TfRecord {
+    out(Record::Tf(TfRecord {
         stamp_ns,
         is_static: false,
         transforms: perception

@@ -104,6 +104,33 @@ impl Setup {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
         }
+        let rc = self.recorder_config(path, point_names)?;
+        Recorder::start(rc).with_context(|| format!("cannot record to {}", path.display()))
+    }
+
+    /// The live view of `[live]` (issue 16) with the recording's encoder, bound and
+    /// serving; `None` when it is off.
+    pub fn live_view(&self, perception: &Perception) -> Result<Option<crate::live::LiveView>> {
+        if !self.config.live.enabled {
+            return Ok(None);
+        }
+        let rc = self.recorder_config(Path::new(""), perception.point_names())?;
+        let statics = crate::records::static_records(
+            &self.world_from_camera,
+            CAMERA_FRAME,
+            self.camera.intrinsics(),
+        );
+        let view = crate::live::LiveView::start(
+            &self.config.live,
+            ca_record::Encoder::new(&rc),
+            statics.into_iter().take(1).collect(),
+            *self.camera.intrinsics(),
+        )?;
+        Ok(Some(view))
+    }
+
+    /// The recorder settings of this session (frames, names, config metadata).
+    fn recorder_config(&self, path: &Path, point_names: Vec<String>) -> Result<RecorderConfig> {
         let mut rc = RecorderConfig::new(path);
         rc.queue_capacity = self.config.record.queue_capacity;
         rc.camera_frame = CAMERA_FRAME.into();
@@ -114,7 +141,7 @@ impl Setup {
             "ca_config".to_string(),
             std::collections::BTreeMap::from([("toml".to_string(), toml)]),
         )];
-        Recorder::start(rc).with_context(|| format!("cannot record to {}", path.display()))
+        Ok(rc)
     }
 }
 
@@ -296,6 +323,10 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
             .map(|r| r.ring(setup.config.record.queue_capacity)),
     };
     let mut plant = Plant::new(&setup.config, setup.chain.clone(), control_thread_sink())?;
+    if setup.config.live.enabled && setup.config.session.clock == ClockMode::Lockstep {
+        tracing::warn!("the live view serves realtime sessions only; this one is lockstep");
+    }
+    let mut live_dropped = None;
     let (mut report, outcome) = match setup.config.session.clock {
         ClockMode::Lockstep => crate::lockstep::run(
             &setup,
@@ -307,16 +338,21 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
             options,
         )?,
         ClockMode::Realtime => {
+            let live = setup.live_view(&perception)?;
+            let live_sink = || -> Option<crate::live::LiveSink> {
+                live.as_ref().and_then(crate::live::LiveView::sink)
+            };
             let (report, outcome, back) = crate::realtime::run(
                 &setup,
                 perception,
                 source,
                 plant,
-                sender.clone(),
-                control_thread_sink(),
+                (sender.clone(), live_sink()),
+                (control_thread_sink(), live_sink()),
                 &stop,
                 options,
             )?;
+            live_dropped = live.map(crate::live::LiveView::finish);
             plant = back;
             (report, outcome)
         }
@@ -332,13 +368,15 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
     if stop.load(Ordering::Relaxed) {
         tracing::info!("stopped by signal; recording finished");
     }
-    Ok(summarise(
+    let mut summary = summarise(
         &report,
         &outcome,
         wall_s,
         dropped,
         options.record_path.as_deref(),
-    ))
+    );
+    summary.live_dropped = live_dropped;
+    Ok(summary)
 }
 
 /// Assembles the summary from a driver's report and the core.
@@ -374,5 +412,6 @@ pub fn summarise(
         recording: recording.map(|p| p.display().to_string()),
         scheduling: report.scheduling.clone(),
         control_thread_allocations: report.control_thread_allocations,
+        live_dropped: None,
     }
 }

@@ -129,6 +129,9 @@ pub struct Summary {
     /// Realtime with `session.count_allocations = true` (null otherwise): allocations made on
     /// the control thread after its first second; 0 is the contract.
     pub control_thread_allocations: Option<u64>,
+    /// With the live view (`--live`; null otherwise): messages lost on the way to its
+    /// clients (see `LiveView::dropped`).
+    pub live_dropped: Option<u64>,
 }
 
 impl Summary {
@@ -191,6 +194,9 @@ impl Summary {
         }
         if let Some(n) = self.control_thread_allocations {
             let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");
+        }
+        if let Some(n) = self.live_dropped {
+            let _ = writeln!(s, "  {:<36} {n}", "live view dropped");
         }
         if let Some(path) = &self.recording {
             let _ = writeln!(s, "  {:<36} {path}", "recording");

@@ -124,6 +124,7 @@
 
 mod cdr;
 mod decode;
+mod encoder;
 mod error;
 mod metadata;
 mod msgs;
@@ -135,6 +136,7 @@ pub use decode::{
     CameraInfoInput, ControlStateInput, DepthEncoding, DepthInput, DistancesInput, FaultInput,
     GroundTruthInput, InputMessage, JointStateInput, MaskInput,
 };
+pub use encoder::{channel_index, schema_text, Channel, Encoder, CHANNELS};
 pub use error::RecordError;
 pub use metadata::{read_metadata, SessionMetadata};
 pub use msgs::{

@@ -13,8 +13,9 @@ use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
 use mcap::records::MessageHeader;
 
 use crate::error::RecordError;
-use crate::msgs::{encode, ControlStateRecord, JointTopic, Names, Record};
-use crate::schema::{self, definition, qos_yaml};
+use crate::encoder::{schema_text, Encoder, CHANNELS};
+use crate::msgs::{ControlStateRecord, Record};
+use crate::schema::qos_yaml;
 
 /// Recorder settings. [`RecorderConfig::new`] gives the defaults.
 #[derive(Debug, Clone, PartialEq)]
@@ -210,39 +211,6 @@ impl std::fmt::Debug for Recorder {
     }
 }
 
-/// Channel slots, in the fixed order they are registered (deterministic channel ids).
-const CHANNELS: [(&str, &str, bool); 12] = [
-    (schema::TOPIC_DEPTH, schema::IMAGE, false),
-    (schema::TOPIC_CAMERA_INFO, schema::CAMERA_INFO, false),
-    (schema::TOPIC_JOINT_STATES, schema::JOINT_STATE, false),
-    (schema::TOPIC_JOINT_COMMAND, schema::JOINT_STATE, false),
-    (schema::TOPIC_TF, schema::TF_MESSAGE, false),
-    (schema::TOPIC_TF_STATIC, schema::TF_MESSAGE, true),
-    (schema::TOPIC_MARKERS, schema::MARKER_ARRAY, false),
-    (schema::TOPIC_DISTANCES, schema::DISTANCES, false),
-    (schema::TOPIC_GROUND_TRUTH, schema::GROUND_TRUTH, false),
-    (schema::TOPIC_FAULTS, schema::FAULT, false),
-    (schema::TOPIC_MASK, schema::IMAGE, false),
-    (schema::TOPIC_CONTROL_STATE, schema::CONTROL_STATE, false),
-];
-
-fn slot(record: &Record) -> usize {
-    match record {
-        Record::DepthImage(_) => 0,
-        Record::CameraInfo(_) => 1,
-        Record::JointState(j) if j.topic == JointTopic::Measured => 2,
-        Record::JointState(_) => 3,
-        Record::Tf(t) if !t.is_static => 4,
-        Record::Tf(_) => 5,
-        Record::Markers(_) => 6,
-        Record::Distances(_) => 7,
-        Record::GroundTruth(_) => 8,
-        Record::Fault(_) => 9,
-        Record::Mask(_) => 10,
-        Record::ControlState(_) => 11,
-    }
-}
-
 type McapWriter = mcap::Writer<BufWriter<File>>;
 
 impl Recorder {
@@ -343,11 +311,12 @@ impl Drop for Recorder {
 fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mcap::McapError> {
     let mut schema_ids: BTreeMap<&str, u16> = BTreeMap::new();
     let mut ids = [0u16; CHANNELS.len()];
-    for (id, (topic, type_name, transient_local)) in ids.iter_mut().zip(CHANNELS) {
+    for (id, channel) in ids.iter_mut().zip(CHANNELS) {
+        let (topic, type_name) = (channel.topic, channel.schema_name);
         let schema_id = match schema_ids.get(type_name) {
             Some(&s) => s,
             None => {
-                let text = definition(type_name).unwrap_or_default();
+                let text = schema_text(type_name);
                 let s = mcap.add_schema(type_name, "ros2msg", text.as_bytes())?;
                 schema_ids.insert(type_name, s);
                 s
@@ -355,7 +324,7 @@ fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mca
         };
         let metadata = BTreeMap::from([(
             "offered_qos_profiles".to_string(),
-            qos_yaml(transient_local),
+            qos_yaml(channel.transient_local),
         )]);
         *id = mcap.add_channel(schema_id, topic, "cdr", &metadata)?;
     }
@@ -378,12 +347,7 @@ fn writer_loop(
     rx: &Receiver<Envelope>,
     dropped: &AtomicU64,
 ) -> Result<RecordStats, RecordError> {
-    let names = Names {
-        world_frame: &config.world_frame,
-        camera_frame: &config.camera_frame,
-        joint_names: &config.joint_names,
-        control_point_names: &config.control_point_names,
-    };
+    let encoder = Encoder::new(config);
     let write_err = |source| RecordError::Write {
         path: config.path.clone(),
         source,
@@ -398,9 +362,8 @@ fn writer_loop(
             dropped.fetch_add(1, Ordering::Relaxed);
             return;
         }
-        let slot = slot(&record);
         let stamp = record.stamp_ns();
-        encode(&record, &names, &mut buf);
+        let slot = encoder.encode(&record, &mut buf);
         drop(record);
         sequences[slot] = sequences[slot].wrapping_add(1);
         let header = MessageHeader {

@@ -1,0 +1,159 @@
+//! The producers' side of the live view: a [`RecordSink`] with a wait-free ring per thread.
+
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::Arc;
+
+use ca_control::{CapturedFrame, CycleRecord, FaultEvent, Perception, PerceptionResult};
+use ca_control::RecordSink;
+use ca_depth::CameraIntrinsics;
+use ca_record::{Record, CHANNELS};
+use crossbeam_channel::Sender;
+
+/// What a producer hands to the live thread.
+#[derive(Debug)]
+pub(super) enum Item {
+    /// One control cycle (fixed size; the live thread builds its three messages).
+    Cycle(CycleRecord),
+    /// A fault edge.
+    Fault(FaultEvent),
+    /// A frame-rate record, built on the perception thread.
+    Record(Record),
+}
+
+/// State shared by the producers, the live thread and the server's callbacks (atomics only).
+#[derive(Debug, Default)]
+pub(super) struct Shared {
+    /// Subscriptions per channel of [`CHANNELS`].
+    pub subscriptions: [AtomicU32; CHANNELS.len()],
+    /// Subscriptions on all channels.
+    pub total: AtomicU32,
+    /// Items the producers could not queue (ring full) or the live thread could not send.
+    pub dropped: AtomicU64,
+}
+
+impl Shared {
+    fn anyone(&self) -> bool {
+        self.total.load(Ordering::Relaxed) > 0
+    }
+}
+
+/// A producer of the live view (see the module doc). Cloning makes a new producer with a
+/// ring of its own (set-up time: it allocates).
+#[derive(Debug)]
+pub struct LiveSink {
+    ring: rtrb::Producer<Item>,
+    rings: Sender<rtrb::Consumer<Item>>,
+    shared: Arc<Shared>,
+    settings: SinkSettings,
+    next_state_ns: u64,
+    next_tf_ns: u64,
+    next_image_ns: u64,
+}
+
+/// The rate caps and sizes of every producer.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct SinkSettings {
+    pub capacity: usize,
+    pub state_period_ns: u64,
+    pub image_period_ns: u64,
+    pub intrinsics: CameraIntrinsics,
+}
+
+impl LiveSink {
+    pub(super) fn new(
+        rings: Sender<rtrb::Consumer<Item>>,
+        shared: Arc<Shared>,
+        settings: SinkSettings,
+    ) -> Self {
+        let (ring, consumer) = rtrb::RingBuffer::new(settings.capacity);
+        // The live thread holds the receiver until every sink is gone; if it is gone the
+        // ring is abandoned and every push counts as dropped.
+        let _ = rings.send(consumer);
+        Self {
+            ring,
+            rings,
+            shared,
+            settings,
+            next_state_ns: 0,
+            next_tf_ns: 0,
+            next_image_ns: 0,
+        }
+    }
+
+    fn push(&mut self, item: Item) {
+        if self.ring.is_abandoned() || self.ring.push(item).is_err() {
+            self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+impl Clone for LiveSink {
+    fn clone(&self) -> Self {
+        Self::new(self.rings.clone(), Arc::clone(&self.shared), self.settings)
+    }
+}
+
+/// True when `stamp_ns` has reached `*next_ns`, which then moves one `period_ns` on.
+fn due(next_ns: &mut u64, stamp_ns: u64, period_ns: u64) -> bool {
+    if stamp_ns < *next_ns {
+        return false;
+    }
+    *next_ns = stamp_ns.saturating_add(period_ns);
+    true
+}
+
+impl RecordSink for LiveSink {
+    /// Per-cycle path: an atomic load, a comparison, a push of a `Copy` value.
+    fn cycle(&mut self, record: &CycleRecord) {
+        let period = self.settings.state_period_ns;
+        if self.shared.anyone() && due(&mut self.next_state_ns, record.stamp_ns, period) {
+            self.push(Item::Cycle(*record));
+        }
+    }
+
+    /// Per-cycle path, rare.
+    fn fault(&mut self, event: &FaultEvent) {
+        if self.shared.anyone() {
+            self.push(Item::Fault(*event));
+        }
+    }
+
+    /// Frame rate, on the perception thread: builds the frame's records (depth, mask and
+    /// camera info at most at the image rate, `/tf` at most at the state rate).
+    fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
+        if !self.shared.anyone() {
+            return;
+        }
+        let s = self.settings;
+        let stamp = result.stamp_ns;
+        let image = due(&mut self.next_image_ns, stamp, s.image_period_ns);
+        let tf = due(&mut self.next_tf_ns, stamp, s.state_period_ns);
+        crate::records::frame_records(&s.intrinsics, &frame.mm, perception, result, |r| {
+            let wanted = match &r {
+                Record::DepthImage(_) | Record::Mask(_) | Record::CameraInfo(_) => image,
+                Record::Tf(_) => tf,
+                _ => true,
+            };
+            if wanted {
+                self.push(Item::Record(r));
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rate_cap_lets_one_stamp_through_per_period() {
+        let mut next = 0;
+        let passed: Vec<u64> = (0..100u64)
+            .map(|k| k * 1_000_000)
+            .filter(|&t| due(&mut next, t, 20_000_000))
+            .collect();
+        assert_eq!(passed, [0, 20, 40, 60, 80].map(|ms| ms * 1_000_000));
+        let mut every = 0;
+        assert!((0..5).all(|t| due(&mut every, t, 0)));
+    }
+}

@@ -1,0 +1,101 @@
+//! The session's channels and the one CDR encoder of its messages: the MCAP writer and any
+//! other consumer (the daemon's live view) publish the same topics, schemas and bytes.
+
+use crate::msgs::{encode, JointTopic, Names, Record};
+use crate::schema::{self, definition};
+use crate::RecorderConfig;
+
+/// One channel of a session: topic, `ros2msg` schema name, and whether ROS 2 would offer
+/// it transient-local (late joiners get the last message: `/tf_static`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Channel {
+    /// Topic name.
+    pub topic: &'static str,
+    /// ROS 2 type name, e.g. `sensor_msgs/msg/Image`.
+    pub schema_name: &'static str,
+    /// Transient-local QoS (late subscribers must get the last message).
+    pub transient_local: bool,
+}
+
+const fn channel(topic: &'static str, schema_name: &'static str, latched: bool) -> Channel {
+    Channel {
+        topic,
+        schema_name,
+        transient_local: latched,
+    }
+}
+
+/// Every channel, in a fixed order (the recorder registers them in it: deterministic ids);
+/// [`channel_index`] gives a record's position.
+pub const CHANNELS: [Channel; 12] = [
+    channel(schema::TOPIC_DEPTH, schema::IMAGE, false),
+    channel(schema::TOPIC_CAMERA_INFO, schema::CAMERA_INFO, false),
+    channel(schema::TOPIC_JOINT_STATES, schema::JOINT_STATE, false),
+    channel(schema::TOPIC_JOINT_COMMAND, schema::JOINT_STATE, false),
+    channel(schema::TOPIC_TF, schema::TF_MESSAGE, false),
+    channel(schema::TOPIC_TF_STATIC, schema::TF_MESSAGE, true),
+    channel(schema::TOPIC_MARKERS, schema::MARKER_ARRAY, false),
+    channel(schema::TOPIC_DISTANCES, schema::DISTANCES, false),
+    channel(schema::TOPIC_GROUND_TRUTH, schema::GROUND_TRUTH, false),
+    channel(schema::TOPIC_FAULTS, schema::FAULT, false),
+    channel(schema::TOPIC_MASK, schema::IMAGE, false),
+    channel(schema::TOPIC_CONTROL_STATE, schema::CONTROL_STATE, false),
+];
+
+/// Position of `record`'s channel in [`CHANNELS`].
+pub fn channel_index(record: &Record) -> usize {
+    match record {
+        Record::DepthImage(_) => 0,
+        Record::CameraInfo(_) => 1,
+        Record::JointState(j) if j.topic == JointTopic::Measured => 2,
+        Record::JointState(_) => 3,
+        Record::Tf(t) if !t.is_static => 4,
+        Record::Tf(_) => 5,
+        Record::Markers(_) => 6,
+        Record::Distances(_) => 7,
+        Record::GroundTruth(_) => 8,
+        Record::Fault(_) => 9,
+        Record::Mask(_) => 10,
+        Record::ControlState(_) => 11,
+    }
+}
+
+/// The `ros2msg` schema text of a channel (root definition and every dependency, as
+/// rosbag2 writes it); empty for a name that is not one of [`CHANNELS`]'.
+pub fn schema_text(schema_name: &str) -> String {
+    definition(schema_name).unwrap_or_default()
+}
+
+/// Serialises records as CDR with a session's frame ids and names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Encoder {
+    world_frame: String,
+    camera_frame: String,
+    joint_names: [String; 7],
+    control_point_names: Vec<String>,
+}
+
+impl Encoder {
+    /// The encoder of a recording made with `config` (its frames and names).
+    pub fn new(config: &RecorderConfig) -> Self {
+        Self {
+            world_frame: config.world_frame.clone(),
+            camera_frame: config.camera_frame.clone(),
+            joint_names: config.joint_names.clone(),
+            control_point_names: config.control_point_names.clone(),
+        }
+    }
+
+    /// Writes the CDR payload of `record` into `buf` (cleared first; no allocation once
+    /// `buf` has the capacity) and returns its channel's position in [`CHANNELS`].
+    pub fn encode(&self, record: &Record, buf: &mut Vec<u8>) -> usize {
+        let names = Names {
+            world_frame: &self.world_frame,
+            camera_frame: &self.camera_frame,
+            joint_names: &self.joint_names,
+            control_point_names: &self.control_point_names,
+        };
+        encode(record, &names, buf);
+        channel_index(record)
+    }
+}
