@@ -42,7 +42,8 @@ async def session(url, mode, seconds):
         subs = [{"id": i, "channelId": cid} for i, cid in enumerate(sorted(channels))]
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
         if mode == "stall":
-            # Stop reading: the kernel buffers fill, then the server's queue for us.
+            # Stop reading: the kernel buffers fill, then the server's queue for us. The
+            # session may end (and close the socket) before `seconds` are over.
             ws.transport.pause_reading()
             await asyncio.sleep(seconds)
             return {"stalled": True, "channels": len(channels)}
