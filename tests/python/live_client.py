@@ -62,8 +62,8 @@ async def session(url, mode, seconds):
                 break
             try:
                 raw = await asyncio.wait_for(ws.recv(), timeout=left)
-            except asyncio.TimeoutError:
-                break
+            except (asyncio.TimeoutError, websockets.exceptions.ConnectionClosed):
+                break  # the time is up, or the session ended
             if isinstance(raw, str) or raw[0] != 0x01:
                 continue
             sub_id, log_time = struct.unpack_from("<IQ", raw, 1)

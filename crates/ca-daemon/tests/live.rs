@@ -23,13 +23,30 @@ fn live_session(client: &str, client_s: f64, duration_s: f64) -> (Value, Value) 
     let python = ca_testkit::python();
     let out = Command::new("unshare")
         .current_dir(workspace())
-        .args(["-n", "--", "sh", "-c", "ip link set lo up && exec \"$@\"", "sh"])
+        .args([
+            "-n",
+            "--",
+            "sh",
+            "-c",
+            "ip link set lo up && exec \"$@\"",
+            "sh",
+        ])
         .arg(python)
-        .args(["tests/python/live_session.py", client, &client_s.to_string()])
+        .args([
+            "tests/python/live_session.py",
+            client,
+            &client_s.to_string(),
+        ])
         .arg(&summary)
         .arg("--")
         .arg(env!("CARGO_BIN_EXE_ca-daemon"))
-        .args(["config/lab.toml", "--clock", "realtime", "--no-record", "-q"])
+        .args([
+            "config/lab.toml",
+            "--clock",
+            "realtime",
+            "--no-record",
+            "-q",
+        ])
         .args(["--duration-s", &duration_s.to_string()])
         // No real-time priority: the test machine may not grant it, and its absence
         // changes nothing the assertions look at.
@@ -70,9 +87,15 @@ fn a_reading_client_gets_the_recordings_channels_at_the_camera_rate() {
     let topics = &client["topics"];
     // The lab camera: 640×480 at 30 Hz, depth 16UC1 (2 bytes a pixel), mask mono8.
     let depth = &topics["/camera/depth/image_raw"];
-    assert_eq!((&depth["width"], &depth["height"]), (&640.into(), &480.into()));
+    assert_eq!(
+        (&depth["width"], &depth["height"]),
+        (&640.into(), &480.into())
+    );
     assert_eq!(depth["encoding"], "16UC1");
-    assert_eq!((&depth["step"], &depth["data_len"]), (&1280.into(), &614_400.into()));
+    assert_eq!(
+        (&depth["step"], &depth["data_len"]),
+        (&1280.into(), &614_400.into())
+    );
     let mask = &topics["/ca/self_filter/mask"];
     assert_eq!(mask["encoding"], "mono8");
     assert_eq!(mask["data_len"], 307_200);
@@ -80,9 +103,15 @@ fn a_reading_client_gets_the_recordings_channels_at_the_camera_rate() {
     // come a moment after it subscribed), and the stamps one frame period apart.
     let depth_stamps = stamps(depth);
     let frames = depth_stamps.len() as f64;
-    assert!(frames >= 0.9 * 30.0 * (read_s - 0.2), "{frames} frames in {read_s} s");
+    assert!(
+        frames >= 0.9 * 30.0 * (read_s - 0.2),
+        "{frames} frames in {read_s} s"
+    );
     let span_s = (depth_stamps[depth_stamps.len() - 1] - depth_stamps[0]) as f64 * 1e-9;
-    assert!((frames - 1.0) / span_s >= 0.9 * 30.0, "{frames} frames over {span_s} s");
+    assert!(
+        (frames - 1.0) / span_s >= 0.9 * 30.0,
+        "{frames} frames over {span_s} s"
+    );
     // The mask of every frame, stamped like its depth image.
     assert_eq!(stamps(mask), depth_stamps);
     // tf: every link of the arm; the camera mount sent to this (new) subscriber.
@@ -96,13 +125,16 @@ fn a_reading_client_gets_the_recordings_channels_at_the_camera_rate() {
     );
     // Markers: the control spheres and the repulsion arrows of every control point.
     let markers = &topics["/ca/markers"];
-    assert_eq!(markers["namespaces"], serde_json::json!(["control_points", "repulsion"]));
+    assert_eq!(
+        markers["namespaces"],
+        serde_json::json!(["control_points", "repulsion"])
+    );
     let points = topics["/ca/distances"]["points"].as_u64().unwrap();
     assert_eq!(markers["markers"].as_u64().unwrap(), 2 * points);
     // Joint states decimated to about 50 Hz (1 kHz in the recording).
     let joints = stamps(&topics["/joint_states"]);
-    let joint_hz = (joints.len() - 1) as f64
-        / ((joints[joints.len() - 1] - joints[0]) as f64 * 1e-9);
+    let joint_hz =
+        (joints.len() - 1) as f64 / ((joints[joints.len() - 1] - joints[0]) as f64 * 1e-9);
     assert!((40.0..=51.0).contains(&joint_hz), "{joint_hz} Hz");
     assert!(summary["live_dropped"].is_u64(), "{summary}");
 }

@@ -12,8 +12,8 @@ use std::thread::JoinHandle;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
 use mcap::records::MessageHeader;
 
-use crate::error::RecordError;
 use crate::encoder::{schema_text, Encoder, CHANNELS};
+use crate::error::RecordError;
 use crate::msgs::{ControlStateRecord, Record};
 use crate::schema::qos_yaml;
 

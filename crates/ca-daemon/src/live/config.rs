@@ -104,7 +104,8 @@ mod tests {
 
     #[test]
     fn every_bad_value_names_its_key() {
-        let cases: [(&str, fn(&mut LiveConfig)); 6] = [
+        type Spoil = fn(&mut LiveConfig);
+        let cases: [(&str, Spoil); 6] = [
             ("live.address", |c| c.address = "nowhere".into()),
             ("live.state_rate_hz", |c| c.state_rate_hz = 0.0),
             ("live.state_rate_hz", |c| c.state_rate_hz = f64::NAN),

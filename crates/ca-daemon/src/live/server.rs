@@ -59,8 +59,12 @@ impl ServerListener for Listener {
             return;
         };
         let dec = |n: u32| Some(n.saturating_sub(1));
-        let _ = self.shared.subscriptions[i].fetch_update(Ordering::Relaxed, Ordering::Relaxed, dec);
-        let _ = self.shared.total.fetch_update(Ordering::Relaxed, Ordering::Relaxed, dec);
+        let _ =
+            self.shared.subscriptions[i].fetch_update(Ordering::Relaxed, Ordering::Relaxed, dec);
+        let _ = self
+            .shared
+            .total
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, dec);
     }
 }
 
@@ -79,7 +83,11 @@ impl LiveView {
         let channels = CHANNELS
             .iter()
             .map(|c| {
-                let schema = Schema::new(c.schema_name, "ros2msg", schema_text(c.schema_name).into_bytes());
+                let schema = Schema::new(
+                    c.schema_name,
+                    "ros2msg",
+                    schema_text(c.schema_name).into_bytes(),
+                );
                 ChannelBuilder::new(c.topic)
                     .context(&ctx)
                     .message_encoding("cdr")
@@ -102,7 +110,11 @@ impl LiveView {
             .message_backlog_size(config.client_backlog)
             .start_blocking()
             .with_context(|| format!("cannot serve the live view at {}", config.address))?;
-        let shown_host = if host.contains(':') { format!("[{host}]") } else { host };
+        let shown_host = if host.contains(':') {
+            format!("[{host}]")
+        } else {
+            host
+        };
         let url = format!("ws://{shown_host}:{}", server.port());
         println!("live view: {url}");
         let _ = std::io::Write::flush(&mut std::io::stdout());
@@ -178,7 +190,12 @@ struct Worker {
 }
 
 impl Worker {
-    fn run(mut self, rings: &Receiver<rtrb::Consumer<Item>>, statics: &Receiver<SinkId>, stop: &AtomicBool) {
+    fn run(
+        mut self,
+        rings: &Receiver<rtrb::Consumer<Item>>,
+        statics: &Receiver<SinkId>,
+        stop: &AtomicBool,
+    ) {
         let mut consumers: Vec<rtrb::Consumer<Item>> = Vec::new();
         loop {
             // Read before draining: everything pushed before the stop request is sent.
@@ -241,14 +258,19 @@ where
 {
     use tracing_subscriber::Layer as _;
     OverflowCounter.with_filter(
-        tracing_subscriber::filter::Targets::new().with_target(OVERFLOW_TARGET, tracing::Level::INFO),
+        tracing_subscriber::filter::Targets::new()
+            .with_target(OVERFLOW_TARGET, tracing::Level::INFO),
     )
 }
 
 struct OverflowCounter;
 
 impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for OverflowCounter {
-    fn on_event(&self, _event: &tracing::Event<'_>, _ctx: tracing_subscriber::layer::Context<'_, S>) {
+    fn on_event(
+        &self,
+        _event: &tracing::Event<'_>,
+        _ctx: tracing_subscriber::layer::Context<'_, S>,
+    ) {
         SDK_OVERFLOWS.fetch_add(1, Ordering::Relaxed);
     }
 }

@@ -3,8 +3,8 @@
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;
 
-use ca_control::{CapturedFrame, CycleRecord, FaultEvent, Perception, PerceptionResult};
 use ca_control::RecordSink;
+use ca_control::{CapturedFrame, CycleRecord, FaultEvent, Perception, PerceptionResult};
 use ca_depth::CameraIntrinsics;
 use ca_record::{Record, CHANNELS};
 use crossbeam_channel::Sender;
