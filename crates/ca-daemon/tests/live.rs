@@ -51,6 +51,8 @@ fn live_session(client: &str, client_s: f64, duration_s: f64) -> (Value, Value) 
         // No real-time priority: the test machine may not grant it, and its absence
         // changes nothing the assertions look at.
         .args(["--set", "session.realtime_priority=0"])
+        // The control thread's allocations after its first second, with the view on.
+        .args(["--set", "session.count_allocations=true"])
         .output()
         .expect("run unshare (util-linux) with the live session");
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -137,6 +139,8 @@ fn a_reading_client_gets_the_recordings_channels_at_the_camera_rate() {
         (joints.len() - 1) as f64 / ((joints[joints.len() - 1] - joints[0]) as f64 * 1e-9);
     assert!((40.0..=51.0).contains(&joint_hz), "{joint_hz} Hz");
     assert!(summary["live_dropped"].is_u64(), "{summary}");
+    // Serving a subscribed client allocated nothing on the control thread.
+    assert_eq!(summary["control_thread_allocations"], 0, "{summary}");
 }
 
 #[test]
