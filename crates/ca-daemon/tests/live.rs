@@ -153,3 +153,35 @@ fn a_stalled_client_loses_messages_and_the_session_completes() {
     assert!(cycles >= 0.5 * duration_s * 1000.0, "{summary}");
     assert!(summary["live_dropped"].as_u64().unwrap() > 0, "{summary}");
 }
+
+#[test]
+fn a_bad_live_address_or_backlog_is_exit_2_naming_the_key() {
+    for (args, key) in [
+        (&["--live", "nowhere"][..], "live.address"),
+        (
+            &["--set", "live.client_backlog=0"][..],
+            "live.client_backlog",
+        ),
+        (
+            &["--set", "live.state_rate_hz=-5"][..],
+            "live.state_rate_hz",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+            .current_dir(workspace())
+            .args([
+                "config/lab.toml",
+                "--clock",
+                "realtime",
+                "--no-record",
+                "-q",
+            ])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        let line = err.trim().lines().last().unwrap_or_default();
+        assert!(line.contains(&format!("key `{key}`")), "{args:?}: {err}");
+    }
+}
