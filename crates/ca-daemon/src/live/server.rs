@@ -19,6 +19,10 @@ use super::sink::{Item, LiveSink, Shared, SinkSettings};
 const POLL: Duration = Duration::from_millis(1);
 
 /// A running live view: the server, the thread `ca-live`, and a sink to clone producers from.
+///
+/// A realtime driver takes its sinks beside the recorder's, one per producer thread, e.g.
+/// `realtime::run(.., (recorder, live.sink()), (core_recorder, live.sink()), ..)`, and
+/// calls [`finish`](Self::finish) after the session for `live_dropped`.
 pub struct LiveView {
     server: Option<foxglove::WebSocketServerHandle>,
     thread: Option<JoinHandle<()>>,
@@ -157,6 +161,11 @@ impl LiveView {
     /// Sends what is queued, stops the thread and the server; returns the messages dropped
     /// (see [`dropped`](Self::dropped)).
     pub fn finish(mut self) -> u64 {
+        self.shutdown();
+        self.dropped()
+    }
+
+    fn shutdown(&mut self) {
         self.sink = None;
         self.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
@@ -168,7 +177,6 @@ impl LiveView {
         if let Some(server) = self.server.take() {
             drop(server.stop());
         }
-        self.dropped()
     }
 
     /// Messages lost on the way to the clients: items the producers could not queue, plus
@@ -177,6 +185,13 @@ impl LiveView {
     /// this part is a lower bound: > 0 means some client lost messages).
     pub fn dropped(&self) -> u64 {
         self.shared.dropped.load(Ordering::Relaxed) + SDK_OVERFLOWS.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for LiveView {
+    /// A view not finished (a session that failed) stops all the same.
+    fn drop(&mut self) {
+        self.shutdown();
     }
 }
 
