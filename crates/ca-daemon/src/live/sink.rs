@@ -143,7 +143,55 @@ impl RecordSink for LiveSink {
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used, clippy::panic)]
     use super::*;
+
+    fn sink(capacity: usize) -> (LiveSink, crossbeam_channel::Receiver<rtrb::Consumer<Item>>) {
+        let (tx, rx) = crossbeam_channel::unbounded();
+        let intrinsics = CameraIntrinsics {
+            width: 4,
+            height: 3,
+            fx: 5.0,
+            fy: 5.0,
+            cx: 2.0,
+            cy: 1.5,
+        };
+        let settings = SinkSettings {
+            capacity,
+            state_period_ns: 20_000_000,
+            image_period_ns: 0,
+            intrinsics,
+        };
+        (LiveSink::new(tx, Arc::default(), settings), rx)
+    }
+
+    fn cycle(stamp_ns: u64) -> CycleRecord {
+        CycleRecord {
+            stamp_ns,
+            ..CycleRecord::default()
+        }
+    }
+
+    #[test]
+    fn nothing_is_queued_without_a_subscriber_and_a_full_ring_counts_drops() {
+        let (mut live, rings) = sink(2);
+        let mut ring = rings.try_recv().unwrap();
+        for k in 0..100 {
+            live.cycle(&cycle(k * 1_000_000));
+        }
+        assert_eq!(ring.slots(), 0);
+        live.shared.total.store(1, Ordering::Relaxed);
+        // 100 ms of cycles at the 50 Hz cap: 5 records, 2 fit, 3 dropped.
+        for k in 100..200 {
+            live.cycle(&cycle(k * 1_000_000));
+        }
+        assert_eq!(ring.slots(), 2);
+        assert_eq!(live.shared.dropped.load(Ordering::Relaxed), 3);
+        let Ok(Item::Cycle(first)) = ring.pop() else {
+            panic!("not a cycle")
+        };
+        assert_eq!(first.stamp_ns, 100_000_000);
+    }
 
     #[test]
     fn a_rate_cap_lets_one_stamp_through_per_period() {
