@@ -27,6 +27,14 @@
 //!    the sum of everything above and ahead of the trajectory stage's own smoothing
 //!    (`speed_bound.rs`): where it bites, the whole joint velocity is scaled.
 //!
+//! 3e. Speed and separation monitoring (ISO/TS 15066, `ssm.rs`), when `safety.enabled`:
+//!    mode avoid caps every control point's velocity toward its obstacle at the largest
+//!    speed whose protective separation distance fits the perceived separation (least-norm
+//!    corrections, applied after the body constraints and before the speed bound, which only
+//!    scales down); mode stop requests the jerk-limited stop of step 6 while some point is
+//!    within its S_p, and releases it once every point has been clear for
+//!    `faults.resume_after_ms`.
+//!
 //! 4.–5. Position-limit shaping and jerk-limited execution in `ca_traj::TrajectoryStage`
 //!    (where a joint's velocity or position bound bites, the whole target is scaled).
 //!
@@ -40,9 +48,10 @@ use ca_kin::{
 use ca_traj::{JointLimits, JointSample, Status, TrajectoryStage};
 use nalgebra::{Isometry3, Point3, SVector, Vector3, Vector6};
 
-use crate::perception::MAX_POINTS;
+use crate::perception::{PointResult, MAX_POINTS};
 use crate::settings::Settings;
 use crate::speed_bound::{PointSpeedMeter, SpeedBound};
+use crate::ssm::{SafetyState, Ssm};
 
 /// Time every control point must have been clear before the joint-space return starts, s.
 const HOME_DELAY_S: f64 = 0.5;
@@ -71,6 +80,11 @@ pub struct ControlInput {
     pub repulsive_in_world_m_s: [Vector3<f64>; MAX_POINTS],
     /// A fault is active or not yet cleared long enough: stop and hold.
     pub hold: bool,
+    /// Session time of this cycle, ns (for the protective stop's resume time).
+    pub now_ns: u64,
+    /// The latest perception result of every control point (distances `None` when the
+    /// result is unusable), for speed and separation monitoring.
+    pub obstacles: [PointResult; MAX_POINTS],
 }
 
 /// Outputs of one control cycle.
@@ -87,6 +101,8 @@ pub struct ControlOutput {
     /// Largest control-point speed between the previous and this measured joint state
     /// (forward kinematics, finite difference over the period), m/s.
     pub control_point_speed_m_s: f64,
+    /// Speed and separation monitoring's state this cycle.
+    pub safety_state: SafetyState,
 }
 
 /// Controller gains and state; build with [`Controller::new`].
@@ -113,6 +129,7 @@ pub struct Controller {
     posture_gain_per_s: f64,
     speed: SpeedBound,
     meter: PointSpeedMeter,
+    ssm: Ssm,
 }
 
 impl Controller {
@@ -158,6 +175,13 @@ impl Controller {
             posture_gain_per_s: c.posture_gain_per_s,
             speed: SpeedBound::new(c.max_point_speed_m_s),
             meter: PointSpeedMeter::default(),
+            ssm: Ssm::new(
+                &config.safety,
+                config.depth_uncertainty,
+                config.frame_period_ns,
+                period_ns,
+                config.faults.resume_after_ms,
+            ),
         })
     }
 
@@ -173,8 +197,17 @@ impl Controller {
             .positions_in_world(&self.poses, &mut self.centers[..n]);
         out.control_point_speed_m_s = self.meter.measure(&self.centers[..n], self.period_s);
         self.speed.update(&self.chain, &self.poses, &self.points);
+        let ssm_hold = self.ssm.evaluate(
+            input.now_ns,
+            &input.obstacles[..n],
+            &self.centers[..n],
+            self.speed.jacobians(),
+            self.traj.state(),
+            self.traj.limits(),
+        );
+        let hold = input.hold || ssm_hold;
 
-        let q_dot = if input.hold {
+        let q_dot = if hold {
             [0.0; 7]
         } else {
             let q_dot = self.joint_velocity(
@@ -185,15 +218,22 @@ impl Controller {
             let q_dot =
                 self.blend_home(q_dot, &input.q_measured_rad, &input.repulsive_in_world_m_s);
             let q_dot = self.body_constraints(q_dot, &input.repulsive_in_world_m_s);
+            let q_dot = self.ssm.cap_approach(q_dot, self.speed.jacobians());
             self.bound_speed(q_dot)
         };
         out.desired_velocity_rad_s = q_dot;
-        if input.hold {
+        out.safety_state = self.ssm.state();
+        if hold {
             self.traj.request_stop();
         } else if self.traj.is_stopped() {
             self.traj.release_stop();
         }
         self.traj.update(&q_dot, &mut out.command)
+    }
+
+    /// Speed and separation monitoring: this cycle's figures and its counts.
+    pub fn ssm(&self) -> &Ssm {
+        &self.ssm
     }
 
     /// Restarts the trajectory stage at rest at the measured joints, after the backend

@@ -12,8 +12,9 @@ use nalgebra::Vector3;
 use crate::controller::{ControlInput, ControlOutput, Controller};
 use crate::faults::{FaultEdge, FaultKind, FaultMonitor, LateCycles};
 use crate::io::{CycleRecord, RecordSink};
-use crate::perception::{PerceptionResult, MAX_POINTS};
+use crate::perception::{PerceptionResult, PointResult, MAX_POINTS};
 use crate::settings::Settings;
+use crate::ssm::SafetyState;
 
 /// Statistics the summary is made of, updated per cycle.
 #[derive(Debug, Clone, Copy, Default)]
@@ -30,6 +31,10 @@ pub struct CoreStats {
     pub last_tool_displacement_m: f64,
     /// Largest control-point speed from the measured joint states, m/s.
     pub max_control_point_speed_m_s: f64,
+    /// Time speed and separation monitoring capped an approach (mode avoid), s.
+    pub ssm_reduced_s: f64,
+    /// Protective stops begun by speed and separation monitoring (mode stop).
+    pub ssm_protective_stops: u64,
 }
 
 /// The control core, recording to `R`.
@@ -52,6 +57,7 @@ pub struct ControlCore<R: RecordSink> {
     /// joints before the next command.
     resync: bool,
     late: LateCycles,
+    period_s: f64,
 }
 
 /// A fault edge for the log, sent through a bounded channel so the control thread never
@@ -103,6 +109,8 @@ impl<R: RecordSink> ControlCore<R> {
                 repulsive_ee_in_world_m_s: Vector3::zeros(),
                 repulsive_in_world_m_s: [Vector3::zeros(); MAX_POINTS],
                 hold: false,
+                now_ns: 0,
+                obstacles: [PointResult::default(); MAX_POINTS],
             },
             out: ControlOutput::default(),
             stats: CoreStats::default(),
@@ -112,6 +120,7 @@ impl<R: RecordSink> ControlCore<R> {
             first_cycle_ns: None,
             resync: false,
             late: LateCycles::new(config.faults.max_late_cycles),
+            period_s: config.period_ns as f64 * 1e-9,
         }
     }
 
@@ -231,6 +240,10 @@ impl<R: RecordSink> ControlCore<R> {
                 Vector3::zeros()
             };
         }
+        for (slot, p) in self.input.obstacles.iter_mut().zip(&self.latest.points) {
+            *slot = if usable { *p } else { PointResult::default() };
+        }
+        self.input.now_ns = now_ns;
         self.input.hold = !q_ok || self.faults.must_hold(now_ns);
         if self.resync && q_ok {
             self.controller.resync(&self.input.q_measured_rad);
@@ -254,8 +267,15 @@ impl<R: RecordSink> ControlCore<R> {
             .stats
             .max_control_point_speed_m_s
             .max(self.out.control_point_speed_m_s);
+        if self.out.safety_state == SafetyState::Reduced {
+            self.stats.ssm_reduced_s += self.period_s;
+        }
+        self.stats.ssm_protective_stops = self.controller.ssm().protective_stops();
         if self.stats.cycles.is_multiple_of(self.record_every) {
             self.record_cycle(now_ns);
+            if self.controller.ssm().enabled() {
+                self.recorder.safety(&self.controller.ssm().record(now_ns));
+            }
         }
         (&self.out, status)
     }

@@ -144,6 +144,12 @@ pub trait RecordSink {
     /// control spheres, link poses at capture time) and its result. Frame rate, off the
     /// control thread in realtime.
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult);
+
+    /// Speed and separation monitoring of one cycle (with `safety.enabled`, every
+    /// `record_every_n_cycles`th). Per-cycle path. Default: not recorded.
+    fn safety(&mut self, record: &crate::ssm::SafetyRecord) {
+        let _ = record;
+    }
 }
 
 /// Records nothing.
@@ -168,6 +174,11 @@ impl<R: RecordSink> RecordSink for Option<R> {
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
         if let Some(r) = self {
             r.frame(frame, perception, result);
+        }
+    }
+    fn safety(&mut self, record: &crate::ssm::SafetyRecord) {
+        if let Some(r) = self {
+            r.safety(record);
         }
     }
 }

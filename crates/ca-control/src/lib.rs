@@ -119,6 +119,7 @@ pub mod io;
 pub mod perception;
 pub mod settings;
 pub mod speed_bound;
+pub mod ssm;
 pub mod support;
 
 pub use crate::controller::{joint_limits, ControlInput, ControlOutput, Controller};
@@ -133,6 +134,10 @@ pub use crate::perception::{
 };
 pub use crate::settings::{
     ControlConfig, FaultPolicy, PerceptionConfig, Settings, TrajectoryConfig,
+};
+pub use crate::ssm::{
+    DepthUncertainty, HumanSpeedSource, PointSafety, SafetyConfig, SafetyMode, SafetyRecord,
+    SafetyState, Ssm, SsmTerms,
 };
 pub use crate::support::SupportFilter;
 pub use ca_traj::JointSample;

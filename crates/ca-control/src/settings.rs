@@ -179,6 +179,10 @@ pub struct Settings {
     pub faults: FaultPolicy,
     /// The core records every this many cycles (>= 1).
     pub record_every_n_cycles: u32,
+    /// Speed and separation monitoring (`ssm.rs`).
+    pub safety: crate::ssm::SafetyConfig,
+    /// The depth sensor's uncertainty for SSM's Z_d.
+    pub depth_uncertainty: crate::ssm::DepthUncertainty,
 }
 
 impl Default for Settings {
@@ -202,6 +206,8 @@ impl Settings {
             trajectory: TrajectoryConfig::default(),
             faults: FaultPolicy::default(),
             record_every_n_cycles: 1,
+            safety: crate::ssm::SafetyConfig::default(),
+            depth_uncertainty: crate::ssm::DepthUncertainty::default(),
         }
     }
 }

@@ -73,6 +73,11 @@ impl SpeedBound {
         }
     }
 
+    /// This cycle's control-point Jacobians (3×7, world frame, m/rad).
+    pub fn jacobians(&self) -> &[Matrix3x7<f64>] {
+        &self.jacobians[..self.n]
+    }
+
     /// Largest speed of any control point at joint velocity `q_dot`, m/s.
     pub fn max_speed_m_s(&self, q_dot: &[f64; 7]) -> f64 {
         let v = SVector::<f64, 7>::from(*q_dot);
@@ -214,6 +219,8 @@ mod tests {
             repulsive_ee_in_world_m_s: Vector3::zeros(),
             repulsive_in_world_m_s: [Vector3::zeros(); MAX_POINTS],
             hold: false,
+            now_ns: 0,
+            obstacles: [crate::perception::PointResult::default(); MAX_POINTS],
         };
         let mut out = ControlOutput::default();
         let mut run = Run { points: Vec::new() };

@@ -75,4 +75,7 @@ mod stage;
 
 pub use error::TrajError;
 pub use limits::{max_speed_for_stop_distance, JointLimits, JointSample, DOF};
-pub use stage::{stop_time_bound_s, SafeStopCause, Status, TrajectoryStage, POSITION_MARGIN_RAD};
+pub use stage::{
+    joint_stop_bound, stop_time_bound_s, JointStopBound, SafeStopCause, Status, TrajectoryStage,
+    POSITION_MARGIN_RAD,
+};

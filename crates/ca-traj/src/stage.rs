@@ -372,6 +372,42 @@ pub fn stop_time_bound_s(limits: &JointLimits, from: &JointSample) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// A jerk-limited stop of every joint begun now, per joint (the stage's own brake,
+/// `brake.rs`, the profile its safe stop follows).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointStopBound {
+    /// Time until the slowest joint is at rest, s.
+    pub time_s: f64,
+    /// Largest |displacement| of each joint from its position now while it stops, rad.
+    pub distance_rad: [f64; DOF],
+}
+
+/// The time-optimal jerk-limited stop of each joint from `from` under `limits` (closed form,
+/// no allocation): its duration and each joint's largest excursion. Invalid limits or a
+/// non-finite state give +inf everywhere.
+pub fn joint_stop_bound(limits: &JointLimits, from: &JointSample) -> JointStopBound {
+    if limits.validate().is_err() || from.first_non_finite().is_some() {
+        return JointStopBound {
+            time_s: f64::INFINITY,
+            distance_rad: [f64::INFINITY; DOF],
+        };
+    }
+    let mut out = JointStopBound::default();
+    for i in 0..DOF {
+        let (v, a) = (from.velocity_rad_s[i], from.acceleration_rad_s2[i]);
+        let profile = BrakeProfile::new(
+            v,
+            a,
+            limits.max_acceleration_rad_s2[i],
+            limits.max_jerk_rad_s3[i],
+        );
+        let (hi, lo) = profile.excursion(v, a);
+        out.distance_rad[i] = hi.max(-lo);
+        out.time_s = out.time_s.max(profile.duration_s());
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(
