@@ -253,7 +253,15 @@ pub struct PointSafety {
     pub approach_speed_m_s: f64,
     /// Unit vector from the point to its closest obstacle point, world frame.
     pub toward_obstacle: Vector3<f64>,
+    /// Where the obstacle is in front of the point (the occlusion rule put its closest
+    /// point at the point's own depth): unit vector from the point toward the camera,
+    /// else zero (module docs).
+    pub toward_camera: Vector3<f64>,
 }
+
+/// Depth difference (camera frame) below which the closest point counts as put at the
+/// point's own depth by the occlusion rule, metres.
+const OCCLUDED_DEPTH_M: f64 = 1e-6;
 
 /// What the control core records of SSM in one cycle (`/ca/safety`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -456,7 +464,9 @@ impl Ssm {
             } else {
                 Vector3::zeros()
             };
-            let approach = (jacobians[i] * q_dot).dot(&dir);
+            let toward_camera = self.occluded_direction(&centers[i], &o.closest_in_world);
+            let v_point = jacobians[i] * q_dot;
+            let approach = v_point.dot(&dir).max(v_point.dot(&toward_camera));
             let toward = -o.obstacle_velocity_in_world_m_s.dot(&dir);
             let terms = self.terms(&jacobians[i], &o.closest_in_world, toward, &stop);
             let s_p = terms.protective_separation_m(approach);
@@ -469,6 +479,7 @@ impl Ssm {
                 allowed_speed_m_s: terms.allowed_speed_m_s(separation_m),
                 approach_speed_m_s: approach,
                 toward_obstacle: dir,
+                toward_camera,
             };
         }
         let hold = if self.config.mode == SafetyMode::Stop {
@@ -485,6 +496,22 @@ impl Ssm {
         hold
     }
 
+    /// Unit vector from `center` toward the camera when `closest` lies at the centre's own
+    /// depth (the occlusion rule's worst case for an obstacle in front), else zero.
+    fn occluded_direction(&self, center: &Point3<f64>, closest: &Point3<f64>) -> Vector3<f64> {
+        let c = &self.sensor.camera_from_world;
+        if ((c * center).z - (c * closest).z).abs() > OCCLUDED_DEPTH_M {
+            return Vector3::zeros();
+        }
+        let camera_in_world = c.inverse() * Point3::origin();
+        let to = camera_in_world - center;
+        if to.norm() > 1e-9 {
+            to / to.norm()
+        } else {
+            Vector3::zeros()
+        }
+    }
+
     /// Mode avoid: caps every active point's velocity toward its obstacle at its allowed
     /// speed (least-norm corrections, then one common scale factor for what two passes
     /// left over); escape is untouched. Marks the cycle reduced where a cap bit. No-op when
@@ -496,25 +523,29 @@ impl Ssm {
         let n = self.n.min(jacobians.len());
         let mut v = SVector::<f64, 7>::from(q_dot);
         let mut reduced = false;
-        for _pass in 0..2 {
+        for _pass in 0..3 {
             for (p, j) in self.points[..n].iter().zip(jacobians) {
-                if !p.active {
-                    continue;
-                }
-                let row = p.toward_obstacle.transpose() * j;
-                let along = (row * v)[(0, 0)];
-                let gain = row.norm_squared();
-                if along > p.allowed_speed_m_s + 1e-9 && gain > 1e-12 {
-                    v -= row.transpose() * ((along - p.allowed_speed_m_s) / gain);
-                    reduced = true;
+                for dir in [&p.toward_obstacle, &p.toward_camera] {
+                    if !p.active {
+                        continue;
+                    }
+                    let row = dir.transpose() * j;
+                    let along = (row * v)[(0, 0)];
+                    let gain = row.norm_squared();
+                    if along > p.allowed_speed_m_s + 1e-9 && gain > 1e-12 {
+                        v -= row.transpose() * ((along - p.allowed_speed_m_s) / gain);
+                        reduced = true;
+                    }
                 }
             }
         }
         let mut factor: f64 = 1.0;
         for (p, j) in self.points[..n].iter().zip(jacobians) {
-            let along = ((p.toward_obstacle.transpose() * j) * v)[(0, 0)];
-            if p.active && along > p.allowed_speed_m_s + 1e-9 {
-                factor = factor.min(p.allowed_speed_m_s / along);
+            for dir in [&p.toward_obstacle, &p.toward_camera] {
+                let along = ((dir.transpose() * j) * v)[(0, 0)];
+                if p.active && along > p.allowed_speed_m_s + 1e-9 {
+                    factor = factor.min(p.allowed_speed_m_s / along);
+                }
             }
         }
         if factor < 1.0 {

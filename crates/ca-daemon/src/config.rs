@@ -37,6 +37,8 @@ pub struct Config {
     pub faults: FaultConfig,
     /// MCAP recording.
     pub record: RecordConfig,
+    /// Speed and separation monitoring (ISO/TS 15066, issue 18).
+    pub safety: ca_control::SafetyConfig,
 }
 
 /// How session time advances.
@@ -328,6 +330,7 @@ pub(crate) fn validate(c: &Config) -> Result<()> {
     check_control(&c.control)?;
     check_trajectory(&c.trajectory)?;
     check_faults(&c.faults)?;
+    check_safety(&c.safety)?;
     if c.record.queue_capacity == 0 || c.record.queue_capacity > MAX_QUEUE_RECORDS {
         bail!(
             "key `record.queue_capacity` must be 1 to {MAX_QUEUE_RECORDS}, got {}",
@@ -601,6 +604,38 @@ fn check_faults(f: &FaultConfig) -> Result<()> {
     ])
 }
 
+fn check_safety(s: &ca_control::SafetyConfig) -> Result<()> {
+    check_all(&[
+        // Above 10 m/s no person walks; 0 would switch the main term off.
+        ("safety.human_speed_m_s", s.human_speed_m_s, POSITIVE, 10.0),
+        (
+            "safety.measured_speed_floor_m_s",
+            s.measured_speed_floor_m_s,
+            NON_NEGATIVE,
+            10.0,
+        ),
+        (
+            "safety.extra_reaction_time_ms",
+            s.extra_reaction_time_ms,
+            NON_NEGATIVE,
+            MAX_DELAY_MS,
+        ),
+        // ISO 13855's C = 8·(d − 14) mm holds for 14 < d ≤ 40 mm.
+        (
+            "safety.detection_capability_mm",
+            s.detection_capability_mm,
+            Low::AtLeast(14.0),
+            40.0,
+        ),
+        (
+            "safety.robot_uncertainty_m",
+            s.robot_uncertainty_m,
+            NON_NEGATIVE,
+            1.0,
+        ),
+    ])
+}
+
 /// The checks that need the arm: explicit velocity limits at most the URDF's.
 pub(crate) fn check_against_urdf(c: &Config, chain: &ca_kin::Chain) -> Result<()> {
     let urdf = chain.max_velocity_rad_s();
@@ -746,6 +781,11 @@ mod tests {
             "camera.rate_hz = 1e-300",
             "camera.fx = nan",
             "camera.axial_sigma_quad_per_m = -0.1",
+            "safety.human_speed_m_s = 0.0",
+            "safety.measured_speed_floor_m_s = -1.0",
+            "safety.extra_reaction_time_ms = nan",
+            "safety.detection_capability_mm = 50.0",
+            "safety.robot_uncertainty_m = -0.01",
         ];
         for case in cases {
             let mut text = String::new();

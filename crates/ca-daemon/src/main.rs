@@ -21,6 +21,7 @@ mod report_cmd;
 mod sched;
 mod sensor;
 mod session;
+mod ssm_truth;
 mod summary;
 
 use std::path::{Path, PathBuf};

@@ -72,6 +72,8 @@ pub struct Plant {
     record_every: u64,
     cycle: (u64, u64),
     truth: TruthStats,
+    ssm_truth: crate::ssm_truth::SsmGroundTruth,
+    period_s: f64,
 }
 
 impl Plant {
@@ -82,6 +84,7 @@ impl Plant {
         let world = World::new(&config.scene, &config.human, &config.ball)
             .context("cannot build the simulated scene")?;
         let mounted_primitives = chain.mounted_primitives();
+        let ssm_truth = ssm_ground_truth(config, &chain)?;
         let mut plant = Self {
             lwr,
             scene: SimScene {
@@ -95,6 +98,8 @@ impl Plant {
             record_every: u64::from(config.record.every_n_cycles),
             cycle: (0, 0),
             truth: TruthStats::default(),
+            ssm_truth,
+            period_s: 1.0 / config.session.control_rate_hz,
         };
         plant.update_robot_geometry();
         Ok(plant)
@@ -102,7 +107,9 @@ impl Plant {
 
     /// Ground-truth statistics so far.
     pub fn truth(&self) -> TruthStats {
-        self.truth
+        let mut truth = self.truth;
+        truth.ssm = self.ssm_truth.stats();
+        truth
     }
 
     fn update_robot_geometry(&mut self) {
@@ -148,6 +155,14 @@ impl RobotBackend for Plant {
             &self.scene.world,
         );
         self.truth.add(&truth);
+        self.ssm_truth.update(
+            &self.chain,
+            &self.poses,
+            &self.lwr.measured_rad(),
+            &self.scene.robot_in_world,
+            &self.scene.world,
+            self.period_s,
+        );
         let (k, t_ns) = self.cycle;
         if let (Some(rec), true) = (&self.recorder, k.is_multiple_of(self.record_every)) {
             rec.send(crate::records::ground_truth(t_ns, &truth));
@@ -158,4 +173,20 @@ impl RobotBackend for Plant {
     fn scene(&self) -> &SimScene {
         &self.scene
     }
+}
+
+/// The SSM ground-truth evaluator with the session's trajectory limits, rates and terms.
+fn ssm_ground_truth(config: &Config, chain: &Chain) -> Result<crate::ssm_truth::SsmGroundTruth> {
+    let mut settings = ca_control::Settings::default();
+    settings.trajectory = config.trajectory.clone();
+    let limits = ca_control::joint_limits(&settings, chain)?;
+    let world_from_camera = config.camera.world_from_camera().context("key `camera`")?;
+    Ok(crate::ssm_truth::SsmGroundTruth::new(
+        chain.num_primitives(),
+        limits,
+        &config.safety,
+        crate::session::depth_uncertainty(&config.camera, &world_from_camera),
+        config.camera.frame_period_ns(),
+        (1e9 / config.session.control_rate_hz).round() as u64,
+    ))
 }

@@ -61,7 +61,7 @@ impl Setup {
         let cycles = (config.session.duration_s * 1e9 / period_ns as f64).round() as u64;
         let frame_period_ns = config.camera.frame_period_ns();
         Ok(Self {
-            settings: settings(&config, period_ns, frame_period_ns),
+            settings: settings(&config, period_ns, frame_period_ns, &world_from_camera),
             frame_period_ns,
             config,
             chain,
@@ -120,7 +120,13 @@ impl Setup {
 
 /// The controller's settings of `config`: its `[perception]`, `[control]` and `[trajectory]`
 /// sections, the fault policy of `[faults]`, the start pose and the rates.
-fn settings(config: &Config, period_ns: u64, frame_period_ns: u64) -> Settings {
+fn settings(
+    config: &Config,
+    period_ns: u64,
+    frame_period_ns: u64,
+    world_from_camera: &Isometry3<f64>,
+) -> Settings {
+    let cam = &config.camera;
     Settings {
         start_q_rad: config.robot.start_q_rad,
         period_ns,
@@ -134,6 +140,23 @@ fn settings(config: &Config, period_ns: u64, frame_period_ns: u64) -> Settings {
             max_late_cycles: config.faults.max_late_cycles,
         },
         record_every_n_cycles: config.record.every_n_cycles,
+        safety: config.safety.clone(),
+        depth_uncertainty: depth_uncertainty(cam, world_from_camera),
+    }
+}
+
+/// SSM's Z_d model: the simulated Kinect's own noise model (ca-sim `kinect.rs`), whether or
+/// not the simulation applies it.
+pub fn depth_uncertainty(
+    cam: &ca_sim::KinectConfig,
+    world_from_camera: &Isometry3<f64>,
+) -> ca_control::DepthUncertainty {
+    ca_control::DepthUncertainty {
+        camera_from_world: world_from_camera.inverse(),
+        axial_sigma_const_m: cam.axial_sigma_const_m,
+        axial_sigma_quad_per_m: cam.axial_sigma_quad_per_m,
+        axial_sigma_offset_m: cam.axial_sigma_offset_m,
+        disparity_scale_m: cam.disparity_steps_per_px * cam.fx * cam.baseline_m,
     }
 }
 
@@ -190,6 +213,8 @@ pub struct TruthStats {
     /// Rising edges of contact.
     pub collisions: u64,
     in_contact: bool,
+    /// Speed and separation monitoring against ground truth (`ssm_truth.rs`).
+    pub ssm: crate::ssm_truth::SsmTruthStats,
 }
 
 impl TruthStats {
@@ -374,5 +399,9 @@ pub fn summarise(
         recording: recording.map(|p| p.display().to_string()),
         scheduling: report.scheduling.clone(),
         control_thread_allocations: report.control_thread_allocations,
+        ssm_reduced_s: stats.ssm_reduced_s,
+        ssm_protective_stops: stats.ssm_protective_stops,
+        contact_approach_speed_max_m_s: report.truth.ssm.contact_approach_speed_max_m_s,
+        ground_truth_ssm_violations: report.truth.ssm.violations,
     }
 }

@@ -129,6 +129,16 @@ pub struct Summary {
     /// Realtime with `session.count_allocations = true` (null otherwise): allocations made on
     /// the control thread after its first second; 0 is the contract.
     pub control_thread_allocations: Option<u64>,
+    /// Time speed and separation monitoring capped an approach (mode avoid), s.
+    pub ssm_reduced_s: f64,
+    /// Protective stops begun by speed and separation monitoring (mode stop).
+    pub ssm_protective_stops: u64,
+    /// Largest true speed of the arm toward the person in any cycle where their true
+    /// distance was below 0.02 m, m/s (0 if never; `ssm_truth.rs`).
+    pub contact_approach_speed_max_m_s: f64,
+    /// Cycles where the true distance was below the protective separation distance computed
+    /// with the true speeds while the arm approached and was not braking (`ssm_truth.rs`).
+    pub ground_truth_ssm_violations: u64,
 }
 
 impl Summary {
@@ -189,6 +199,20 @@ impl Summary {
         for (k, v) in rows {
             let _ = writeln!(s, "  {k:<36} {v}");
         }
+        if self.ssm_reduced_s > 0.0 || self.ssm_protective_stops > 0 {
+            let _ = writeln!(
+                s,
+                "  {:<36} {:.2} s reduced, {} protective stops",
+                "speed & separation monitoring", self.ssm_reduced_s, self.ssm_protective_stops
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  {:<36} {} violations, contact approach {:.3} m/s",
+            "SSM ground truth",
+            self.ground_truth_ssm_violations,
+            self.contact_approach_speed_max_m_s
+        );
         if let Some(n) = self.control_thread_allocations {
             let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");
         }

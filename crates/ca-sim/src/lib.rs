@@ -53,6 +53,7 @@ mod render;
 mod script;
 mod shapes;
 mod silhouette;
+mod ssm_truth;
 mod truth;
 mod world;
 
@@ -68,5 +69,6 @@ pub use render::DepthRenderer;
 pub use shapes::{
     distance_primitive_primitive, distance_primitive_shape, HalfSpace, OrientedBox, SceneShape,
 };
+pub use ssm_truth::{closest_pair_human, ClosestPair, PairMotion, SsmTruth};
 pub use truth::{ground_truth, GroundTruthSample};
 pub use world::{ShapeRole, StaticShape, World};

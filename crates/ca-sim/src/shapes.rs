@@ -202,6 +202,18 @@ pub(crate) fn segment_segment_distance_sq(
     q0: &Point3<f64>,
     q1: &Point3<f64>,
 ) -> f64 {
+    segment_segment_closest(p0, p1, q0, q1).2
+}
+
+/// The closest pair of segments p0–p1 and q0–q1: parameters (s, t) of p0 + s·(p1 − p0) and
+/// q0 + t·(q1 − q0), both in [0, 1], and the squared distance (the method of
+/// [`segment_segment_distance_sq`]).
+pub(crate) fn segment_segment_closest(
+    p0: &Point3<f64>,
+    p1: &Point3<f64>,
+    q0: &Point3<f64>,
+    q1: &Point3<f64>,
+) -> (f64, f64, f64) {
     let d1 = p1 - p0;
     let d2 = q1 - q0;
     let r = p0 - q0;
@@ -223,19 +235,25 @@ pub(crate) fn segment_segment_distance_sq(
             0.0
         }
     };
-    let mut best = f64::INFINITY;
+    let mut best = (0.0, 0.0, f64::INFINITY);
+    let mut consider = |s: f64, t: f64| {
+        let d = dist_sq(s, t);
+        if d < best.2 {
+            best = (s, t, d);
+        }
+    };
     for t in [0.0, 1.0] {
-        best = best.min(dist_sq(s_for(t), t));
+        consider(s_for(t), t);
     }
     for s in [0.0, 1.0] {
-        best = best.min(dist_sq(s, t_for(s)));
+        consider(s, t_for(s));
     }
     let denom = a * e - b * b;
     if denom > 1e-12 * a * e {
         let s = (b * f - c * e) / denom;
         let t = (a * f - b * c) / denom;
         if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&t) {
-            best = best.min(dist_sq(s, t));
+            consider(s, t);
         }
     }
     best
