@@ -257,6 +257,9 @@ pub struct PointSafety {
     /// point at the point's own depth): unit vector from the point toward the camera,
     /// else zero (module docs).
     pub toward_camera: Vector3<f64>,
+    /// Against the repulsive direction (the in-range pixels' weighted mean direction from
+    /// the obstacle), unit, or zero.
+    pub against_repulsion: Vector3<f64>,
 }
 
 /// Depth difference (camera frame) below which the closest point counts as put at the
@@ -466,7 +469,16 @@ impl Ssm {
             };
             let toward_camera = self.occluded_direction(&centers[i], &o.closest_in_world);
             let v_point = jacobians[i] * q_dot;
-            let approach = v_point.dot(&dir).max(v_point.dot(&toward_camera));
+            let rep = o.repulsive_in_world_m_s;
+            let against_repulsion = if rep.norm() > 1e-9 {
+                -rep / rep.norm()
+            } else {
+                Vector3::zeros()
+            };
+            let approach = v_point
+                .dot(&dir)
+                .max(v_point.dot(&toward_camera))
+                .max(v_point.dot(&against_repulsion));
             let toward = -o.obstacle_velocity_in_world_m_s.dot(&dir);
             let terms = self.terms(&jacobians[i], &o.closest_in_world, toward, &stop);
             let s_p = terms.protective_separation_m(approach);
@@ -480,6 +492,7 @@ impl Ssm {
                 approach_speed_m_s: approach,
                 toward_obstacle: dir,
                 toward_camera,
+                against_repulsion,
             };
         }
         let hold = if self.config.mode == SafetyMode::Stop {
@@ -525,7 +538,7 @@ impl Ssm {
         let mut reduced = false;
         for _pass in 0..3 {
             for (p, j) in self.points[..n].iter().zip(jacobians) {
-                for dir in [&p.toward_obstacle, &p.toward_camera] {
+                for dir in [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion] {
                     if !p.active {
                         continue;
                     }
@@ -541,7 +554,7 @@ impl Ssm {
         }
         let mut factor: f64 = 1.0;
         for (p, j) in self.points[..n].iter().zip(jacobians) {
-            for dir in [&p.toward_obstacle, &p.toward_camera] {
+            for dir in [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion] {
                 let along = ((dir.transpose() * j) * v)[(0, 0)];
                 if p.active && along > p.allowed_speed_m_s + 1e-9 {
                     factor = factor.min(p.allowed_speed_m_s / along);
