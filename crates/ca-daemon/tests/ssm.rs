@@ -1,0 +1,133 @@
+//! Speed and separation monitoring (issue 18) in the lockstep scenarios, judged by the
+//! simulator's ground truth: each SSM scenario in both modes, the empty scene with SSM on,
+//! and the same person without SSM as the contrast that shows the check can fail.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Runs `config/scenarios/{name}.toml` in lockstep, unrecorded, and returns its summary.
+fn run(name: &str, extra: &[&str]) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = dir.path().join("summary.json");
+    let config = format!("config/scenarios/{name}.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .args([config.as_str(), "-q", "--no-record", "--summary-json"])
+        .arg(&summary)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap()
+}
+
+fn f(v: &serde_json::Value, key: &str) -> f64 {
+    v[key].as_f64().unwrap_or(f64::NAN)
+}
+
+/// The issue's done-when for one run: no ground-truth violation, and whenever the person
+/// touches the arm (true distance < 2 cm) the arm is not moving toward them.
+fn assert_ssm_holds(name: &str, s: &serde_json::Value) {
+    assert_eq!(s["ground_truth_ssm_violations"], 0, "{name}: {s}");
+    assert!(
+        f(s, "contact_approach_speed_max_m_s") <= 0.05,
+        "{name}: {s}"
+    );
+    assert_eq!(s["faults"]["total"], 0, "{name}: {s}");
+}
+
+#[test]
+fn touch_ssm_holds_in_both_modes() {
+    let avoid = run("touch-ssm", &[]);
+    assert_ssm_holds("touch-ssm avoid", &avoid);
+    assert!(f(&avoid, "ssm_reduced_s") > 0.1, "never reduced: {avoid}");
+    assert_eq!(avoid["collisions"], 0, "{avoid}");
+    let stop = run("touch-ssm", &["--set", "safety.mode=stop"]);
+    assert_ssm_holds("touch-ssm stop", &stop);
+    assert!(
+        stop["ssm_protective_stops"].as_u64().unwrap() >= 1,
+        "{stop}"
+    );
+    assert_eq!(f(&stop, "ssm_reduced_s"), 0.0, "{stop}");
+}
+
+#[test]
+fn walk_in_ssm_holds_in_both_modes_and_the_task_returns() {
+    let avoid = run("walk-in-ssm", &[]);
+    assert_ssm_holds("walk-in-ssm avoid", &avoid);
+    assert!(
+        f(&avoid, "max_tool_displacement_m") > 0.05,
+        "never evaded: {avoid}"
+    );
+    assert!(f(&avoid, "final_tool_position_error_m") < 0.01, "{avoid}");
+    let stop = run("walk-in-ssm", &["--set", "safety.mode=stop"]);
+    assert_ssm_holds("walk-in-ssm stop", &stop);
+    assert!(
+        stop["ssm_protective_stops"].as_u64().unwrap() >= 1,
+        "{stop}"
+    );
+    assert!(f(&stop, "final_tool_position_error_m") < 0.01, "{stop}");
+}
+
+/// Without SSM the same person produces violations: the ground-truth check can fail.
+#[test]
+fn walk_in_without_ssm_violates() {
+    let s = run("walk-in-ssm", &["--set", "safety.enabled=false"]);
+    assert!(
+        s["ground_truth_ssm_violations"].as_u64().unwrap() > 0,
+        "{s}"
+    );
+    assert_eq!(f(&s, "ssm_reduced_s"), 0.0, "{s}");
+    assert_eq!(s["ssm_protective_stops"], 0, "{s}");
+}
+
+#[test]
+fn rush_stop_mode_holds() {
+    let stop = run("rush", &["--set", "safety.mode=stop"]);
+    assert_ssm_holds("rush stop", &stop);
+    assert!(
+        stop["ssm_protective_stops"].as_u64().unwrap() >= 1,
+        "{stop}"
+    );
+}
+
+/// Mode avoid in the rush: no collision and no approach at contact. (Ground-truth
+/// violations are not 0 here yet: see the README's SSM section.)
+#[test]
+fn rush_avoid_mode_no_collision_no_approach_at_contact() {
+    let avoid = run("rush", &[]);
+    assert_eq!(avoid["collisions"], 0, "{avoid}");
+    assert!(
+        f(&avoid, "contact_approach_speed_max_m_s") <= 0.05,
+        "{avoid}"
+    );
+    assert!(f(&avoid, "ssm_reduced_s") > 0.1, "never reduced: {avoid}");
+}
+
+#[test]
+fn empty_with_ssm_is_never_reduced_or_stopped() {
+    for mode in ["avoid", "stop"] {
+        let s = run(
+            "empty",
+            &[
+                "--set",
+                "safety.enabled=true",
+                "--set",
+                &format!("safety.mode={mode}"),
+            ],
+        );
+        assert_eq!(f(&s, "ssm_reduced_s"), 0.0, "{mode}: {s}");
+        assert_eq!(s["ssm_protective_stops"], 0, "{mode}: {s}");
+        assert!(f(&s, "max_tool_displacement_m") < 0.001, "{mode}: {s}");
+    }
+}
