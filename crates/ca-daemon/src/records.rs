@@ -159,6 +159,30 @@ impl RecordSink for Sink {
         let intrinsics = self.intrinsics;
         send_frame(self, &intrinsics, &frame.mm, perception, result);
     }
+
+    /// `/ca/safety`.
+    fn safety(&mut self, s: &ca_control::SafetyRecord) {
+        let mut r = ca_record::SafetyStateRecord {
+            stamp_ns: s.stamp_ns,
+            state: s.state.code(),
+            count: s.count.min(ca_record::SAFETY_MAX_POINTS),
+            ..Default::default()
+        };
+        for (slot, p) in r
+            .points
+            .iter_mut()
+            .zip(&s.points[..s.count.min(s.points.len())])
+        {
+            *slot = ca_record::PointSafetyRecord {
+                active: p.active,
+                separation_m: p.separation_m as f32,
+                protective_separation_m: p.protective_separation_m as f32,
+                allowed_speed_m_s: p.allowed_speed_m_s as f32,
+                approach_speed_m_s: p.approach_speed_m_s as f32,
+            };
+        }
+        self.send(Record::Safety(r));
+    }
 }
 
 /// Length of a repulsive arrow per m/s of repulsive speed, metres.

@@ -109,6 +109,7 @@ impl Setup {
         rc.camera_frame = CAMERA_FRAME.into();
         rc.joint_names = self.chain.joint_names().clone();
         rc.control_point_names = point_names;
+        rc.safety_channel = self.config.safety.enabled;
         let toml = toml::to_string(&self.config).context("cannot serialise the config")?;
         rc.metadata = vec![(
             "ca_config".to_string(),

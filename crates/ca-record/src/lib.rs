@@ -23,6 +23,7 @@
 //! | `/ca/faults` | `ca_msgs/msg/Fault` | [`Record::Fault`] |
 //! | `/ca/self_filter/mask` | `sensor_msgs/msg/Image` `mono8`, 255 = robot | [`Record::Mask`] |
 //! | `/ca/control_state` | `ca_msgs/msg/ControlState` (per control cycle) | [`Record::ControlState`] |
+//! | `/ca/safety` | `ca_msgs/msg/SafetyState` (per control cycle, SSM on) | [`Record::Safety`] |
 //!
 //! Session metadata ([`RecorderConfig::metadata`]) goes into MCAP Metadata records right
 //! after the header (the daemon: name `ca_config`, key `toml` = its effective config);
@@ -65,6 +66,21 @@
 //! geometry_msgs/Point tool_in_world              # m
 //! float64 tool_displacement_m            # tool distance from its held position, m
 //! float64[7] desired_velocity            # rad/s, the control law's joint velocities
+//! # ca_msgs/msg/SafetyState (speed and separation monitoring, one control cycle)
+//! uint8 STATE_OFF=0                      # SafetyStateRecord::OFF …
+//! uint8 STATE_MONITORING=1
+//! uint8 STATE_REDUCED=2                  # an approach speed capped (mode avoid)
+//! uint8 STATE_PROTECTIVE_STOP=3          # mode stop
+//! std_msgs/Header header                 # stamp = control cycle time, frame_id = world
+//! uint8 state
+//! ca_msgs/PointSafety[] points
+//! # ca_msgs/PointSafety (NaN figures when no obstacle within rho)
+//! string name
+//! bool active
+//! float64 separation_m                   # perceived distance, m
+//! float64 protective_separation_m        # S_p, m
+//! float64 allowed_speed_m_s              # largest approach speed with S_p <= separation
+//! float64 approach_speed_m_s             # toward the obstacle, m/s
 //! ```
 //!
 //! # Writing
@@ -140,13 +156,14 @@ pub use metadata::{read_metadata, SessionMetadata};
 pub use msgs::{
     CameraInfoRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
     FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
-    MarkersRecord, MaskRecord, Record, TfRecord, TransformRecord,
+    MarkersRecord, MaskRecord, PointSafetyRecord, Record, SafetyStateRecord, TfRecord,
+    TransformRecord, SAFETY_MAX_POINTS,
 };
 pub use reader::{ResolvedTopics, SessionReader, TopicSelection, REORDER_LIMIT_BYTES};
 pub use schema::{
     TOPIC_CAMERA_INFO, TOPIC_CONTROL_STATE, TOPIC_DEPTH, TOPIC_DISTANCES, TOPIC_FAULTS,
     TOPIC_GROUND_TRUTH, TOPIC_JOINT_COMMAND, TOPIC_JOINT_STATES, TOPIC_MARKERS, TOPIC_MASK,
-    TOPIC_TF, TOPIC_TF_STATIC,
+    TOPIC_SAFETY, TOPIC_TF, TOPIC_TF_STATIC,
 };
 pub use writer::{RecordSender, RecordStats, Recorder, RecorderConfig, RingSender, SendStatus};
 

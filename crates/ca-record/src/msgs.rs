@@ -230,7 +230,53 @@ impl ControlStateRecord {
     pub const FAULT_BACKEND: u32 = 1 << 3;
 }
 
+/// Most control points one `/ca/safety` record carries (ca-control's `MAX_POINTS`).
+pub const SAFETY_MAX_POINTS: usize = 32;
+
+/// One control point's speed and separation monitoring figures (f32: a record per cycle).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PointSafetyRecord {
+    /// An obstacle is within ρ of the point (else the figures are written as NaN).
+    pub active: bool,
+    /// Separation (perceived distance), m.
+    pub separation_m: f32,
+    /// Protective separation distance S_p, m.
+    pub protective_separation_m: f32,
+    /// Largest approach speed with S_p ≤ separation, m/s.
+    pub allowed_speed_m_s: f32,
+    /// The point's speed toward its obstacle, m/s.
+    pub approach_speed_m_s: f32,
+}
+
+/// `ca_msgs/SafetyState`: speed and separation monitoring in one control cycle
+/// (`/ca/safety`). Fixed-size and `Copy`, so the 1 kHz loop sends it without allocating.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SafetyStateRecord {
+    /// Control cycle time, ns.
+    pub stamp_ns: u64,
+    /// [`SafetyStateRecord::OFF`] … [`SafetyStateRecord::PROTECTIVE_STOP`].
+    pub state: u8,
+    /// Control points in `points`.
+    pub count: usize,
+    /// Per control point; entries past `count` are not written.
+    pub points: [PointSafetyRecord; SAFETY_MAX_POINTS],
+}
+
+impl SafetyStateRecord {
+    /// `state`: monitoring off.
+    pub const OFF: u8 = 0;
+    /// `state`: monitoring, nothing limited.
+    pub const MONITORING: u8 = 1;
+    /// `state`: some approach speed capped this cycle (mode avoid).
+    pub const REDUCED: u8 = 2;
+    /// `state`: protective stop (mode stop).
+    pub const PROTECTIVE_STOP: u8 = 3;
+}
+
 /// Everything a producer can record; owned data, moved through the channel.
+// `Safety` is the largest variant (≈ 0.6 kB): fixed-size on purpose, so the control loop
+// sends it without allocating (boxing it would allocate per cycle).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum Record {
@@ -254,6 +300,8 @@ pub enum Record {
     Mask(MaskRecord),
     /// `/ca/control_state`.
     ControlState(ControlStateRecord),
+    /// `/ca/safety`.
+    Safety(SafetyStateRecord),
 }
 
 impl Record {
@@ -270,6 +318,7 @@ impl Record {
             Record::Fault(r) => r.stamp_ns,
             Record::Mask(r) => r.stamp_ns,
             Record::ControlState(r) => r.stamp_ns,
+            Record::Safety(r) => r.stamp_ns,
         }
     }
 }
@@ -391,6 +440,24 @@ pub(crate) fn encode(record: &Record, names: &Names<'_>, buf: &mut Vec<u8>) {
             w.f64_array(&r.tool_in_world_m);
             w.f64(r.tool_displacement_m);
             w.f64_array(&r.desired_velocity_rad_s);
+        }
+        Record::Safety(r) => {
+            w.header(r.stamp_ns, names.world_frame);
+            w.u8(r.state);
+            let n = r.count.min(SAFETY_MAX_POINTS);
+            w.seq_len(n);
+            for (i, p) in r.points[..n].iter().enumerate() {
+                match names.control_point_names.get(i) {
+                    Some(name) => w.string(name),
+                    None => w.string(&format!("cp{i}")),
+                }
+                w.bool(p.active);
+                let or_nan = |v: f32| if p.active { f64::from(v) } else { f64::NAN };
+                w.f64(or_nan(p.separation_m));
+                w.f64(or_nan(p.protective_separation_m));
+                w.f64(or_nan(p.allowed_speed_m_s));
+                w.f64(or_nan(p.approach_speed_m_s));
+            }
         }
     }
 }

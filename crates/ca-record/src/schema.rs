@@ -29,6 +29,8 @@ pub const TOPIC_FAULTS: &str = "/ca/faults";
 pub const TOPIC_MASK: &str = "/ca/self_filter/mask";
 /// Per-control-cycle controller state, `ca_msgs/msg/ControlState`.
 pub const TOPIC_CONTROL_STATE: &str = "/ca/control_state";
+/// Speed and separation monitoring per control cycle, `ca_msgs/msg/SafetyState`.
+pub const TOPIC_SAFETY: &str = "/ca/safety";
 
 pub(crate) const IMAGE: &str = "sensor_msgs/msg/Image";
 pub(crate) const CAMERA_INFO: &str = "sensor_msgs/msg/CameraInfo";
@@ -39,6 +41,7 @@ pub(crate) const DISTANCES: &str = "ca_msgs/msg/ControlPointDistances";
 pub(crate) const GROUND_TRUTH: &str = "ca_msgs/msg/GroundTruth";
 pub(crate) const FAULT: &str = "ca_msgs/msg/Fault";
 pub(crate) const CONTROL_STATE: &str = "ca_msgs/msg/ControlState";
+pub(crate) const SAFETY: &str = "ca_msgs/msg/SafetyState";
 
 const TIME: (&str, &str) = ("builtin_interfaces/Time", "int32 sec\nuint32 nanosec\n");
 const DURATION: (&str, &str) = ("builtin_interfaces/Duration", "int32 sec\nuint32 nanosec\n");
@@ -111,6 +114,22 @@ const CONTROL_POINT_DISTANCE: (&str, &str) = (
      uint32 pixels_in_range\n",
 );
 
+const POINT_SAFETY: (&str, &str) = (
+    "ca_msgs/PointSafety",
+    "# Speed and separation monitoring of one control point (ISO/TS 15066 5.5.4).\n\
+     string name\n\
+     # An obstacle is within rho of the point; the figures below are NaN when not.\n\
+     bool active\n\
+     # Separation: the point's perceived distance [m].\n\
+     float64 separation_m\n\
+     # Protective separation distance S_p at the point's current approach speed [m].\n\
+     float64 protective_separation_m\n\
+     # Largest approach speed v with S_p(v) <= separation [m/s].\n\
+     float64 allowed_speed_m_s\n\
+     # The point's speed toward its obstacle [m/s] (negative = moving away).\n\
+     float64 approach_speed_m_s\n",
+);
+
 /// (type name, full ros2msg text) of every schema the recorder writes.
 pub(crate) fn definition(type_name: &str) -> Option<String> {
     let (root, deps): (&str, &[(&str, &str)]) = match type_name {
@@ -175,6 +194,18 @@ pub(crate) fn definition(type_name: &str) -> Option<String> {
             "# A fault becoming active or clearing (SPEC section 5, step 6).\n\
              std_msgs/Header header\nstring kind\nstring message\nbool active\n",
             &[HEADER, TIME],
+        ),
+        SAFETY => (
+            "# Speed and separation monitoring in one control cycle (issue 18).\n\
+             uint8 STATE_OFF=0\n\
+             uint8 STATE_MONITORING=1\n\
+             uint8 STATE_REDUCED=2\n\
+             uint8 STATE_PROTECTIVE_STOP=3\n\
+             # stamp = control cycle time, frame_id = world.\n\
+             std_msgs/Header header\n\
+             uint8 state\n\
+             ca_msgs/PointSafety[] points\n",
+            &[HEADER, TIME, POINT_SAFETY],
         ),
         CONTROL_STATE => (
             "# One control cycle of the daemon (SPEC section 5). World = robot base frame.\n\

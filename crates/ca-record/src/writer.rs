@@ -42,6 +42,10 @@ pub struct RecorderConfig {
     /// after the header, in this order (the daemon stores its effective config TOML as
     /// name `ca_config`, key `toml`). Read back with [`crate::read_metadata`]. Default empty.
     pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Register the `/ca/safety` channel (speed and separation monitoring on). Off by
+    /// default, so recordings without it keep their bytes; a [`Record::Safety`] sent to a
+    /// recorder without the channel is counted as dropped.
+    pub safety_channel: bool,
 }
 
 impl RecorderConfig {
@@ -58,6 +62,7 @@ impl RecorderConfig {
             joint_names: std::array::from_fn(|i| format!("lwr_joint_{}", i + 1)),
             control_point_names: Vec::new(),
             metadata: Vec::new(),
+            safety_channel: false,
         }
     }
 }
@@ -211,7 +216,7 @@ impl std::fmt::Debug for Recorder {
 }
 
 /// Channel slots, in the fixed order they are registered (deterministic channel ids).
-const CHANNELS: [(&str, &str, bool); 12] = [
+const CHANNELS: [(&str, &str, bool); 13] = [
     (schema::TOPIC_DEPTH, schema::IMAGE, false),
     (schema::TOPIC_CAMERA_INFO, schema::CAMERA_INFO, false),
     (schema::TOPIC_JOINT_STATES, schema::JOINT_STATE, false),
@@ -224,6 +229,7 @@ const CHANNELS: [(&str, &str, bool); 12] = [
     (schema::TOPIC_FAULTS, schema::FAULT, false),
     (schema::TOPIC_MASK, schema::IMAGE, false),
     (schema::TOPIC_CONTROL_STATE, schema::CONTROL_STATE, false),
+    (schema::TOPIC_SAFETY, schema::SAFETY, false),
 ];
 
 fn slot(record: &Record) -> usize {
@@ -240,6 +246,7 @@ fn slot(record: &Record) -> usize {
         Record::Fault(_) => 9,
         Record::Mask(_) => 10,
         Record::ControlState(_) => 11,
+        Record::Safety(_) => 12,
     }
 }
 
@@ -283,7 +290,7 @@ impl Recorder {
             })
             .map_err(write_err)?;
         }
-        let channel_ids = register_channels(&mut mcap).map_err(write_err)?;
+        let channel_ids = register_channels(&mut mcap, config.safety_channel).map_err(write_err)?;
         let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity);
         let dropped = Arc::new(AtomicU64::new(0));
         let thread_dropped = Arc::clone(&dropped);
@@ -340,10 +347,16 @@ impl Drop for Recorder {
     }
 }
 
-fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mcap::McapError> {
+/// Channel ids by slot; `None` for an optional channel left out (`/ca/safety`).
+type ChannelIds = [Option<u16>; CHANNELS.len()];
+
+fn register_channels(mcap: &mut McapWriter, safety: bool) -> Result<ChannelIds, mcap::McapError> {
     let mut schema_ids: BTreeMap<&str, u16> = BTreeMap::new();
-    let mut ids = [0u16; CHANNELS.len()];
+    let mut ids = [None; CHANNELS.len()];
     for (id, (topic, type_name, transient_local)) in ids.iter_mut().zip(CHANNELS) {
+        if topic == schema::TOPIC_SAFETY && !safety {
+            continue;
+        }
         let schema_id = match schema_ids.get(type_name) {
             Some(&s) => s,
             None => {
@@ -357,7 +370,7 @@ fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mca
             "offered_qos_profiles".to_string(),
             qos_yaml(transient_local),
         )]);
-        *id = mcap.add_channel(schema_id, topic, "cdr", &metadata)?;
+        *id = Some(mcap.add_channel(schema_id, topic, "cdr", &metadata)?);
     }
     Ok(ids)
 }
@@ -373,7 +386,7 @@ fn drain_rings(rings: &mut [rtrb::Consumer<Record>], write: &mut impl FnMut(Reco
 
 fn writer_loop(
     mut mcap: McapWriter,
-    channel_ids: [u16; CHANNELS.len()],
+    channel_ids: ChannelIds,
     config: &RecorderConfig,
     rx: &Receiver<Envelope>,
     dropped: &AtomicU64,
@@ -399,12 +412,16 @@ fn writer_loop(
             return;
         }
         let slot = slot(&record);
+        let Some(channel_id) = channel_ids[slot] else {
+            dropped.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
         let stamp = record.stamp_ns();
         encode(&record, &names, &mut buf);
         drop(record);
         sequences[slot] = sequences[slot].wrapping_add(1);
         let header = MessageHeader {
-            channel_id: channel_ids[slot],
+            channel_id,
             sequence: sequences[slot],
             log_time: stamp,
             publish_time: stamp,

@@ -448,3 +448,57 @@ fn compare_camera_info(msgs: &[InputMessage], want: &Value) {
     );
     assert_eq!(u64::from(infos[0].width), want["width"].as_u64().unwrap());
 }
+
+/// `/ca/safety` (issue 18), on only with `safety_channel`: both Python readers decode the
+/// values written, rosbags re-serialises the exact bytes; without the flag the channel is
+/// absent and a safety record is dropped, not written.
+#[test]
+fn safety_channel_decodes_in_mcap_and_rosbags() {
+    use ca_record::{PointSafetyRecord, SafetyStateRecord};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("safety.mcap");
+    let mut r = SafetyStateRecord {
+        stamp_ns: 5_000_000,
+        state: SafetyStateRecord::REDUCED,
+        count: 2,
+        ..Default::default()
+    };
+    r.points[0] = PointSafetyRecord {
+        active: true,
+        separation_m: 0.25,
+        protective_separation_m: 0.5,
+        allowed_speed_m_s: 0.0,
+        approach_speed_m_s: -0.125,
+    };
+    let mut c = config(&path);
+    c.safety_channel = true;
+    record(&path, &[Record::Safety(r)], c);
+    let v = python("check_ca_recording.py", &[&path]);
+    for reader in ["mcap", "rosbags"] {
+        let m = &v[reader]["topics"]["/ca/safety"][0]["msg"];
+        assert_eq!(m["state"].as_u64(), Some(2), "{reader}: {m}");
+        let points = m["points"].as_array().unwrap();
+        assert_eq!(points.len(), 2, "{reader}");
+        assert_eq!(points[0]["name"], "tool");
+        assert_eq!(points[0]["active"], true);
+        assert_eq!(f(&points[0]["separation_m"]), 0.25, "{reader}: {m}");
+        assert_eq!(f(&points[0]["protective_separation_m"]), 0.5);
+        assert_eq!(f(&points[0]["allowed_speed_m_s"]), 0.0);
+        assert_eq!(f(&points[0]["approach_speed_m_s"]), -0.125);
+        assert_eq!(points[1]["name"], "elbow");
+        assert_eq!(points[1]["active"], false);
+        assert!(f(&points[1]["separation_m"]).is_nan(), "inactive: NaN");
+    }
+    assert_eq!(v["rosbags"]["cdr_different"], serde_json::json!({}));
+
+    let off = dir.path().join("off.mcap");
+    let recorder = ca_record::Recorder::start({
+        let mut c = config(&off);
+        c.path = off.clone();
+        c
+    })
+    .unwrap();
+    recorder.sender().try_send(Record::Safety(r));
+    let stats = recorder.finish().unwrap();
+    assert_eq!((stats.messages_written, stats.dropped), (0, 1));
+}
