@@ -483,7 +483,9 @@ impl Ssm {
             let terms = self.terms(&jacobians[i], &o.closest_in_world, toward, &stop);
             let s_p = terms.protective_separation_m(approach);
             // NaN anywhere counts as violated (a stop in mode stop, no approach in avoid).
-            violated |= !(separation_m >= s_p);
+            violated |= separation_m
+                .partial_cmp(&s_p)
+                .is_none_or(|o| o == std::cmp::Ordering::Less);
             self.points[i] = PointSafety {
                 active: true,
                 separation_m,

@@ -131,3 +131,64 @@ fn empty_with_ssm_is_never_reduced_or_stopped() {
         assert!(f(&s, "max_tool_displacement_m") < 0.001, "{mode}: {s}");
     }
 }
+
+/// `/ca/safety` is recorded every cycle with SSM on (and decodes with the state and the
+/// points), not at all with it off; the report draws `safety.png` only for the former.
+#[test]
+fn safety_is_recorded_and_reported_only_when_on() {
+    use ca_record::{InputMessage, SessionReader, TopicSelection};
+    let dir = tempfile::tempdir().unwrap();
+    for (on, name) in [(true, "on"), (false, "off")] {
+        let file = dir.path().join(format!("{name}.mcap"));
+        let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+            .current_dir(workspace())
+            .args(["config/scenarios/touch-ssm.toml", "-q", "--duration-s", "3"])
+            .args(["--set", &format!("safety.enabled={on}"), "--record"])
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let (mut safety, mut reduced, mut commands) = (0u64, 0u64, 0u64);
+        for m in SessionReader::open(&file, &TopicSelection::default()).unwrap() {
+            match m.unwrap() {
+                InputMessage::Safety(s) => {
+                    safety += 1;
+                    assert_eq!(s.names.len(), 10, "the default control points");
+                    assert_eq!(s.names[0], "tool");
+                    reduced += u64::from(s.state.state == 2);
+                }
+                InputMessage::ControlState(_) => commands += 1,
+                _ => {}
+            }
+        }
+        let report = dir.path().join(format!("report-{name}"));
+        let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+            .current_dir(workspace())
+            .arg("report")
+            .arg(&file)
+            .arg("--out")
+            .arg(&report)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+        if on {
+            assert_eq!(safety, commands, "one /ca/safety per /ca/control_state");
+            assert!(reduced > 0, "never reduced in 3 s of touch");
+            assert!(report.join("safety.png").exists());
+            assert!(md.contains("safety.png"), "{md}");
+        } else {
+            assert_eq!(safety, 0);
+            assert!(!report.join("safety.png").exists());
+            assert!(!md.contains("safety.png"), "{md}");
+        }
+    }
+}

@@ -1,7 +1,10 @@
 //! Decoding of the message types the reader delivers.
 
 use crate::cdr::{CdrFault, CdrReader};
-use crate::msgs::{ControlPointDistance, ControlStateRecord, GroundTruthRecord, JointTopic};
+use crate::msgs::{
+    ControlPointDistance, ControlStateRecord, GroundTruthRecord, JointTopic, PointSafetyRecord,
+    SafetyStateRecord, SAFETY_MAX_POINTS,
+};
 
 /// Depth encoding of an input image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -231,6 +234,20 @@ pub enum InputMessage {
     ControlState(ControlStateInput),
     /// A self-filter mask.
     Mask(MaskInput),
+    /// Speed and separation monitoring of one control cycle.
+    Safety(SafetyInput),
+}
+
+/// A decoded `ca_msgs/SafetyState` (`/ca/safety`): the record as written (values as f32;
+/// at most [`SAFETY_MAX_POINTS`] points, further ones skipped) and the point names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetyInput {
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// Point names, in order.
+    pub names: Vec<String>,
+    /// The record.
+    pub state: SafetyStateRecord,
 }
 
 impl InputMessage {
@@ -245,6 +262,7 @@ impl InputMessage {
             InputMessage::Fault(m) => m.log_time_ns,
             InputMessage::ControlState(m) => m.log_time_ns,
             InputMessage::Mask(m) => m.log_time_ns,
+            InputMessage::Safety(m) => m.log_time_ns,
         }
     }
 }
@@ -452,6 +470,42 @@ pub(crate) fn control_state(data: &[u8], log_time_ns: u64) -> Result<ControlStat
         desired_velocity_rad_s: r.f64_array()?,
     };
     Ok(ControlStateInput { log_time_ns, state })
+}
+
+pub(crate) fn safety(data: &[u8], log_time_ns: u64) -> Result<SafetyInput, CdrFault> {
+    let mut r = CdrReader::new(data)?;
+    let (stamp_ns, _) = r.header()?;
+    let mut state = SafetyStateRecord {
+        stamp_ns,
+        state: r.u8()?,
+        ..Default::default()
+    };
+    let n = r.seq_len(4 + 1 + 8 * 4)?;
+    let mut names = Vec::with_capacity(n.min(SAFETY_MAX_POINTS));
+    for i in 0..n {
+        let name = r.string()?;
+        let active = r.u8()? != 0;
+        let mut v = [0.0f32; 4];
+        for x in &mut v {
+            *x = r.f64()? as f32;
+        }
+        if i < SAFETY_MAX_POINTS {
+            names.push(name);
+            state.points[i] = PointSafetyRecord {
+                active,
+                separation_m: v[0],
+                protective_separation_m: v[1],
+                allowed_speed_m_s: v[2],
+                approach_speed_m_s: v[3],
+            };
+        }
+    }
+    state.count = n.min(SAFETY_MAX_POINTS);
+    Ok(SafetyInput {
+        log_time_ns,
+        names,
+        state,
+    })
 }
 
 pub(crate) fn mask(data: &[u8], log_time_ns: u64) -> Result<MaskInput, DecodeFault> {

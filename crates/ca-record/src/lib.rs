@@ -149,7 +149,7 @@ mod writer;
 
 pub use decode::{
     CameraInfoInput, ControlStateInput, DepthEncoding, DepthInput, DistancesInput, FaultInput,
-    GroundTruthInput, InputMessage, JointStateInput, MaskInput,
+    GroundTruthInput, InputMessage, JointStateInput, MaskInput, SafetyInput,
 };
 pub use error::RecordError;
 pub use metadata::{read_metadata, SessionMetadata};

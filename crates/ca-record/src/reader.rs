@@ -45,6 +45,8 @@ pub struct TopicSelection {
     /// `mono8` `sensor_msgs/msg/Image` self-filter mask topic (default:
     /// `/ca/self_filter/mask`, else the first mono8 Image channel whose topic contains `mask`).
     pub mask: Option<String>,
+    /// `ca_msgs/msg/SafetyState` topic (default: the first channel of that type).
+    pub safety: Option<String>,
 }
 
 /// The topics actually read (after resolution by type); `None` = not in the file.
@@ -60,6 +62,7 @@ enum Role {
     Fault,
     ControlState,
     Mask,
+    Safety,
 }
 
 #[derive(Debug)]
@@ -284,6 +287,9 @@ impl SessionReader {
                 .map(InputMessage::ControlState)
                 .map_err(DecodeFault::Cdr),
             Role::Mask => decode::mask(&m.data, t).map(InputMessage::Mask),
+            Role::Safety => decode::safety(&m.data, t)
+                .map(InputMessage::Safety)
+                .map_err(DecodeFault::Cdr),
         };
         result.map_err(|fault| match fault {
             DecodeFault::Cdr(f) => RecordError::Decode {
@@ -409,6 +415,7 @@ fn scan(path: &Path) -> Result<Scan, RecordError> {
         schema::GROUND_TRUTH,
         schema::FAULT,
         schema::CONTROL_STATE,
+        schema::SAFETY,
     ];
     while let Some(next) = feed.next() {
         let m = match next {
@@ -532,6 +539,7 @@ fn resolve(
     let faults = named(&sel.faults, schema::FAULT)?.or_else(|| first(schema::FAULT));
     let control_state =
         named(&sel.control_state, schema::CONTROL_STATE)?.or_else(|| first(schema::CONTROL_STATE));
+    let safety = named(&sel.safety, schema::SAFETY)?.or_else(|| first(schema::SAFETY));
     let mask = named(&sel.mask, schema::IMAGE)?
         .or_else(|| guess_mask(channels))
         .filter(|&id| Some(id) != depth);
@@ -546,6 +554,7 @@ fn resolve(
         (faults, Role::Fault),
         (control_state, Role::ControlState),
         (mask, Role::Mask),
+        (safety, Role::Safety),
     ] {
         if let Some(id) = id {
             roles.insert(id, role);
@@ -562,6 +571,7 @@ fn resolve(
         faults: topic(faults),
         control_state: topic(control_state),
         mask: topic(mask),
+        safety: topic(safety),
     };
     Ok((roles, topics))
 }

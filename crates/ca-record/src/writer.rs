@@ -88,6 +88,8 @@ pub enum SendStatus {
     Dropped,
 }
 
+// A `Record` by value, as producers send it (no allocation per record; see `Record`).
+#[allow(clippy::large_enum_variant)]
 enum Envelope {
     Record(Record),
     /// A new producer's ring, drained by the writer from now on.

@@ -41,6 +41,20 @@ pub struct ControlSample {
     pub fault_bits: u32,
 }
 
+/// One recorded cycle of speed and separation monitoring: the control point closest to its
+/// limit (smallest separation − S_p among the points with an obstacle within ρ).
+#[derive(Debug, Clone, Copy)]
+pub struct SafetySample {
+    /// Session time, s.
+    pub t_s: f64,
+    /// `/ca/safety.state` (0 off, 1 monitoring, 2 reduced, 3 protective stop).
+    pub state: u8,
+    /// That point's separation, m (NaN: no point has an obstacle within ρ).
+    pub separation_m: f64,
+    /// That point's S_p, m (NaN likewise).
+    pub protective_m: f64,
+}
+
 /// The depth frame shown in `closest.png`, with what perception made of it.
 #[derive(Debug, Clone)]
 pub struct Snapshot {
@@ -89,6 +103,8 @@ pub struct SessionData {
     pub camera: Option<CameraInfoInput>,
     /// The frame at the closest perceived approach, else the last frame.
     pub closest: Option<Snapshot>,
+    /// `/ca/safety`, per recorded cycle (empty without SSM).
+    pub safety: Vec<SafetySample>,
     /// Things the reader of the report should know (truncation, missing topics, …).
     pub warnings: Vec<String>,
 }
@@ -226,6 +242,25 @@ impl<'a> Accumulator<'a> {
                     tool_displacement_m: c.tool_displacement_m,
                     hold: c.hold,
                     fault_bits: c.fault_bits,
+                });
+            }
+            InputMessage::Safety(s) => {
+                let r = &s.state;
+                let critical = r.points[..r.count.min(r.points.len())]
+                    .iter()
+                    .filter(|p| p.active)
+                    .min_by(|a, b| {
+                        let margin = |p: &ca_record::PointSafetyRecord| {
+                            p.separation_m - p.protective_separation_m
+                        };
+                        margin(a).total_cmp(&margin(b))
+                    });
+                self.data.safety.push(SafetySample {
+                    t_s: t,
+                    state: r.state,
+                    separation_m: critical.map_or(f64::NAN, |p| f64::from(p.separation_m)),
+                    protective_m: critical
+                        .map_or(f64::NAN, |p| f64::from(p.protective_separation_m)),
                 });
             }
             InputMessage::Fault(f) => {

@@ -11,6 +11,7 @@ mod image;
 mod joints;
 mod overlay;
 mod plots;
+mod safety;
 mod series;
 mod setup;
 mod summary;
@@ -40,12 +41,13 @@ pub fn run(file: &Path, out: &Path, config: &ConfigReader<'_>) -> Result<()> {
     });
     eprintln!("report: drawing pictures");
     plots::register_font()?;
-    let pictures = vec![
+    let mut pictures = vec![
         plots::distance(&out("distance.png"), &data, setup.rho_m)?,
         plots::repulsion(&out("repulsion.png"), &data)?,
         joints::draw(&out("joints.png"), &data, limits.as_ref())?,
         image::draw(&out("closest.png"), &data, &setup)?,
     ];
+    pictures.extend(safety::draw(&out("safety.png"), &data)?);
     let name = args.file.display().to_string();
     let text = summary::markdown(&name, &data, &setup, &pictures);
     let summary_path = out("summary.md");

@@ -240,7 +240,7 @@ pub fn distance(path: &Path, data: &SessionData, rho_m: f64) -> Result<String> {
 }
 
 /// Shades `spans` (t0, t1) over the full height of `chart` in `color`.
-fn shade<DB: DrawingBackend>(
+pub(crate) fn shade<DB: DrawingBackend>(
     chart: &mut ChartContext<
         '_,
         DB,
