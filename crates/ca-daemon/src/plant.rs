@@ -177,8 +177,10 @@ impl RobotBackend for Plant {
 
 /// The SSM ground-truth evaluator with the session's trajectory limits, rates and terms.
 fn ssm_ground_truth(config: &Config, chain: &Chain) -> Result<crate::ssm_truth::SsmGroundTruth> {
-    let mut settings = ca_control::Settings::default();
-    settings.trajectory = config.trajectory.clone();
+    let settings = ca_control::Settings {
+        trajectory: config.trajectory.clone(),
+        ..Default::default()
+    };
     let limits = ca_control::joint_limits(&settings, chain)?;
     let world_from_camera = config.camera.world_from_camera().context("key `camera`")?;
     Ok(crate::ssm_truth::SsmGroundTruth::new(

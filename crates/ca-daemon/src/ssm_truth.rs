@@ -134,10 +134,10 @@ impl SsmGroundTruth {
     fn joint_motion(&mut self, q_rad: &[f64; 7], dt_s: f64) -> JointSample {
         let mut now = JointSample::at_rest(*q_rad);
         if let (Some(prev), true) = (self.previous, dt_s > 0.0) {
-            for j in 0..7 {
-                now.velocity_rad_s[j] = (q_rad[j] - prev.position_rad[j]) / dt_s;
-                now.acceleration_rad_s2[j] =
-                    (now.velocity_rad_s[j] - prev.velocity_rad_s[j]) / dt_s;
+            for (j, q) in q_rad.iter().enumerate() {
+                let v = (q - prev.position_rad[j]) / dt_s;
+                now.velocity_rad_s[j] = v;
+                now.acceleration_rad_s2[j] = (v - prev.velocity_rad_s[j]) / dt_s;
             }
         }
         self.previous = Some(now);

@@ -234,8 +234,8 @@ pub enum InputMessage {
     ControlState(ControlStateInput),
     /// A self-filter mask.
     Mask(MaskInput),
-    /// Speed and separation monitoring of one control cycle.
-    Safety(SafetyInput),
+    /// Speed and separation monitoring of one control cycle (boxed: the largest by far).
+    Safety(Box<SafetyInput>),
 }
 
 /// A decoded `ca_msgs/SafetyState` (`/ca/safety`): the record as written (values as f32;

@@ -288,7 +288,7 @@ impl SessionReader {
                 .map_err(DecodeFault::Cdr),
             Role::Mask => decode::mask(&m.data, t).map(InputMessage::Mask),
             Role::Safety => decode::safety(&m.data, t)
-                .map(InputMessage::Safety)
+                .map(|s| InputMessage::Safety(Box::new(s)))
                 .map_err(DecodeFault::Cdr),
         };
         result.map_err(|fault| match fault {
