@@ -37,8 +37,21 @@ impl RecordSink for Counts {
     }
 }
 
+/// Also with speed and separation monitoring on (the wall is well within S_p: every cycle
+/// caps or stops), in both modes. One test: the counter counts every thread's allocations.
 #[test]
 fn core_cycle_and_perception_do_not_allocate() {
+    run_without_allocating(ca_control::SafetyConfig::default());
+    for mode in [ca_control::SafetyMode::Avoid, ca_control::SafetyMode::Stop] {
+        run_without_allocating(ca_control::SafetyConfig {
+            enabled: true,
+            mode,
+            ..Default::default()
+        });
+    }
+}
+
+fn run_without_allocating(safety: ca_control::SafetyConfig) {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
     let chain = Chain::from_urdf_path(urdf.as_ref()).unwrap();
     let q0 = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0];
@@ -52,7 +65,8 @@ fn core_cycle_and_perception_do_not_allocate() {
     frame.depth.depth_m_mut().fill(1.2); // a wall 20 cm behind the tool
     let blind = CapturedFrame::new(&camera); // all invalid: a NaN fault
 
-    let settings = Settings::new(q0, 1_000_000, 33_000_000);
+    let mut settings = Settings::new(q0, 1_000_000, 33_000_000);
+    settings.safety = safety;
     let mut perception = Perception::new(
         &settings.perception,
         chain.clone(),
