@@ -33,7 +33,12 @@
 //! Mode `avoid` ([`Ssm::cap_approach`]): each point's velocity toward its obstacle is capped
 //! at the largest v with S_p(v) ≤ separation, v_allowed = (separation − S_p(0)) / T_r (0
 //! below S_p(0)): the least-norm correction q̇ −= J_nᵀ (J_n q̇ − v_allowed)/(J_n J_nᵀ) with
-//! J_n = n̂ᵀ J_i; moving away is never limited, so the repulsion's evasion keeps working.
+//! J_n = n̂ᵀ J_i, for three directions n̂ per point: toward its closest obstacle point,
+//! against its repulsive direction (the in-range pixels' weighted mean), and, where the
+//! occlusion rule put the closest point at the point's own depth (the obstacle is in front
+//! and its true depth unknown), toward the camera: the measured point lies on the segment
+//! between that closest point and the camera, so no approach along both bounds no approach to
+//! it. Moving away is never limited, so the repulsion's evasion keeps working.
 //! Mode `stop`: whenever some point's separation is below its S_p, a jerk-limited protective
 //! stop of the whole arm (the same stop request faults make), resumed once every point has
 //! been clear for `faults.resume_after_ms` (the rule of `FaultMonitor::must_hold`).
