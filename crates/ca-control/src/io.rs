@@ -144,6 +144,12 @@ pub trait RecordSink {
     /// control spheres, link poses at capture time) and its result. Frame rate, off the
     /// control thread in realtime.
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult);
+
+    /// Speed and separation monitoring of one cycle (with `safety.enabled`, every
+    /// `record_every_n_cycles`th). Per-cycle path. Default: not recorded.
+    fn safety(&mut self, record: &crate::ssm::SafetyRecord) {
+        let _ = record;
+    }
 }
 
 /// Records nothing.
@@ -170,6 +176,11 @@ impl<R: RecordSink> RecordSink for Option<R> {
             r.frame(frame, perception, result);
         }
     }
+    fn safety(&mut self, record: &crate::ssm::SafetyRecord) {
+        if let Some(r) = self {
+            r.safety(record);
+        }
+    }
 }
 
 /// Records to both sinks (a tee: the daemon's MCAP recorder and its live view).
@@ -185,5 +196,9 @@ impl<A: RecordSink, B: RecordSink> RecordSink for (A, B) {
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
         self.0.frame(frame, perception, result);
         self.1.frame(frame, perception, result);
+    }
+    fn safety(&mut self, record: &crate::ssm::SafetyRecord) {
+        self.0.safety(record);
+        self.1.safety(record);
     }
 }

@@ -27,7 +27,7 @@ const fn channel(topic: &'static str, schema_name: &'static str, latched: bool) 
 
 /// Every channel, in a fixed order (the recorder registers them in it: deterministic ids);
 /// [`channel_index`] gives a record's position.
-pub const CHANNELS: [Channel; 12] = [
+pub const CHANNELS: [Channel; 13] = [
     channel(schema::TOPIC_DEPTH, schema::IMAGE, false),
     channel(schema::TOPIC_CAMERA_INFO, schema::CAMERA_INFO, false),
     channel(schema::TOPIC_JOINT_STATES, schema::JOINT_STATE, false),
@@ -40,6 +40,7 @@ pub const CHANNELS: [Channel; 12] = [
     channel(schema::TOPIC_FAULTS, schema::FAULT, false),
     channel(schema::TOPIC_MASK, schema::IMAGE, false),
     channel(schema::TOPIC_CONTROL_STATE, schema::CONTROL_STATE, false),
+    channel(schema::TOPIC_SAFETY, schema::SAFETY, false),
 ];
 
 /// Position of `record`'s channel in [`CHANNELS`].
@@ -57,6 +58,7 @@ pub fn channel_index(record: &Record) -> usize {
         Record::Fault(_) => 9,
         Record::Mask(_) => 10,
         Record::ControlState(_) => 11,
+        Record::Safety(_) => 12,
     }
 }
 

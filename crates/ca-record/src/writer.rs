@@ -12,7 +12,7 @@ use std::thread::JoinHandle;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
 use mcap::records::MessageHeader;
 
-use crate::encoder::{schema_text, Encoder, CHANNELS};
+use crate::encoder::{channel_index, schema_text, Encoder, CHANNELS};
 use crate::error::RecordError;
 use crate::msgs::{ControlStateRecord, Record};
 use crate::schema::qos_yaml;
@@ -43,6 +43,10 @@ pub struct RecorderConfig {
     /// after the header, in this order (the daemon stores its effective config TOML as
     /// name `ca_config`, key `toml`). Read back with [`crate::read_metadata`]. Default empty.
     pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Register the `/ca/safety` channel (speed and separation monitoring on). Off by
+    /// default, so recordings without it keep their bytes; a [`Record::Safety`] sent to a
+    /// recorder without the channel is counted as dropped.
+    pub safety_channel: bool,
 }
 
 impl RecorderConfig {
@@ -59,6 +63,7 @@ impl RecorderConfig {
             joint_names: std::array::from_fn(|i| format!("lwr_joint_{}", i + 1)),
             control_point_names: Vec::new(),
             metadata: Vec::new(),
+            safety_channel: false,
         }
     }
 }
@@ -84,6 +89,8 @@ pub enum SendStatus {
     Dropped,
 }
 
+// A `Record` by value, as producers send it (no allocation per record; see `Record`).
+#[allow(clippy::large_enum_variant)]
 enum Envelope {
     Record(Record),
     /// A new producer's ring, drained by the writer from now on.
@@ -251,7 +258,7 @@ impl Recorder {
             })
             .map_err(write_err)?;
         }
-        let channel_ids = register_channels(&mut mcap).map_err(write_err)?;
+        let channel_ids = register_channels(&mut mcap, config.safety_channel).map_err(write_err)?;
         let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity);
         let dropped = Arc::new(AtomicU64::new(0));
         let thread_dropped = Arc::clone(&dropped);
@@ -308,11 +315,17 @@ impl Drop for Recorder {
     }
 }
 
-fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mcap::McapError> {
+/// Channel ids by slot; `None` for an optional channel left out (`/ca/safety`).
+type ChannelIds = [Option<u16>; CHANNELS.len()];
+
+fn register_channels(mcap: &mut McapWriter, safety: bool) -> Result<ChannelIds, mcap::McapError> {
     let mut schema_ids: BTreeMap<&str, u16> = BTreeMap::new();
-    let mut ids = [0u16; CHANNELS.len()];
+    let mut ids = [None; CHANNELS.len()];
     for (id, channel) in ids.iter_mut().zip(CHANNELS) {
         let (topic, type_name) = (channel.topic, channel.schema_name);
+        if topic == crate::schema::TOPIC_SAFETY && !safety {
+            continue;
+        }
         let schema_id = match schema_ids.get(type_name) {
             Some(&s) => s,
             None => {
@@ -326,7 +339,7 @@ fn register_channels(mcap: &mut McapWriter) -> Result<[u16; CHANNELS.len()], mca
             "offered_qos_profiles".to_string(),
             qos_yaml(channel.transient_local),
         )]);
-        *id = mcap.add_channel(schema_id, topic, "cdr", &metadata)?;
+        *id = Some(mcap.add_channel(schema_id, topic, "cdr", &metadata)?);
     }
     Ok(ids)
 }
@@ -342,7 +355,7 @@ fn drain_rings(rings: &mut [rtrb::Consumer<Record>], write: &mut impl FnMut(Reco
 
 fn writer_loop(
     mut mcap: McapWriter,
-    channel_ids: [u16; CHANNELS.len()],
+    channel_ids: ChannelIds,
     config: &RecorderConfig,
     rx: &Receiver<Envelope>,
     dropped: &AtomicU64,
@@ -362,12 +375,16 @@ fn writer_loop(
             dropped.fetch_add(1, Ordering::Relaxed);
             return;
         }
+        let Some(channel_id) = channel_ids[channel_index(&record)] else {
+            dropped.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
         let stamp = record.stamp_ns();
         let slot = encoder.encode(&record, &mut buf);
         drop(record);
         sequences[slot] = sequences[slot].wrapping_add(1);
         let header = MessageHeader {
-            channel_id: channel_ids[slot],
+            channel_id,
             sequence: sequences[slot],
             log_time: stamp,
             publish_time: stamp,
