@@ -13,13 +13,13 @@ const HEADER_LEN: usize = 4;
 
 /// Appends CDR little-endian data to a caller-owned buffer (reused between messages).
 #[derive(Debug)]
-pub(crate) struct CdrWriter<'a> {
+pub struct CdrWriter<'a> {
     buf: &'a mut Vec<u8>,
 }
 
 impl<'a> CdrWriter<'a> {
     /// Clears `buf` and writes the CDR_LE encapsulation header.
-    pub(crate) fn new(buf: &'a mut Vec<u8>) -> Self {
+    pub fn new(buf: &'a mut Vec<u8>) -> Self {
         buf.clear();
         buf.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
         Self { buf }
@@ -32,47 +32,54 @@ impl<'a> CdrWriter<'a> {
         }
     }
 
-    pub(crate) fn u8(&mut self, v: u8) {
+    /// The CDR `u8` value, aligned to its size after the header.
+    pub fn u8(&mut self, v: u8) {
         self.buf.push(v);
     }
 
-    pub(crate) fn bool(&mut self, v: bool) {
+    /// The CDR `bool` value, aligned to its size after the header.
+    pub fn bool(&mut self, v: bool) {
         self.buf.push(u8::from(v));
     }
 
-    pub(crate) fn u32(&mut self, v: u32) {
+    /// The CDR `u32` value, aligned to its size after the header.
+    pub fn u32(&mut self, v: u32) {
         self.align(4);
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
 
-    pub(crate) fn i32(&mut self, v: i32) {
+    /// The CDR `i32` value, aligned to its size after the header.
+    pub fn i32(&mut self, v: i32) {
         self.align(4);
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
 
-    pub(crate) fn f32(&mut self, v: f32) {
+    /// The CDR `f32` value, aligned to its size after the header.
+    pub fn f32(&mut self, v: f32) {
         self.align(4);
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
 
-    pub(crate) fn f64(&mut self, v: f64) {
+    /// The CDR `f64` value, aligned to its size after the header.
+    pub fn f64(&mut self, v: f64) {
         self.align(8);
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
 
     /// A length prefix for a sequence; saturates at `u32::MAX` (never reached by our data).
-    pub(crate) fn seq_len(&mut self, len: usize) {
+    pub fn seq_len(&mut self, len: usize) {
         self.u32(u32::try_from(len).unwrap_or(u32::MAX));
     }
 
-    pub(crate) fn string(&mut self, s: &str) {
+    /// The CDR `string` value, aligned to its size after the header.
+    pub fn string(&mut self, s: &str) {
         self.seq_len(s.len() + 1);
         self.buf.extend_from_slice(s.as_bytes());
         self.buf.push(0);
     }
 
     /// `uint8[]` holding little-endian `u16` samples (an image's pixel data).
-    pub(crate) fn u16_le_as_bytes_seq(&mut self, data: &[u16]) {
+    pub fn u16_le_as_bytes_seq(&mut self, data: &[u16]) {
         self.seq_len(data.len() * 2);
         if cfg!(target_endian = "little") {
             // The in-memory bytes are the little-endian bytes: one copy.
@@ -85,7 +92,7 @@ impl<'a> CdrWriter<'a> {
     }
 
     /// `uint8[]` of a mask: nonzero → 255, zero → 0 (one sized write, vectorised).
-    pub(crate) fn binary_mask_seq(&mut self, data: &[u8]) {
+    pub fn binary_mask_seq(&mut self, data: &[u8]) {
         self.seq_len(data.len());
         let start = self.buf.len();
         self.buf.resize(start + data.len(), 0);
@@ -95,34 +102,34 @@ impl<'a> CdrWriter<'a> {
     }
 
     /// `float64[N]` (fixed array, no count).
-    pub(crate) fn f64_array(&mut self, values: &[f64]) {
+    pub fn f64_array(&mut self, values: &[f64]) {
         for &v in values {
             self.f64(v);
         }
     }
 
     /// `float64[]` (sequence).
-    pub(crate) fn f64_seq(&mut self, values: &[f64]) {
+    pub fn f64_seq(&mut self, values: &[f64]) {
         self.seq_len(values.len());
         self.f64_array(values);
     }
 
     /// `builtin_interfaces/Time` from integer nanoseconds.
-    pub(crate) fn time(&mut self, stamp_ns: u64) {
+    pub fn time(&mut self, stamp_ns: u64) {
         let (sec, nanosec) = split_ns(stamp_ns);
         self.i32(sec);
         self.u32(nanosec);
     }
 
     /// `std_msgs/Header`.
-    pub(crate) fn header(&mut self, stamp_ns: u64, frame_id: &str) {
+    pub fn header(&mut self, stamp_ns: u64, frame_id: &str) {
         self.time(stamp_ns);
         self.string(frame_id);
     }
 }
 
 /// Splits nanoseconds into ROS (sec: i32, nanosec: u32); seconds saturate at `i32::MAX`.
-pub(crate) fn split_ns(stamp_ns: u64) -> (i32, u32) {
+pub fn split_ns(stamp_ns: u64) -> (i32, u32) {
     let sec = i32::try_from(stamp_ns / 1_000_000_000).unwrap_or(i32::MAX);
     // The remainder is < 1e9 and fits.
     let nanosec = (stamp_ns % 1_000_000_000) as u32;
@@ -130,14 +137,14 @@ pub(crate) fn split_ns(stamp_ns: u64) -> (i32, u32) {
 }
 
 /// Joins ROS (sec, nanosec) into nanoseconds; negative times clamp to 0.
-pub(crate) fn join_ns(sec: i32, nanosec: u32) -> u64 {
+pub fn join_ns(sec: i32, nanosec: u32) -> u64 {
     let sec = u64::try_from(sec).unwrap_or(0);
     sec * 1_000_000_000 + u64::from(nanosec)
 }
 
 /// Why a CDR payload could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub(crate) struct CdrFault {
+pub struct CdrFault {
     /// Byte offset into the message payload (including the header).
     pub offset: usize,
     /// What was expected there.
@@ -146,7 +153,7 @@ pub(crate) struct CdrFault {
 
 /// Reads CDR data (either endianness) with bounds checks; never panics.
 #[derive(Debug)]
-pub(crate) struct CdrReader<'a> {
+pub struct CdrReader<'a> {
     data: &'a [u8],
     pos: usize,
     little: bool,
@@ -156,7 +163,7 @@ type Cdr<T> = Result<T, CdrFault>;
 
 impl<'a> CdrReader<'a> {
     /// Checks the encapsulation header (CDR_BE 0x0000 or CDR_LE 0x0001).
-    pub(crate) fn new(data: &'a [u8]) -> Cdr<Self> {
+    pub fn new(data: &'a [u8]) -> Cdr<Self> {
         let little = match data.get(0..2) {
             Some([0x00, 0x01]) => true,
             Some([0x00, 0x00]) => false,
@@ -209,24 +216,28 @@ impl<'a> CdrReader<'a> {
         Ok(out)
     }
 
-    pub(crate) fn u8(&mut self) -> Cdr<u8> {
+    /// The CDR `u8` value, aligned to its size after the header.
+    pub fn u8(&mut self) -> Cdr<u8> {
         Ok(self.take(1, 1, "uint8")?[0])
     }
 
-    pub(crate) fn u32(&mut self) -> Cdr<u32> {
+    /// The CDR `u32` value, aligned to its size after the header.
+    pub fn u32(&mut self) -> Cdr<u32> {
         Ok(u32::from_le_bytes(self.fixed("uint32")?))
     }
 
-    pub(crate) fn i32(&mut self) -> Cdr<i32> {
+    /// The CDR `i32` value, aligned to its size after the header.
+    pub fn i32(&mut self) -> Cdr<i32> {
         Ok(i32::from_le_bytes(self.fixed("int32")?))
     }
 
-    pub(crate) fn f64(&mut self) -> Cdr<f64> {
+    /// The CDR `f64` value, aligned to its size after the header.
+    pub fn f64(&mut self) -> Cdr<f64> {
         Ok(f64::from_le_bytes(self.fixed("float64")?))
     }
 
     /// A sequence count, checked against the bytes left (each element ≥ `min_elem_size`).
-    pub(crate) fn seq_len(&mut self, min_elem_size: usize) -> Cdr<usize> {
+    pub fn seq_len(&mut self, min_elem_size: usize) -> Cdr<usize> {
         let at = self.pos;
         let n = self.u32()? as usize;
         let left = self.data.len().saturating_sub(self.pos);
@@ -239,7 +250,8 @@ impl<'a> CdrReader<'a> {
         Ok(n)
     }
 
-    pub(crate) fn string(&mut self) -> Cdr<String> {
+    /// The CDR `string` value, aligned to its size after the header.
+    pub fn string(&mut self) -> Cdr<String> {
         let at = self.pos;
         let n = self.seq_len(1)?;
         let bytes = self.take(n, 1, "string bytes")?;
@@ -255,17 +267,19 @@ impl<'a> CdrReader<'a> {
     }
 
     /// `uint8[]` borrowed from the payload.
-    pub(crate) fn bytes_seq(&mut self) -> Cdr<&'a [u8]> {
+    pub fn bytes_seq(&mut self) -> Cdr<&'a [u8]> {
         let n = self.seq_len(1)?;
         self.take(n, 1, "uint8[] data")
     }
 
-    pub(crate) fn f64_seq(&mut self) -> Cdr<Vec<f64>> {
+    /// The CDR `f64_seq` value, aligned to its size after the header.
+    pub fn f64_seq(&mut self) -> Cdr<Vec<f64>> {
         let n = self.seq_len(8)?;
         (0..n).map(|_| self.f64()).collect()
     }
 
-    pub(crate) fn f64_array<const N: usize>(&mut self) -> Cdr<[f64; N]> {
+    /// The CDR `f64_array` value, aligned to its size after the header.
+    pub fn f64_array<const N: usize>(&mut self) -> Cdr<[f64; N]> {
         let mut out = [0.0; N];
         for v in &mut out {
             *v = self.f64()?;
@@ -274,14 +288,14 @@ impl<'a> CdrReader<'a> {
     }
 
     /// `builtin_interfaces/Time` as nanoseconds.
-    pub(crate) fn time(&mut self) -> Cdr<u64> {
+    pub fn time(&mut self) -> Cdr<u64> {
         let sec = self.i32()?;
         let nanosec = self.u32()?;
         Ok(join_ns(sec, nanosec))
     }
 
     /// `std_msgs/Header` as (stamp_ns, frame_id).
-    pub(crate) fn header(&mut self) -> Cdr<(u64, String)> {
+    pub fn header(&mut self) -> Cdr<(u64, String)> {
         let stamp = self.time()?;
         Ok((stamp, self.string()?))
     }

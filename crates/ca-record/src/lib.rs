@@ -129,6 +129,7 @@ mod metadata;
 mod msgs;
 mod reader;
 mod schema;
+pub mod wire;
 mod writer;
 
 pub use decode::{
