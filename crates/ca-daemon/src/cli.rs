@@ -59,6 +59,32 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Draw PNG plots and a summary.md of a recorded session.
     Report(ReportArgs),
+    /// Run perception and control as the ROS 2 node `/ca` (realtime; config/node.toml).
+    Node(NodeArgs),
+    /// Run the simulated Kinect and LWR as a ROS 2 peer of `node`.
+    SimNode(NodeArgs),
+}
+
+/// `ca-daemon node` and `ca-daemon sim-node`.
+#[derive(Debug, Args)]
+pub struct NodeArgs {
+    /// Session config (TOML), e.g. config/node.toml.
+    pub config: PathBuf,
+    /// Session length in seconds; overrides `session.duration_s`.
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Record the session here (`node` only; `replay --check` reads it).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Write the summary as JSON to this path.
+    #[arg(long)]
+    pub summary_json: Option<PathBuf>,
+    /// Override a config key with a TOML value (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// No progress line while running.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// `ca-daemon replay`.

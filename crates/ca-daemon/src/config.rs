@@ -37,6 +37,8 @@ pub struct Config {
     pub faults: FaultConfig,
     /// MCAP recording.
     pub record: RecordConfig,
+    /// The ROS 2 node (`ca-daemon node` / `sim-node`; config/node.toml).
+    pub ros2: ca_ros2::Ros2Config,
 }
 
 /// How session time advances.
@@ -337,6 +339,9 @@ pub(crate) fn validate(c: &Config) -> Result<()> {
     if c.record.every_n_cycles == 0 {
         bail!("key `record.every_n_cycles` must be > 0");
     }
+    c.ros2
+        .validate(c.session.control_rate_hz)
+        .map_err(|e| anyhow!(e))?;
     Ok(())
 }
 

@@ -9,6 +9,7 @@ mod config;
 mod distance_cmd;
 mod fk_cmd;
 mod lockstep;
+mod node_cmd;
 mod pacer;
 mod plant;
 mod progress;
@@ -21,6 +22,7 @@ mod report_cmd;
 mod sched;
 mod sensor;
 mod session;
+mod sim_node_cmd;
 mod summary;
 
 use std::path::{Path, PathBuf};
@@ -45,6 +47,8 @@ fn main() -> ExitCode {
         Some(cli::Command::Render(args)) => render_cmd::run(&args),
         Some(cli::Command::Replay(args)) => replay::run(&args),
         Some(cli::Command::Report(args)) => report_cmd::run(&args),
+        Some(cli::Command::Node(args)) => node_cmd::run(&args),
+        Some(cli::Command::SimNode(args)) => sim_node_cmd::run(&args),
         None => run_session(cli.config.as_deref(), &cli.run),
     };
     match result {
@@ -62,7 +66,8 @@ fn one_line(err: &anyhow::Error) -> String {
 
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+        // RustDDS logs every discovery step at info and warn: errors only, unless asked.
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=error,ros2_client=error"));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

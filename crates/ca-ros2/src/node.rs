@@ -160,6 +160,7 @@ impl CaNode {
         world_from_camera: Isometry3<f64>,
         first: &FirstInputs,
         stale_image_ns: u64,
+        frame_period_ns: u64,
         joint_timeout_ns: u64,
         command_every_n: u64,
     ) -> Option<(DdsDepthSource, DdsRobot)> {
@@ -170,6 +171,7 @@ impl CaNode {
             world_from_camera,
             Arc::clone(&self.faults),
             stale_image_ns,
+            frame_period_ns,
         );
         source.set_info_size((first.info.width, first.info.height));
         let robot = DdsRobot::new(

@@ -167,13 +167,13 @@ fn writer_qos(depth: u32) -> QosPolicies {
 type Reader = (SimpleDataReader<Payload, PayloadAdapter>, Sender<Payload>, PayloadDecoder, String);
 type Writer = (DataWriter<Encoded, EncodedAdapter>, Receiver<Encoded>);
 
-/// The entities, owned by the DDS thread.
+/// The entities, owned by the DDS thread (dropped in field order: endpoints first).
 struct Setup {
-    _participant: DomainParticipant,
-    _context: Context,
-    _node: ros2_client::Node,
     readers: Vec<Reader>,
     writers: Vec<Writer>,
+    _node: ros2_client::Node,
+    _context: Context,
+    _participant: DomainParticipant,
 }
 
 impl Setup {
@@ -219,11 +219,11 @@ impl Setup {
             ws.push((writer, rx));
         }
         Ok(Setup {
-            _participant: dp,
-            _context: context,
-            _node: node,
             readers: rs,
             writers: ws,
+            _node: node,
+            _context: context,
+            _participant: dp,
         })
     }
 

@@ -34,6 +34,8 @@ pub struct DdsDepthSource {
     faults: Arc<InputFaults>,
     stale_ns: u64,
     last_stamp_ns: u64,
+    wait: std::time::Duration,
+    offset_ns: Option<u64>,
 }
 
 impl DdsDepthSource {
@@ -45,6 +47,7 @@ impl DdsDepthSource {
         world_from_camera: Isometry3<f64>,
         faults: Arc<InputFaults>,
         stale_ns: u64,
+        frame_period_ns: u64,
     ) -> Self {
         Self {
             images,
@@ -55,6 +58,8 @@ impl DdsDepthSource {
             faults,
             stale_ns,
             last_stamp_ns: 0,
+            wait: std::time::Duration::from_nanos(frame_period_ns),
+            offset_ns: None,
         }
     }
 
@@ -106,9 +111,21 @@ impl DepthSource for DdsDepthSource {
     }
 
     fn capture(&mut self, t_ns: u64, _scene: &(), out: &mut CapturedFrame) -> Result<bool> {
+        // System clock minus session clock: the smallest difference seen at entry (a call
+        // comes a little after its request at `t_ns`; the smallest delay is the truest).
+        let offset_now = ros_now_ns().saturating_sub(t_ns);
+        let offset_ns = *self
+            .offset_ns
+            .insert(self.offset_ns.map_or(offset_now, |o| o.min(offset_now)));
         self.poll_info();
-        let Some(payload) = self.images.newest() else {
-            return Ok(false);
+        // Waits up to one camera period for the next image (this is the sensor thread):
+        // an image is handed on as soon as it arrives, not at the next request.
+        let payload = match self.images.newest() {
+            Some(p) => p,
+            None => match self.images.samples.recv_timeout(self.wait) {
+                Ok(p) => p,
+                Err(_) => return Ok(false),
+            },
         };
         let decoded = decode_depth(&payload.0, self.info_size, out);
         self.images.give_back(payload);
@@ -120,7 +137,7 @@ impl DepthSource for DdsDepthSource {
             }
         };
         // Session time of the capture stamp.
-        let offset_ns = ros_now_ns().saturating_sub(t_ns);
+        let t_ns = ros_now_ns().saturating_sub(offset_ns);
         let stamp_ns = header.stamp_ns.saturating_sub(offset_ns).min(t_ns);
         if header.stamp_ns <= offset_ns || t_ns - stamp_ns > self.stale_ns || stamp_ns == 0 {
             self.faults.raise(
