@@ -90,6 +90,7 @@ where
     let sensor_sched = granted_tx.clone();
     let sensor_cpus = session.sensor_cpus.clone();
     let sensor_priority = session.sensor_priority;
+    let frame_back = frame_pool_tx.clone();
     let sensor_thread = thread::Builder::new()
         .name("sensor".into())
         .spawn(move || {
@@ -100,7 +101,8 @@ where
             };
             let granted = crate::sched::apply_to_current_thread(&request);
             let _ = sensor_sched.try_send(("sensor".into(), granted));
-            sensor_loop(sensor, snap_rx, snap_pool_tx, frame_pool_rx, frame_tx)
+            let pool = (frame_pool_rx, frame_back);
+            sensor_loop(sensor, snap_rx, snap_pool_tx, pool, frame_tx)
         })
         .context("cannot spawn the sensor thread")?;
     let rec = recorder.clone();
@@ -272,7 +274,7 @@ fn sensor_loop<S: DepthSource>(
     mut sensor: S,
     mut snapshots: rtrb::Consumer<Snapshot<S::Scene>>,
     snapshot_pool: Sender<Snapshot<S::Scene>>,
-    frame_pool: Receiver<CapturedFrame>,
+    (frame_pool, frame_back): (Receiver<CapturedFrame>, Sender<CapturedFrame>),
     frames: Sender<CapturedFrame>,
 ) -> Result<()> {
     loop {
@@ -290,7 +292,9 @@ fn sensor_loop<S: DepthSource>(
             if sensor.capture(snap.t_ns, &snap.scene, &mut msg)? {
                 let _ = frames.try_send(msg);
             } else {
-                drop(msg);
+                // No frame: the buffer goes back to the pool (dropped, three "no frame"
+                // answers would leave the sensor without buffers for good).
+                let _ = frame_back.try_send(msg);
             }
         }
         let _ = snapshot_pool.try_send(snap);
