@@ -5,6 +5,9 @@
 
 use std::process::ExitCode;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
 use anyhow::{Context, Result};
 use ca_control::{CapturedFrame, CycleRecord, FaultEvent, Perception, PerceptionResult, RecordSink};
 use ca_record::{ControlStateRecord, FaultRecord, Record};
@@ -24,6 +27,8 @@ struct NodeSink {
     state: Option<Sender<Record>>,
     latency_ns: Sender<u64>,
     last_frame_ns: u64,
+    /// The backend's "measured joints were NaN" flag (control thread only).
+    measured_invalid: Arc<AtomicBool>,
 }
 
 impl RecordSink for NodeSink {
@@ -34,7 +39,14 @@ impl RecordSink for NodeSink {
                 .latency_ns
                 .try_send(c.stamp_ns.saturating_sub(c.frame_stamp_ns));
         }
-        self.rec.cycle(c);
+        if self.measured_invalid.load(Ordering::Relaxed) {
+            // What the controller was given (it holds its last good state internally).
+            let mut nan = *c;
+            nan.q_measured_rad = [f64::NAN; 7];
+            self.rec.cycle(&nan);
+        } else {
+            self.rec.cycle(c);
+        }
         if let Some(state) = &self.state {
             let (r, tool) = (&c.repulsive_ee_in_world_m_s, &c.tool_in_world);
             let _ = state.try_send(Record::ControlState(ControlStateRecord {
@@ -122,13 +134,6 @@ fn drive(
     let c = &setup.config;
     let frames_max = (c.session.duration_s * c.camera.rate_hz * 2.0) as usize + 64;
     let (latency_tx, latency_rx) = bounded::<u64>(frames_max);
-    let state = node.state.clone();
-    let sink = |rec: Option<Sink>| NodeSink {
-        rec,
-        state: state.clone(),
-        latency_ns: latency_tx.clone(),
-        last_frame_ns: 0,
-    };
     let every_n = (c.session.control_rate_hz / c.ros2.command_rate_hz).round().max(1.0) as u64;
     let (source, robot) = node
         .take_parts(
@@ -141,6 +146,15 @@ fn drive(
             every_n,
         )
         .context("the node's source and backend were already taken")?;
+    let state = node.state.clone();
+    let invalid = robot.measured_invalid();
+    let sink = |rec: Option<Sink>| NodeSink {
+        rec,
+        state: state.clone(),
+        latency_ns: latency_tx.clone(),
+        last_frame_ns: 0,
+        measured_invalid: Arc::clone(&invalid),
+    };
     let stop = crate::session::stop_flag()?;
     let wall = std::time::Instant::now();
     let ring = sender.as_ref().map(|r| r.ring(c.record.queue_capacity));

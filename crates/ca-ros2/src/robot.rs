@@ -2,6 +2,7 @@
 //! commands out. Its per-cycle calls run on the control thread: they only pop from and push
 //! to wait-free rings (`rtrb`) and touch atomics; no lock, no allocation, no I/O.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use ca_control::{CommandRejected, RobotBackend};
@@ -47,6 +48,7 @@ pub struct DdsRobot {
     cycle: u64,
     faults: Arc<InputFaults>,
     commands_sent: u64,
+    invalid: Arc<AtomicBool>,
 }
 
 impl DdsRobot {
@@ -71,7 +73,14 @@ impl DdsRobot {
             cycle: 0,
             faults,
             commands_sent: 0,
+            invalid: Arc::new(AtomicBool::new(false)),
         }
+    }
+
+    /// Set while the last `measured_rad` was NaN (no usable joint state): a recorder on the
+    /// control thread records NaN then, so that a replay sees what the controller saw.
+    pub fn measured_invalid(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.invalid)
     }
 
     /// Commands handed to the DDS thread.
@@ -98,7 +107,9 @@ impl RobotBackend for DdsRobot {
         if stale {
             self.faults.raise(InputFault::StaleJointState, &"no joint state within the timeout");
         }
-        if self.good && !stale {
+        let usable = self.good && !stale;
+        self.invalid.store(!usable, Ordering::Relaxed);
+        if usable {
             self.q_rad
         } else {
             [f64::NAN; 7]
