@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ca_msgs</name>
+  <version>0.1.0</version>
+  <description>Messages of the ca collision-avoidance controller: per-frame control-point distances, controller state per cycle, faults, simulator ground truth. The .msg files are the schemas of ca's MCAP recordings (checked by crates/ca-ros2/tests/ca_msgs.rs).</description>
+  <maintainer email="ca@example.invalid">ca</maintainer>
+  <license>MIT OR Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+  <depend>builtin_interfaces</depend>
+  <depend>std_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
