@@ -267,3 +267,50 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
         String::from_utf8_lossy(&replay.stderr)
     );
 }
+
+/// The lab session distributed: `sim-node` (simulated Kinect and LWR) and `node` as two
+/// processes over DDS on loopback, a few seconds: frames and commands flow both ways and
+/// the simulator's ground truth counts no collision.
+#[test]
+fn node_and_sim_node_run_the_lab_session_without_collision() {
+    require_unshare();
+    let dir = tempfile::tempdir().unwrap();
+    let (node_s, sim_s) = (4.0, 7.0);
+    let script = format!(
+        "ip link set lo up\n\
+         {bin} sim-node config/node.toml -q --duration-s {sim_s} --summary-json {dir}/sim.json \
+         > {dir}/sim.out 2>&1 &\n\
+         SIM=$!\n\
+         {bin} node config/node.toml -q --duration-s {node_s} --summary-json {dir}/node.json \
+         > {dir}/node.out 2> {dir}/node.err\n\
+         NODE=$?\n\
+         wait $SIM\n\
+         echo \"node=$NODE sim=$?\"\n",
+        bin = env!("CARGO_BIN_EXE_ca-daemon"),
+        dir = dir.path().display(),
+    );
+    let out = Command::new("unshare")
+        .args(["-n", "sh", "-c", &script])
+        .current_dir(root())
+        .env_remove("ROS_DOMAIN_ID")
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        .output()
+        .unwrap();
+    let read = |name: &str| std::fs::read_to_string(dir.path().join(name)).unwrap_or_default();
+    let status = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        status.contains("node=0 sim=0"),
+        "{status}\nnode:\n{}\nsim-node:\n{}",
+        read("node.err"),
+        read("sim.out")
+    );
+    let node: serde_json::Value = serde_json::from_str(&read("node.json")).unwrap();
+    let sim: serde_json::Value = serde_json::from_str(&read("sim.json")).unwrap();
+    let context = format!("node: {node}\nsim-node: {sim}");
+    assert_eq!(sim["collisions"], 0, "{context}");
+    let cycles = node["cycles"].as_f64().unwrap();
+    assert!(sim["commands_received"].as_f64().unwrap() > 0.5 * cycles, "{context}");
+    assert!(node["frames"].as_f64().unwrap() > 0.8 * 30.0 * node_s, "{context}");
+    assert!(sim["frames_published"].as_f64().unwrap() > 0.8 * 30.0 * node_s, "{context}");
+    assert!(sim["ground_truth_min_distance_m"].as_f64().unwrap() > 0.0, "{context}");
+}
