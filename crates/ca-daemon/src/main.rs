@@ -67,7 +67,9 @@ fn one_line(err: &anyhow::Error) -> String {
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         // RustDDS logs every discovery step at info and warn: errors only, unless asked.
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=error,ros2_client=error"));
+        .unwrap_or_else(|_| {
+            tracing_subscriber::EnvFilter::new("info,rustdds=error,ros2_client=error")
+        });
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

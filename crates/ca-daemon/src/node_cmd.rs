@@ -9,7 +9,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use ca_control::{CapturedFrame, CycleRecord, FaultEvent, Perception, PerceptionResult, RecordSink};
+use ca_control::{
+    CapturedFrame, CycleRecord, FaultEvent, Perception, PerceptionResult, RecordSink,
+};
 use ca_record::{ControlStateRecord, FaultRecord, Record};
 use ca_ros2::{CaNode, FirstInputs};
 use crossbeam_channel::{bounded, Receiver, Sender};
@@ -83,7 +85,10 @@ impl RecordSink for NodeSink {
 pub fn run(args: &NodeArgs) -> Result<ExitCode> {
     let mut config = crate::config::load(&args.config, &args.overrides)?;
     if let Some(d) = args.duration_s {
-        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration-s must be a number > 0, got {d}");
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration-s must be a number > 0, got {d}"
+        );
         config.session.duration_s = d;
     }
     config.session.clock = ClockMode::Realtime;
@@ -129,12 +134,19 @@ fn drive(
         .as_ref()
         .map(|r| Sink::new(r.sender(), false, *setup.camera.intrinsics()));
     if let Some(rec) = &sender {
-        crate::records::send_static(rec, &setup.world_from_camera, CAMERA_FRAME, setup.camera.intrinsics());
+        crate::records::send_static(
+            rec,
+            &setup.world_from_camera,
+            CAMERA_FRAME,
+            setup.camera.intrinsics(),
+        );
     }
     let c = &setup.config;
     let frames_max = (c.session.duration_s * c.camera.rate_hz * 2.0) as usize + 64;
     let (latency_tx, latency_rx) = bounded::<u64>(frames_max);
-    let every_n = (c.session.control_rate_hz / c.ros2.command_rate_hz).round().max(1.0) as u64;
+    let every_n = (c.session.control_rate_hz / c.ros2.command_rate_hz)
+        .round()
+        .max(1.0) as u64;
     let (source, robot) = node
         .take_parts(
             setup.camera.clone(),
@@ -175,7 +187,13 @@ fn drive(
         let stats = r.finish().context("recording did not finish cleanly")?;
         dropped = dropped.max(stats.dropped);
     }
-    let summary = crate::session::summarise(&report, &outcome, wall_s, dropped, options.record_path.as_deref());
+    let summary = crate::session::summarise(
+        &report,
+        &outcome,
+        wall_s,
+        dropped,
+        options.record_path.as_deref(),
+    );
     print!("{}", summary.table());
     let mut json = serde_json::to_value(&summary).context("cannot encode the summary")?;
     let ros2 = ros2_summary(&latency_rx, robot.commands_sent(), &node.faults);
@@ -187,7 +205,11 @@ fn drive(
 }
 
 /// The node's own summary keys.
-fn ros2_summary(latency: &Receiver<u64>, commands: u64, faults: &ca_ros2::InputFaults) -> serde_json::Value {
+fn ros2_summary(
+    latency: &Receiver<u64>,
+    commands: u64,
+    faults: &ca_ros2::InputFaults,
+) -> serde_json::Value {
     let mut ns: Vec<u64> = latency.try_iter().collect();
     ns.sort_unstable();
     let n = ns.len();

@@ -49,7 +49,10 @@ fn decode_command(payload: &[u8]) -> Option<[f64; 7]> {
 pub fn run(args: &NodeArgs) -> Result<ExitCode> {
     let mut config = crate::config::load(&args.config, &args.overrides)?;
     if let Some(d) = args.duration_s {
-        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration-s must be a number > 0, got {d}");
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration-s must be a number > 0, got {d}"
+        );
         config.session.duration_s = d;
     }
     let setup = Setup::new(config)?;
@@ -115,7 +118,10 @@ pub fn run(args: &NodeArgs) -> Result<ExitCode> {
             ends[0].give_back(p);
         }
         if received > 0 && k - last_command_k > silence_cycles {
-            tracing::info!(t_s = t as f64 * 1e-9, "no command for 0.5 s: the controller has ended");
+            tracing::info!(
+                t_s = t as f64 * 1e-9,
+                "no command for 0.5 s: the controller has ended"
+            );
             break;
         }
         let q = plant.measured_rad(t);

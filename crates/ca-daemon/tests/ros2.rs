@@ -75,7 +75,11 @@ fn render_empty_cell(dir: &Path) -> (Vec<u16>, serde_json::Value) {
         .arg(&info)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let frame = ca_depth::DepthFrame::load_png_mm(&png).unwrap();
     let mut mm = Vec::new();
     frame.write_mm_u16(&mut mm);
@@ -86,13 +90,20 @@ fn render_empty_cell(dir: &Path) -> (Vec<u16>, serde_json::Value) {
 /// The empty frame with a 0.2 m square plate 0.25 m in front of the tool (towards the
 /// camera), painted by projecting the tool point with the render's own camera model.
 fn obstacle_frame(empty: &[u16], info: &serde_json::Value, tool_in_world: Point3<f64>) -> Vec<u16> {
-    let (w, h) = (info["width"].as_u64().unwrap() as i64, info["height"].as_u64().unwrap() as i64);
+    let (w, h) = (
+        info["width"].as_u64().unwrap() as i64,
+        info["height"].as_u64().unwrap() as i64,
+    );
     let [fx, fy, cx, cy] = ["fx", "fy", "cx", "cy"].map(|k| info[k].as_f64().unwrap());
     let rows = info["world_from_camera"].as_array().unwrap();
     let m = Matrix4::from_fn(|r, c| rows[r][c].as_f64().unwrap());
-    let p = m.try_inverse().unwrap() * Vector4::new(tool_in_world.x, tool_in_world.y, tool_in_world.z, 1.0);
+    let p = m.try_inverse().unwrap()
+        * Vector4::new(tool_in_world.x, tool_in_world.y, tool_in_world.z, 1.0);
     let z = p.z - 0.25;
-    let (u0, v0) = ((fx * p.x / p.z + cx).round() as i64, (fy * p.y / p.z + cy).round() as i64);
+    let (u0, v0) = (
+        (fx * p.x / p.z + cx).round() as i64,
+        (fy * p.y / p.z + cy).round() as i64,
+    );
     let half = (0.1 * fx / z).round() as i64;
     let mut out = empty.to_vec();
     for v in (v0 - half).max(0)..(v0 + half).min(h) {
@@ -136,7 +147,11 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
     write_raw(&dir.path().join("empty.raw"), &empty);
     write_raw(&dir.path().join("obstacle.raw"), &obstacle);
     let good = |s: f64| serde_json::json!([s, "empty", "good16"]);
-    let mut phases = vec![good(2.5), serde_json::json!([2.0, "obstacle", "good32"]), good(1.5)];
+    let mut phases = vec![
+        good(2.5),
+        serde_json::json!([2.0, "obstacle", "good32"]),
+        good(1.5),
+    ];
     let bad = [
         "wrong_encoding",
         "big_endian",
@@ -206,16 +221,33 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
     );
     let peer: serde_json::Value = serde_json::from_str(&read("peer.json")).unwrap();
     let summary: serde_json::Value = serde_json::from_str(&read("summary.json")).unwrap();
-    let context = format!("peer: {peer}\nsummary: {summary}\nnode stderr: {}", read("node.err"));
+    let context = format!(
+        "peer: {peer}\nsummary: {summary}\nnode stderr: {}",
+        read("node.err")
+    );
 
     // In the graph, as `ros2 node list` would show it.
-    assert!(peer["nodes_seen"].as_array().unwrap().iter().any(|n| n == "/ca"), "{context}");
+    assert!(
+        peer["nodes_seen"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|n| n == "/ca"),
+        "{context}"
+    );
     // One command per control cycle, all of 7 finite values within the joint limits.
     let cycles = summary["cycles"].as_f64().unwrap();
     let received = peer["commands"].as_f64().unwrap();
-    assert_eq!(summary["ros2"]["commands_sent"].as_f64().unwrap(), cycles, "{context}");
+    assert_eq!(
+        summary["ros2"]["commands_sent"].as_f64().unwrap(),
+        cycles,
+        "{context}"
+    );
     assert!(received >= 0.95 * cycles && received <= cycles, "{context}");
-    assert!((cycles - node_s * 1000.0).abs() < 0.02 * node_s * 1000.0, "{context}");
+    assert!(
+        (cycles - node_s * 1000.0).abs() < 0.02 * node_s * 1000.0,
+        "{context}"
+    );
     assert_eq!(peer["lengths"], serde_json::json!([7]), "{context}");
     assert_eq!(peer["all_finite"], true, "{context}");
     let (lo, hi) = (chain.position_min_rad(), chain.position_max_rad());
@@ -243,13 +275,18 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
         "nan_joint",
         "stale_image",
     ] {
-        assert!(refused[cause].as_u64().unwrap_or(0) > 0, "{cause}: {context}");
+        assert!(
+            refused[cause].as_u64().unwrap_or(0) > 0,
+            "{cause}: {context}"
+        );
     }
     let faults = &summary["faults"];
     assert!(faults["stale_sensor"].as_u64().unwrap() >= 4, "{context}");
     assert!(faults["nan_command"].as_u64().unwrap() >= 2, "{context}");
     // Latency from capture stamp to the first command from it, in the summary.
-    let p50 = summary["ros2"]["capture_to_command_latency_ms"]["p50"].as_f64().unwrap();
+    let p50 = summary["ros2"]["capture_to_command_latency_ms"]["p50"]
+        .as_f64()
+        .unwrap();
     assert!(p50 > 0.0 && p50 < 150.0, "{context}");
 
     // The node's recording replays.
@@ -309,8 +346,20 @@ fn node_and_sim_node_run_the_lab_session_without_collision() {
     let context = format!("node: {node}\nsim-node: {sim}");
     assert_eq!(sim["collisions"], 0, "{context}");
     let cycles = node["cycles"].as_f64().unwrap();
-    assert!(sim["commands_received"].as_f64().unwrap() > 0.5 * cycles, "{context}");
-    assert!(node["frames"].as_f64().unwrap() > 0.8 * 30.0 * node_s, "{context}");
-    assert!(sim["frames_published"].as_f64().unwrap() > 0.8 * 30.0 * node_s, "{context}");
-    assert!(sim["ground_truth_min_distance_m"].as_f64().unwrap() > 0.0, "{context}");
+    assert!(
+        sim["commands_received"].as_f64().unwrap() > 0.5 * cycles,
+        "{context}"
+    );
+    assert!(
+        node["frames"].as_f64().unwrap() > 0.8 * 30.0 * node_s,
+        "{context}"
+    );
+    assert!(
+        sim["frames_published"].as_f64().unwrap() > 0.8 * 30.0 * node_s,
+        "{context}"
+    );
+    assert!(
+        sim["ground_truth_min_distance_m"].as_f64().unwrap() > 0.0,
+        "{context}"
+    );
 }

@@ -75,4 +75,25 @@ mod tests {
         assert_eq!(r.u32().unwrap(), 0);
         assert_eq!(r.f64_seq().unwrap(), vec![1.5, -2.0]);
     }
+
+    #[test]
+    fn joint_trajectory_has_names_one_point_and_its_time_from_start() {
+        let names: [String; 7] = std::array::from_fn(|i| format!("j{i}"));
+        let q = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7];
+        let v = [1.0; 7];
+        let mut buf = Vec::new();
+        joint_trajectory(&names, &q, &v, 2_500_000, &mut buf);
+        let mut r = CdrReader::new(&buf).unwrap();
+        assert_eq!(r.header().unwrap(), (0, String::new()));
+        assert_eq!(r.seq_len(4).unwrap(), 7);
+        for n in &names {
+            assert_eq!(&r.string().unwrap(), n);
+        }
+        assert_eq!(r.seq_len(1).unwrap(), 1);
+        assert_eq!(r.f64_seq().unwrap(), q.to_vec());
+        assert_eq!(r.f64_seq().unwrap(), v.to_vec());
+        assert!(r.f64_seq().unwrap().is_empty());
+        assert!(r.f64_seq().unwrap().is_empty());
+        assert_eq!((r.i32().unwrap(), r.u32().unwrap()), (0, 2_500_000));
+    }
 }

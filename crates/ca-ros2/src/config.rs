@@ -75,14 +75,36 @@ impl Ros2Config {
     /// Range checks, each error naming its key.
     pub fn validate(&self, control_rate_hz: f64) -> Result<(), String> {
         let checks: [(&str, f64, f64, f64); 4] = [
-            ("ros2.command_rate_hz", self.command_rate_hz, 1.0, control_rate_hz),
-            ("ros2.joint_state_timeout_s", self.joint_state_timeout_s, 0.001, 10.0),
-            ("ros2.wait_for_inputs_s", self.wait_for_inputs_s, 0.1, 3600.0),
-            ("ros2.sensor_qos_depth", f64::from(self.sensor_qos_depth), 1.0, 1000.0),
+            (
+                "ros2.command_rate_hz",
+                self.command_rate_hz,
+                1.0,
+                control_rate_hz,
+            ),
+            (
+                "ros2.joint_state_timeout_s",
+                self.joint_state_timeout_s,
+                0.001,
+                10.0,
+            ),
+            (
+                "ros2.wait_for_inputs_s",
+                self.wait_for_inputs_s,
+                0.1,
+                3600.0,
+            ),
+            (
+                "ros2.sensor_qos_depth",
+                f64::from(self.sensor_qos_depth),
+                1.0,
+                1000.0,
+            ),
         ];
         for (key, v, lo, hi) in checks {
             if !(v.is_finite() && v >= lo && v <= hi) {
-                return Err(format!("key `{key}` must be a number from {lo} to {hi}, got {v}"));
+                return Err(format!(
+                    "key `{key}` must be a number from {lo} to {hi}, got {v}"
+                ));
             }
         }
         if !(1..=1000).contains(&self.command_qos_depth) {
@@ -92,24 +114,36 @@ impl Ros2Config {
             ));
         }
         if self.domain_id > 232 {
-            return Err(format!("key `ros2.domain_id` must be 0 to 232, got {}", self.domain_id));
+            return Err(format!(
+                "key `ros2.domain_id` must be 0 to 232, got {}",
+                self.domain_id
+            ));
         }
         let name_ok = |s: &str| {
             !s.is_empty()
-                && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+                && s.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
         };
         if !name_ok(&self.node_name) || self.node_name.contains('/') {
-            return Err(format!("key `ros2.node_name` must be a ROS name, got {:?}", self.node_name));
+            return Err(format!(
+                "key `ros2.node_name` must be a ROS name, got {:?}",
+                self.node_name
+            ));
         }
         for (key, t) in [
             ("ros2.depth_topic", &self.depth_topic),
             ("ros2.camera_info_topic", &self.camera_info_topic),
             ("ros2.joint_states_topic", &self.joint_states_topic),
             ("ros2.position_command_topic", &self.position_command_topic),
-            ("ros2.trajectory_command_topic", &self.trajectory_command_topic),
+            (
+                "ros2.trajectory_command_topic",
+                &self.trajectory_command_topic,
+            ),
         ] {
             if !name_ok(t) || !t.starts_with('/') {
-                return Err(format!("key `{key}` must be an absolute ROS topic name, got {t:?}"));
+                return Err(format!(
+                    "key `{key}` must be an absolute ROS topic name, got {t:?}"
+                ));
             }
         }
         Ok(())

@@ -46,16 +46,17 @@ pub fn effective(
     env: impl Fn(&str) -> Option<String>,
 ) -> Result<(u16, DiscoveryRange), Ros2Error> {
     let domain = match env("ROS_DOMAIN_ID").filter(|v| !v.trim().is_empty()) {
-        Some(v) => v
-            .trim()
-            .parse::<u16>()
-            .ok()
-            .filter(|d| *d <= 232)
-            .ok_or(Ros2Error::Setting {
-                key: "ROS_DOMAIN_ID",
-                expected: "an integer 0 to 232",
-                value: v.clone(),
-            })?,
+        Some(v) => {
+            v.trim()
+                .parse::<u16>()
+                .ok()
+                .filter(|d| *d <= 232)
+                .ok_or(Ros2Error::Setting {
+                    key: "ROS_DOMAIN_ID",
+                    expected: "an integer 0 to 232",
+                    value: v.clone(),
+                })?
+        }
         None => domain_id,
     };
     let range = match env("ROS_AUTOMATIC_DISCOVERY_RANGE").filter(|v| !v.trim().is_empty()) {

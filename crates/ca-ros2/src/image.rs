@@ -89,12 +89,20 @@ pub fn decode_depth(
     if out.depth.width() != width || out.depth.height() != height {
         return Err(refuse(
             InputFault::CameraInfoMismatch,
-            format!("image {width}×{height}, camera model {}×{}", out.depth.width(), out.depth.height()),
+            format!(
+                "image {width}×{height}, camera model {}×{}",
+                out.depth.width(),
+                out.depth.height()
+            ),
         ));
     }
     out.mm.clear();
     let depth = out.depth.depth_m_mut();
-    for (row, out_row) in data.chunks_exact(step).take(h).zip(depth.chunks_exact_mut(w)) {
+    for (row, out_row) in data
+        .chunks_exact(step)
+        .take(h)
+        .zip(depth.chunks_exact_mut(w))
+    {
         let row = &row[..w * bpp];
         if float_m {
             for (px, d) in row.chunks_exact(4).zip(out_row.iter_mut()) {

@@ -12,7 +12,10 @@ pub fn positions_by_name(
     let mut q = [0.0; 7];
     for (slot, name) in q.iter_mut().zip(want) {
         let Some(i) = names.iter().position(|n| n == name) else {
-            return Err((InputFault::MissingJoint, format!("no joint {name:?} in {names:?}")));
+            return Err((
+                InputFault::MissingJoint,
+                format!("no joint {name:?} in {names:?}"),
+            ));
         };
         let Some(&v) = positions.get(i) else {
             return Err((

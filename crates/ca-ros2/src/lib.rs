@@ -36,7 +36,7 @@ pub use image::{decode_depth, ImageHeader, ImageRefusal};
 pub use inputs::{InputFault, InputFaults};
 pub use joints::positions_by_name;
 pub use node::{CaNode, FirstInputs};
-pub use peer::{Peer, Pump, ReaderEnd, TopicSpec};
+pub use peer::{Peer, Pump, ReaderEnd, Started, TopicSpec};
 pub use robot::{CommandOut, DdsRobot, JointInput};
 pub use source::{ros_now_ns, DdsDepthSource};
 pub use wire::{dds_topic, dds_type, Encoded, Payload};

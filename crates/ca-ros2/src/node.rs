@@ -61,8 +61,16 @@ impl CaNode {
         };
         let readers = vec![
             spec(&config.depth_topic, "sensor_msgs/msg/Image", depth),
-            spec(&config.camera_info_topic, "sensor_msgs/msg/CameraInfo", depth),
-            spec(&config.joint_states_topic, "sensor_msgs/msg/JointState", depth.max(10)),
+            spec(
+                &config.camera_info_topic,
+                "sensor_msgs/msg/CameraInfo",
+                depth,
+            ),
+            spec(
+                &config.joint_states_topic,
+                "sensor_msgs/msg/JointState",
+                depth.max(10),
+            ),
         ];
         let mut writers = vec![spec(
             config.command_topic(),
@@ -111,7 +119,11 @@ impl CaNode {
 
     /// Waits up to `timeout_s` for the first good joint state, a camera_info and a depth
     /// image; no command is sent before (the session has not started).
-    pub fn wait_for_inputs(&mut self, timeout_s: f64, topics: &str) -> Result<FirstInputs, Ros2Error> {
+    pub fn wait_for_inputs(
+        &mut self,
+        timeout_s: f64,
+        topics: &str,
+    ) -> Result<FirstInputs, Ros2Error> {
         let start = std::time::Instant::now();
         let (mut q0, mut info, mut image) = (None, None, false);
         while start.elapsed().as_secs_f64() < timeout_s {

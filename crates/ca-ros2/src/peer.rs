@@ -16,7 +16,9 @@ use rustdds::policy::{Durability, History, Reliability};
 use rustdds::{DomainParticipant, QosPolicies, QosPolicyBuilder, TopicKind};
 
 use crate::discovery::{effective, participant};
-use crate::wire::{dds_topic, dds_type, Encoded, EncodedAdapter, Payload, PayloadAdapter, PayloadDecoder};
+use crate::wire::{
+    dds_topic, dds_type, Encoded, EncodedAdapter, Payload, PayloadAdapter, PayloadDecoder,
+};
 use crate::{Ros2Config, Ros2Error};
 
 /// One topic of the peer.
@@ -61,6 +63,10 @@ impl ReaderEnd {
 /// returns whether it did any work.
 pub type Pump = Box<dyn FnMut(&mut dyn FnMut(usize, Encoded)) -> bool + Send>;
 
+/// A started peer, its reader ends (in `readers` order) and its writer inputs (in
+/// `writers` order).
+pub type Started = (Peer, Vec<ReaderEnd>, Vec<Sender<Encoded>>);
+
 /// The running DDS thread.
 #[derive(Debug)]
 pub struct Peer {
@@ -79,7 +85,7 @@ impl Peer {
         readers: Vec<TopicSpec>,
         writers: Vec<TopicSpec>,
         pump: Pump,
-    ) -> Result<(Peer, Vec<ReaderEnd>, Vec<Sender<Encoded>>), Ros2Error> {
+    ) -> Result<Started, Ros2Error> {
         let domain = effective(config.domain_id, config.discovery_range, |k| {
             std::env::var(k).ok()
         })?;
@@ -164,7 +170,12 @@ fn writer_qos(depth: u32) -> QosPolicies {
         .build()
 }
 
-type Reader = (SimpleDataReader<Payload, PayloadAdapter>, Sender<Payload>, PayloadDecoder, String);
+type Reader = (
+    SimpleDataReader<Payload, PayloadAdapter>,
+    Sender<Payload>,
+    PayloadDecoder,
+    String,
+);
 type Writer = (DataWriter<Encoded, EncodedAdapter>, Receiver<Encoded>);
 
 /// The entities, owned by the DDS thread (dropped in field order: endpoints first).
@@ -200,7 +211,12 @@ impl Setup {
         for (spec, tx, decoder) in readers {
             let qos = reader_qos(spec.depth);
             let topic = dp
-                .create_topic(dds_topic(&spec.topic), dds_type(&spec.ros_type), &qos, TopicKind::NoKey)
+                .create_topic(
+                    dds_topic(&spec.topic),
+                    dds_type(&spec.ros_type),
+                    &qos,
+                    TopicKind::NoKey,
+                )
                 .map_err(|e| Ros2Error::create("topic", e))?;
             let reader = subscriber
                 .create_simple_datareader_no_key::<Payload, PayloadAdapter>(&topic, Some(qos))
@@ -211,7 +227,12 @@ impl Setup {
         for (spec, rx) in writers {
             let qos = writer_qos(spec.depth);
             let topic = dp
-                .create_topic(dds_topic(&spec.topic), dds_type(&spec.ros_type), &qos, TopicKind::NoKey)
+                .create_topic(
+                    dds_topic(&spec.topic),
+                    dds_type(&spec.ros_type),
+                    &qos,
+                    TopicKind::NoKey,
+                )
                 .map_err(|e| Ros2Error::create("topic", e))?;
             let writer = publisher
                 .create_datawriter_no_key::<Encoded, EncodedAdapter>(&topic, Some(qos))

@@ -105,7 +105,10 @@ impl RobotBackend for DdsRobot {
         }
         let stale = t_ns.saturating_sub(self.last_arrival_ns) > self.timeout_ns;
         if stale {
-            self.faults.raise(InputFault::StaleJointState, &"no joint state within the timeout");
+            self.faults.raise(
+                InputFault::StaleJointState,
+                &"no joint state within the timeout",
+            );
         }
         let usable = self.good && !stale;
         self.invalid.store(!usable, Ordering::Relaxed);

@@ -76,7 +76,10 @@ impl DdsDepthSource {
             Err(e) => {
                 self.faults.raise(
                     InputFault::CameraInfoMismatch,
-                    &format!("camera_info does not decode: {} at byte {}", e.what, e.offset),
+                    &format!(
+                        "camera_info does not decode: {} at byte {}",
+                        e.what, e.offset
+                    ),
                 );
                 None
             }
@@ -142,7 +145,10 @@ impl DepthSource for DdsDepthSource {
         if header.stamp_ns <= offset_ns || t_ns - stamp_ns > self.stale_ns || stamp_ns == 0 {
             self.faults.raise(
                 InputFault::StaleImage,
-                &format!("image stamped {} ms before now", (t_ns.saturating_sub(stamp_ns)) / 1_000_000),
+                &format!(
+                    "image stamped {} ms before now",
+                    (t_ns.saturating_sub(stamp_ns)) / 1_000_000
+                ),
             );
             return Ok(false);
         }

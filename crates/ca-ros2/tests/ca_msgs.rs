@@ -26,14 +26,25 @@ fn msg_files_equal_the_recording_schemas() {
             std::fs::write(&path, &text).unwrap();
         }
         let on_disk = std::fs::read_to_string(&path).unwrap_or_default();
-        assert_eq!(on_disk, text, "{} differs from the schema (CA_MSGS_WRITE=1 to regenerate)", path.display());
+        assert_eq!(
+            on_disk,
+            text,
+            "{} differs from the schema (CA_MSGS_WRITE=1 to regenerate)",
+            path.display()
+        );
     }
     if !write {
-        assert_eq!(listed, want, "every .msg file is one of ours, and each is there");
+        assert_eq!(
+            listed, want,
+            "every .msg file is one of ours, and each is there"
+        );
     }
     // The package lists each of them for rosidl.
     let cmake = std::fs::read_to_string(dir.join("../CMakeLists.txt")).unwrap();
     for name in CA_MSGS {
-        assert!(cmake.contains(&format!("\"msg/{name}.msg\"")), "{name} not in CMakeLists.txt");
+        assert!(
+            cmake.contains(&format!("\"msg/{name}.msg\"")),
+            "{name} not in CMakeLists.txt"
+        );
     }
 }
