@@ -45,6 +45,14 @@ fn decode_command(payload: &[u8]) -> Option<[f64; 7]> {
     q.iter().all(|x| x.is_finite()).then_some(q)
 }
 
+/// A position set-point for the simulated LWR (it checks the step against its limits).
+fn command_sample(q: &[f64; 7]) -> JointSample {
+    JointSample {
+        position_rad: *q,
+        ..JointSample::default()
+    }
+}
+
 /// Runs the simulated cell as a ROS 2 peer.
 pub fn run(args: &NodeArgs) -> Result<ExitCode> {
     let mut config = crate::config::load(&args.config, &args.overrides)?;
@@ -63,7 +71,10 @@ pub fn run(args: &NodeArgs) -> Result<ExitCode> {
         ros_type: ros_type.to_string(),
         depth: 1,
     };
-    let readers = vec![spec(r.command_topic(), r.command_type.ros_type())];
+    // Deep enough to keep every command between two cycles.
+    let mut commands = spec(r.command_topic(), r.command_type.ros_type());
+    commands.depth = 64;
+    let readers = vec![commands];
     let writers = vec![
         spec(&r.depth_topic, "sensor_msgs/msg/Image"),
         spec(&r.camera_info_topic, "sensor_msgs/msg/CameraInfo"),
@@ -87,12 +98,11 @@ pub fn run(args: &NodeArgs) -> Result<ExitCode> {
     let stop = crate::session::stop_flag()?;
     let mut pacer = crate::pacer::Pacer::new(setup.period_ns);
     let mut poses = ca_kin::LinkPoses::new(&setup.chain);
-    let tip = setup.chain.num_links().saturating_sub(1);
     let mut commanded = plant.measured_rad(0);
-    let (mut received, mut next_frame_ns, mut buf) = (0u64, 0u64, Vec::new());
-    // Once commands came, a controller silent for this long has ended its session: so
+    let (mut received, mut rejected, mut next_frame_ns, mut buf) = (0u64, 0u64, 0u64, Vec::new());
+    // Once commands came, a controller silent for 0.1 s has ended its session: so
     // does the simulated cell (an arm nobody steers any more is not the session's).
-    let (mut last_command_k, silence_cycles) = (0u64, (0.5e9 / setup.period_ns as f64) as u64);
+    let (mut last_command_k, silence_cycles) = (0u64, (0.1e9 / setup.period_ns as f64) as u64);
     let wire = WireNames {
         world_frame: "world",
         camera_frame: CAMERA_FRAME,
@@ -109,33 +119,42 @@ pub fn run(args: &NodeArgs) -> Result<ExitCode> {
             pacer.wait_next();
         }
         let t = k * setup.period_ns;
-        if let Some(p) = ends[0].newest() {
+        // Every command received, in order, one control period each (two that arrived
+        // within one cycle are two steps of the arm, as the controller meant them); a
+        // cycle without one holds the last.
+        let mut applied = false;
+        for p in ends[0].samples.try_iter() {
             if let Some(q) = decode_command(&p.0) {
-                commanded = q;
                 received += 1;
                 last_command_k = k;
+                rejected += u64::from(
+                    plant
+                        .command(t, &command_sample(&q), setup.period_ns)
+                        .is_err(),
+                );
+                commanded = q;
+                applied = true;
             }
             ends[0].give_back(p);
         }
         if received > 0 && k - last_command_k > silence_cycles {
             tracing::info!(
                 t_s = t as f64 * 1e-9,
-                "no command for 0.5 s: the controller has ended"
+                "no command for 0.1 s: the controller has ended"
             );
             break;
         }
-        let q = plant.measured_rad(t);
-        let velocity_rad_s: [f64; 7] =
-            std::array::from_fn(|j| (commanded[j] - q[j]) / (setup.period_ns as f64 * 1e-9));
-        let sample = JointSample {
-            position_rad: commanded,
-            velocity_rad_s,
-            ..JointSample::default()
-        };
-        let _ = plant.command(t, &sample, setup.period_ns);
+        if !applied {
+            let _ = plant.command(t, &command_sample(&commanded), setup.period_ns);
+        }
         setup.chain.forward(&plant.measured_rad(t), &mut poses);
-        let tool = nalgebra::Point3::from(poses.world_from_link(tip).translation.vector);
+        // The tool point the person's hand pursues, as the controller computes it.
+        let tool = nalgebra::Point3::from(poses.world_from_tool().translation.vector);
+        let before = plant.truth().collisions;
         plant.advance(t + setup.period_ns, &tool);
+        if plant.truth().collisions > before {
+            tracing::warn!(t_s = t as f64 * 1e-9, commands = received, "collision");
+        }
         let record = Record::JointState(JointStateRecord {
             topic: JointTopic::Measured,
             stamp_ns: ros_now_ns(),
@@ -162,6 +181,7 @@ pub fn run(args: &NodeArgs) -> Result<ExitCode> {
         "ground_truth_min_distance_m": truth.min_distance_m,
         "frames_published": frames,
         "commands_received": received,
+        "commands_rejected": rejected,
     });
     println!("{summary}");
     write_summary(&summary, args.summary_json.as_deref())?;

@@ -55,7 +55,7 @@ impl Default for Ros2Config {
             trajectory_command_topic: "/joint_trajectory_controller/joint_trajectory".into(),
             command_rate_hz: 1000.0,
             sensor_qos_depth: 1,
-            command_qos_depth: 1,
+            command_qos_depth: 32,
             joint_state_timeout_s: 0.1,
             wait_for_inputs_s: 10.0,
             publish_state: true,

@@ -93,7 +93,7 @@ impl Peer {
         let mut reader_ends = Vec::new();
         let mut reader_wiring = Vec::new();
         for spec in readers {
-            let (tx, rx) = bounded::<Payload>(4);
+            let (tx, rx) = bounded::<Payload>(spec.depth.clamp(4, 64) as usize);
             let (pool_tx, pool_rx) = bounded::<Vec<u8>>(8);
             reader_ends.push(ReaderEnd {
                 samples: rx,
