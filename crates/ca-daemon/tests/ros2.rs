@@ -363,3 +363,30 @@ fn node_and_sim_node_run_the_lab_session_without_collision() {
         "{context}"
     );
 }
+
+/// `[ros2]` keys are range-checked like every key, `--set` included, before anything is
+/// started on the network; the error names the key.
+#[test]
+fn bad_ros2_keys_are_refused_naming_the_key() {
+    for (set, key) in [
+        ("ros2.command_rate_hz=5000.0", "ros2.command_rate_hz"),
+        (
+            "ros2.joint_state_timeout_s=0.0",
+            "ros2.joint_state_timeout_s",
+        ),
+        ("ros2.command_qos_depth=0", "ros2.command_qos_depth"),
+        ("ros2.domain_id=300", "ros2.domain_id"),
+        ("ros2.depth_topic=\"camera/depth\"", "ros2.depth_topic"),
+        ("ros2.discovery_range=\"lan\"", "discovery_range"),
+        ("ros2.command_type=\"velocity\"", "command_type"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+            .current_dir(root())
+            .args(["node", "config/node.toml", "-q", "--set", set])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(key), "{set}: {err}");
+    }
+}
