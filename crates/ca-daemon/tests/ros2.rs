@@ -306,8 +306,8 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
 }
 
 /// The lab session distributed: `sim-node` (simulated Kinect and LWR) and `node` as two
-/// processes over DDS on loopback, a few seconds: frames and commands flow both ways and
-/// the simulator's ground truth counts no collision.
+/// processes over DDS on loopback, a few seconds: frames and commands flow both ways, the
+/// simulator's ground truth counts no collision, the node's control thread allocates nothing.
 #[test]
 fn node_and_sim_node_run_the_lab_session_without_collision() {
     require_unshare();
@@ -319,6 +319,7 @@ fn node_and_sim_node_run_the_lab_session_without_collision() {
          > {dir}/sim.out 2>&1 &\n\
          SIM=$!\n\
          {bin} node config/node.toml -q --duration-s {node_s} --summary-json {dir}/node.json \
+         --set session.count_allocations=true \
          > {dir}/node.out 2> {dir}/node.err\n\
          NODE=$?\n\
          wait $SIM\n\
