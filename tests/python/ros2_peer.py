@@ -105,6 +105,36 @@ class Float64MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiAr
 
 
 @dataclass
+class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+class ControlPointDistance(IdlStruct, typename="ca_msgs::msg::dds_::ControlPointDistance_"):
+    name: str
+    min_distance_m: float64
+    closest_point_in_world: Point
+    repulsive_in_world: Vector3
+    obstacle_velocity_in_world: Vector3
+    pixels_in_range: uint32
+
+
+@dataclass
+class ControlPointDistances(IdlStruct, typename="ca_msgs::msg::dds_::ControlPointDistances_"):
+    header: Header
+    points: sequence[ControlPointDistance]
+
+
+@dataclass
 class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
     data: array[uint8, 16]
 
@@ -228,9 +258,13 @@ def main():
     cmd_r = DataReader(
         dp, Topic(dp, "rt/forward_position_controller/commands", Float64MultiArray), command_qos
     )
+    dist_r = DataReader(
+        dp, Topic(dp, "rt/ca/distances", ControlPointDistances), command_qos
+    )
     graph_r = DataReader(dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo), graph_qos)
 
     commands = []  # (phase index, monotonic s, values)
+    distances = []  # (phase index, nearest control-point distance or None, point names)
     nodes_seen = set()
     phases = cfg["phases"]
     start = time.monotonic()
@@ -264,6 +298,11 @@ def main():
             commands.append((k, now - start, values))
             if len(values) == 7 and all(math.isfinite(v) for v in values):
                 q = values
+        for d in dist_r.take(N=10):
+            if not isinstance(d, ControlPointDistances):
+                continue
+            finite = [p.min_distance_m for p in d.points if math.isfinite(p.min_distance_m)]
+            distances.append((k, min(finite) if finite else None, [p.name for p in d.points]))
         for info in graph_r.take(N=10):
             if not isinstance(info, ParticipantEntitiesInfo):
                 continue
@@ -283,6 +322,10 @@ def main():
             "first": vals[0].tolist() if len(vals) else None,
             "last": vals[-1].tolist() if len(vals) else None,
             "max_step": float(np.abs(np.diff(vals, axis=0)).max()) if len(vals) > 1 else 0.0,
+            "distances": len([d for d in distances if d[0] == i]),
+            "nearest_m": min(
+                (d[1] for d in distances if d[0] == i and d[1] is not None), default=None
+            ),
         })
     all_vals = np.array([c[2] for c in commands]) if commands else np.zeros((0, 7))
     json.dump({
@@ -293,6 +336,7 @@ def main():
         "min": all_vals.min(axis=0).tolist() if len(all_vals) else None,
         "max": all_vals.max(axis=0).tolist() if len(all_vals) else None,
         "first_command_s": commands[0][1] if commands else None,
+        "point_names": distances[0][2] if distances else [],
         "phases": per_phase,
     }, open(out_path, "w"))
 

@@ -78,6 +78,10 @@ impl RecordSink for NodeSink {
 
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
         self.rec.frame(frame, perception, result);
+        if let Some(state) = &self.state {
+            // Perception thread, frame rate: the record's Vec is allowed here.
+            let _ = state.try_send(Record::Distances(crate::records::distances(result)));
+        }
     }
 }
 
@@ -126,6 +130,7 @@ fn drive(
     options: &RunOptions,
 ) -> Result<serde_json::Value> {
     let perception = setup.perception()?;
+    node.set_point_names(perception.point_names());
     let recorder = match &options.record_path {
         Some(p) => Some(setup.recorder(p, perception.point_names())?),
         None => None,

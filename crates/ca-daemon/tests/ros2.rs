@@ -265,6 +265,16 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
     assert!(phase(0)["commands"].as_u64().unwrap() > 500, "{context}");
     assert!(dist(&phase(0)["last"]) < 1e-3, "{context}");
     assert!(dist(&phase(1)["last"]) > 0.02, "{context}");
+    // `/ca/distances` (ca_msgs, read by the third-party peer): every control point named,
+    // nothing near in the empty cell, the plate within ρ in front of the tool.
+    assert!(phase(0)["distances"].as_u64().unwrap() > 20, "{context}");
+    assert!(phase(0)["nearest_m"].is_null(), "{context}");
+    assert!(phase(1)["nearest_m"].as_f64().unwrap() < 0.4, "{context}");
+    let names = peer["point_names"].as_array().unwrap();
+    assert!(
+        !names.is_empty() && names.iter().all(|n| !n.as_str().unwrap().is_empty()),
+        "{context}"
+    );
     // Each bad input: refused for its cause; the arm is stopped (a fault per phase).
     let refused = &summary["ros2"]["inputs_refused"];
     for cause in [

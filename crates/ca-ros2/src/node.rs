@@ -21,9 +21,13 @@ use crate::wire::Encoded;
 use crate::{CommandType, Ros2Config, Ros2Error};
 
 /// State topics the node publishes, in writer order after the command writer.
-const STATE_TOPICS: [(&str, &str); 2] = [
+const STATE_TOPICS: [(&str, &str); 3] = [
     (ca_record::TOPIC_CONTROL_STATE, "ca_msgs/msg/ControlState"),
     (ca_record::TOPIC_FAULTS, "ca_msgs/msg/Fault"),
+    (
+        ca_record::TOPIC_DISTANCES,
+        "ca_msgs/msg/ControlPointDistances",
+    ),
 ];
 
 /// The node's DDS side, before the session starts.
@@ -37,8 +41,9 @@ pub struct CaNode {
     commands: Option<rtrb::Producer<CommandOut>>,
     /// Refused inputs by cause.
     pub faults: Arc<InputFaults>,
-    /// Records to publish on the state topics (control state, faults).
+    /// Records to publish on the state topics (control state, faults, distances).
     pub state: Option<Sender<Record>>,
+    point_names: Sender<Vec<String>>,
 }
 
 /// What the node learnt before starting: the held pose and the camera model.
@@ -86,6 +91,7 @@ impl CaNode {
         let (state_tx, state_rx) = bounded::<Record>(4096);
         // The joint-state reader's end goes into the pump; filled in after start.
         let (joint_end_tx, joint_end_rx) = bounded::<ReaderEnd>(1);
+        let (names_tx, names_rx) = bounded::<Vec<String>>(1);
         let pump = NodePump {
             joint_end: None,
             joint_end_rx,
@@ -97,6 +103,7 @@ impl CaNode {
             faults: Arc::clone(&faults),
             buf: Vec::new(),
             point_names: Vec::new(),
+            point_names_rx: names_rx,
         };
         let (peer, mut ends, _inputs) =
             Peer::start(config, &config.node_name, readers, writers, pump.boxed())?;
@@ -114,7 +121,13 @@ impl CaNode {
             commands: Some(commands_tx),
             faults,
             state: config.publish_state.then_some(state_tx),
+            point_names: names_tx,
         })
+    }
+
+    /// The control point names `/ca/distances` carries (known once perception is built).
+    pub fn set_point_names(&self, names: Vec<String>) {
+        let _ = self.point_names.try_send(names);
     }
 
     /// Waits up to `timeout_s` for the first good joint state, a camera_info and a depth
@@ -210,6 +223,7 @@ struct NodePump {
     faults: Arc<InputFaults>,
     buf: Vec<u8>,
     point_names: Vec<String>,
+    point_names_rx: Receiver<Vec<String>>,
 }
 
 impl NodePump {
@@ -259,11 +273,15 @@ impl NodePump {
             }
             send(0, Encoded(self.buf.clone()));
         }
+        if let Ok(names) = self.point_names_rx.try_recv() {
+            self.point_names = names;
+        }
         for record in self.state.try_iter() {
             busy = true;
             let writer = match record {
                 Record::ControlState(_) => 1,
                 Record::Fault(_) => 2,
+                Record::Distances(_) => 3,
                 _ => continue,
             };
             let names = WireNames {
