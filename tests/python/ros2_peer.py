@@ -135,6 +135,32 @@ class ControlPointDistances(IdlStruct, typename="ca_msgs::msg::dds_::ControlPoin
 
 
 @dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    x: float64
+    y: float64
+    z: float64
+    w: float64
+
+
+@dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3
+    rotation: Quaternion
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header
+    child_frame_id: str
+    transform: Transform
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: sequence[TransformStamped]
+
+
+@dataclass
 class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
     data: array[uint8, 16]
 
@@ -261,6 +287,9 @@ def main():
     dist_r = DataReader(
         dp, Topic(dp, "rt/ca/distances", ControlPointDistances), command_qos
     )
+    tf_r = DataReader(dp, Topic(dp, "rt/tf", TFMessage), command_qos)
+    tf_frames = set()
+    tf_count = 0
     graph_r = DataReader(dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo), graph_qos)
 
     commands = []  # (phase index, monotonic s, values)
@@ -303,6 +332,10 @@ def main():
                 continue
             finite = [p.min_distance_m for p in d.points if math.isfinite(p.min_distance_m)]
             distances.append((k, min(finite) if finite else None, [p.name for p in d.points]))
+        for m in tf_r.take(N=10):
+            if isinstance(m, TFMessage):
+                tf_count += 1
+                tf_frames.update((t.header.frame_id, t.child_frame_id) for t in m.transforms)
         for info in graph_r.take(N=10):
             if not isinstance(info, ParticipantEntitiesInfo):
                 continue
@@ -337,6 +370,8 @@ def main():
         "max": all_vals.max(axis=0).tolist() if len(all_vals) else None,
         "first_command_s": commands[0][1] if commands else None,
         "point_names": distances[0][2] if distances else [],
+        "tf_messages": tf_count,
+        "tf_frames": sorted(f"{p}>{c}" for p, c in tf_frames),
         "phases": per_phase,
     }, open(out_path, "w"))
 

@@ -81,6 +81,10 @@ impl RecordSink for NodeSink {
         if let Some(state) = &self.state {
             // Perception thread, frame rate: the record's Vec is allowed here.
             let _ = state.try_send(Record::Distances(crate::records::distances(result)));
+            let spheres = perception.spheres_in_world();
+            let markers = crate::records::markers(result, spheres);
+            let _ = state.try_send(Record::Markers(markers));
+            let _ = state.try_send(crate::records::link_tf(perception, result.stamp_ns));
         }
     }
 }

@@ -230,7 +230,12 @@ pub fn send_frame(
         result,
         perception.spheres_in_world(),
     )));
-    rec.send(Record::Tf(TfRecord {
+    rec.send(link_tf(perception, stamp_ns));
+}
+
+/// `/tf`: every link of the arm at the capture time `stamp_ns`, as a child of `world`.
+pub fn link_tf(perception: &Perception, stamp_ns: u64) -> Record {
+    Record::Tf(TfRecord {
         stamp_ns,
         is_static: false,
         transforms: perception
@@ -245,7 +250,7 @@ pub fn send_frame(
                 }
             })
             .collect(),
-    }));
+    })
 }
 
 /// The `/ca/distances` record of a result.
@@ -265,7 +270,7 @@ pub fn distances(result: &PerceptionResult) -> DistancesRecord {
     }
 }
 
-fn markers(
+pub fn markers(
     result: &PerceptionResult,
     spheres_in_world: impl Iterator<Item = (Point3<f64>, f64)>,
 ) -> MarkersRecord {

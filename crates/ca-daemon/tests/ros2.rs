@@ -270,6 +270,13 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
     assert!(phase(0)["distances"].as_u64().unwrap() > 20, "{context}");
     assert!(phase(0)["nearest_m"].is_null(), "{context}");
     assert!(phase(1)["nearest_m"].as_f64().unwrap() < 0.4, "{context}");
+    // `/tf`: the arm's links under `world`, once per frame.
+    assert!(peer["tf_messages"].as_u64().unwrap() > 100, "{context}");
+    let tf = peer["tf_frames"].as_array().unwrap();
+    assert!(
+        tf.len() >= 7 && tf.iter().all(|f| f.as_str().unwrap().starts_with("world>")),
+        "{context}"
+    );
     let names = peer["point_names"].as_array().unwrap();
     assert!(
         !names.is_empty() && names.iter().all(|n| !n.as_str().unwrap().is_empty()),

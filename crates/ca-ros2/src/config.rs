@@ -37,7 +37,7 @@ pub struct Ros2Config {
     /// How long `node` waits at start for the first joint state, camera_info and depth
     /// frame before giving up, s.
     pub wait_for_inputs_s: f64,
-    /// Also publish `/ca/control_state`, `/ca/faults` and `/ca/distances` (ca_msgs).
+    /// Also publish `/ca/control_state`, `/ca/faults`, `/ca/distances`, `/ca/markers`, `/tf`.
     pub publish_state: bool,
 }
 

@@ -21,13 +21,18 @@ use crate::wire::Encoded;
 use crate::{CommandType, Ros2Config, Ros2Error};
 
 /// State topics the node publishes, in writer order after the command writer.
-const STATE_TOPICS: [(&str, &str); 3] = [
+const STATE_TOPICS: [(&str, &str); 5] = [
     (ca_record::TOPIC_CONTROL_STATE, "ca_msgs/msg/ControlState"),
     (ca_record::TOPIC_FAULTS, "ca_msgs/msg/Fault"),
     (
         ca_record::TOPIC_DISTANCES,
         "ca_msgs/msg/ControlPointDistances",
     ),
+    (
+        ca_record::TOPIC_MARKERS,
+        "visualization_msgs/msg/MarkerArray",
+    ),
+    (ca_record::TOPIC_TF, "tf2_msgs/msg/TFMessage"),
 ];
 
 /// The node's DDS side, before the session starts.
@@ -282,6 +287,8 @@ impl NodePump {
                 Record::ControlState(_) => 1,
                 Record::Fault(_) => 2,
                 Record::Distances(_) => 3,
+                Record::Markers(_) => 4,
+                Record::Tf(_) => 5,
                 _ => continue,
             };
             let names = WireNames {
