@@ -134,3 +134,111 @@ pub fn decode_depth(
         float_m,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use ca_record::wire::CdrWriter;
+
+    /// A 16UC1 or 32FC1 image of 3 × 2 pixels, rows padded by `pad` bytes.
+    fn image(float_m: bool, pad: usize, big_endian: u8) -> Vec<u8> {
+        let mm = [1000u16, 0, 1500, 2000, 2500, 3000];
+        let bpp = if float_m { 4 } else { 2 };
+        let step = 3 * bpp + pad;
+        let mut data = vec![0u8; step * 2];
+        for (i, &v) in mm.iter().enumerate() {
+            let at = (i / 3) * step + (i % 3) * bpp;
+            if float_m {
+                let m = if v == 0 {
+                    f32::NAN
+                } else {
+                    f32::from(v) * 1e-3
+                };
+                data[at..at + 4].copy_from_slice(&m.to_le_bytes());
+            } else {
+                data[at..at + 2].copy_from_slice(&v.to_le_bytes());
+            }
+        }
+        let mut buf = Vec::new();
+        let mut w = CdrWriter::new(&mut buf);
+        w.header(5_000_000_000, "camera");
+        w.u32(2);
+        w.u32(3);
+        w.string(if float_m { "32FC1" } else { "16UC1" });
+        w.u8(big_endian);
+        w.u32(step as u32);
+        w.seq_len(data.len());
+        for b in data {
+            w.u8(b);
+        }
+        buf
+    }
+
+    fn frame() -> CapturedFrame {
+        CapturedFrame {
+            stamp_ns: 0,
+            depth: ca_depth::DepthFrame::new(3, 2),
+            mm: Vec::with_capacity(6),
+        }
+    }
+
+    #[test]
+    fn padded_16uc1_and_32fc1_rows_decode_to_the_same_millimetres() {
+        for float_m in [false, true] {
+            let mut out = frame();
+            let h = decode_depth(&image(float_m, 6, 0), Some((3, 2)), &mut out).unwrap();
+            assert_eq!(
+                (h.stamp_ns, h.width, h.height, h.float_m),
+                (5_000_000_000, 3, 2, float_m)
+            );
+            assert_eq!(out.mm, vec![1000, 0, 1500, 2000, 2500, 3000]);
+            assert_eq!(out.depth.depth_m()[2], f32::from(1500u16) * 1e-3);
+            assert_eq!(out.depth.depth_m()[1], 0.0);
+        }
+    }
+
+    #[test]
+    fn each_bad_image_is_refused_for_its_cause() {
+        let mut out = frame();
+        let cause = |payload: &[u8], size, out: &mut CapturedFrame| {
+            decode_depth(payload, size, out).unwrap_err().fault
+        };
+        assert_eq!(
+            cause(&image(false, 0, 1), Some((3, 2)), &mut out),
+            InputFault::BigEndian
+        );
+        assert_eq!(
+            cause(&image(false, 0, 0), Some((4, 2)), &mut out),
+            InputFault::CameraInfoMismatch
+        );
+        assert_eq!(
+            cause(&image(false, 0, 0), None, &mut out),
+            InputFault::CameraInfoMismatch
+        );
+        let mut wrong = image(false, 0, 0);
+        let at = wrong.windows(5).position(|w| w == b"16UC1").unwrap();
+        wrong[at..at + 5].copy_from_slice(b"bgr8\0");
+        assert_eq!(
+            cause(&wrong, Some((3, 2)), &mut out),
+            InputFault::WrongEncoding
+        );
+    }
+
+    #[test]
+    fn truncated_or_corrupted_payloads_never_panic() {
+        let good = image(true, 4, 0);
+        let mut out = frame();
+        for len in 0..good.len() {
+            assert!(decode_depth(&good[..len], Some((3, 2)), &mut out).is_err());
+        }
+        // Every byte set to each of a few values in turn: refused or decoded, never a panic.
+        for i in 0..good.len() {
+            for v in [0u8, 1, 0x7f, 0xff] {
+                let mut bad = good.clone();
+                bad[i] = v;
+                let _ = decode_depth(&bad, Some((3, 2)), &mut out);
+            }
+        }
+    }
+}
