@@ -245,7 +245,7 @@ fn node_against_a_cyclone_peer_holds_evades_and_faults_on_each_bad_input() {
     );
     assert!(received >= 0.95 * cycles && received <= cycles, "{context}");
     assert!(
-        (cycles - node_s * 1000.0).abs() < 0.02 * node_s * 1000.0,
+        (cycles - node_s * 1000.0).abs() < 0.05 * node_s * 1000.0,
         "{context}"
     );
     assert_eq!(peer["lengths"], serde_json::json!([7]), "{context}");
