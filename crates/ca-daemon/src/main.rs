@@ -10,6 +10,7 @@ mod distance_cmd;
 mod fk_cmd;
 mod live;
 mod lockstep;
+mod node_cmd;
 mod pacer;
 mod plant;
 mod progress;
@@ -22,6 +23,7 @@ mod report_cmd;
 mod sched;
 mod sensor;
 mod session;
+mod sim_node_cmd;
 mod ssm_truth;
 mod summary;
 
@@ -47,6 +49,8 @@ fn main() -> ExitCode {
         Some(cli::Command::Render(args)) => render_cmd::run(&args),
         Some(cli::Command::Replay(args)) => replay::run(&args),
         Some(cli::Command::Report(args)) => report_cmd::run(&args),
+        Some(cli::Command::Node(args)) => node_cmd::run(&args),
+        Some(cli::Command::SimNode(args)) => sim_node_cmd::run(&args),
         None => run_session(cli.config.as_deref(), &cli.run),
     };
     match result {
@@ -67,7 +71,10 @@ fn init_logging() {
     use tracing_subscriber::util::SubscriberInitExt as _;
     use tracing_subscriber::Layer as _;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+        // RustDDS logs every discovery step at info and warn: errors only, unless asked.
+        .unwrap_or_else(|_| {
+            tracing_subscriber::EnvFilter::new("info,rustdds=error,ros2_client=error")
+        });
     let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_target(false)
@@ -93,13 +100,7 @@ fn run_session(config_path: Option<&Path>, args: &cli::RunArgs) -> Result<ExitCo
     if let Some(clock) = args.clock {
         config.session.clock = clock;
     }
-    if let Some(address) = &args.live {
-        config.live.enabled = true;
-        if !address.is_empty() {
-            config.live.address.clone_from(address);
-        }
-        config.live.validate().context("--live")?;
-    }
+    config.live.apply_flag(args.live.as_deref())?;
     if let Some(d) = args.duration_s {
         if !(d.is_finite() && d > 0.0) {
             bail!("--duration-s must be a number > 0, got {d}");

@@ -276,7 +276,12 @@ pub fn frame_records(
         result,
         perception.spheres_in_world(),
     )));
-    out(Record::Tf(TfRecord {
+    out(link_tf(perception, stamp_ns));
+}
+
+/// `/tf`: every link of the arm at the capture time `stamp_ns`, as a child of `world`.
+pub fn link_tf(perception: &Perception, stamp_ns: u64) -> Record {
+    Record::Tf(TfRecord {
         stamp_ns,
         is_static: false,
         transforms: perception
@@ -291,7 +296,7 @@ pub fn frame_records(
                 }
             })
             .collect(),
-    }));
+    })
 }
 
 /// The `/ca/distances` record of a result.
@@ -311,7 +316,7 @@ pub fn distances(result: &PerceptionResult) -> DistancesRecord {
     }
 }
 
-fn markers(
+pub fn markers(
     result: &PerceptionResult,
     spheres_in_world: impl Iterator<Item = (Point3<f64>, f64)>,
 ) -> MarkersRecord {

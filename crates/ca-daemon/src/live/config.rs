@@ -122,3 +122,19 @@ mod tests {
         }
     }
 }
+
+impl LiveConfig {
+    /// Applies the `--live [HOST:PORT]` flag: `Some("")` turns the view on at
+    /// `live.address`, `Some(address)` at that address, `None` leaves the config as it is.
+    pub fn apply_flag(&mut self, flag: Option<&str>) -> anyhow::Result<()> {
+        use anyhow::Context as _;
+        if let Some(address) = flag {
+            self.enabled = true;
+            if !address.is_empty() {
+                self.address = address.to_string();
+            }
+            self.validate().context("--live")?;
+        }
+        Ok(())
+    }
+}
