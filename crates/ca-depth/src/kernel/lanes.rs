@@ -334,7 +334,7 @@ pub(super) fn scan_row(
 /// its first pixel at linear index `idx`): minimum, its index and the count, then the
 /// block joins the held ones if any pixel is in range.
 #[inline(always)]
-fn scan_block(
+pub(super) fn scan_block(
     acc: &mut LaneAcc,
     held: &mut Held,
     pixels: (&[f32; LANES], &[f32; LANES], f32),

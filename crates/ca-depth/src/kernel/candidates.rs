@@ -1,0 +1,410 @@
+//! Per-cycle distances against the latest frame (issue 19): once per frame, the obstacle
+//! pixels a control point can come within ρ of while it moves at most a margin δ from where
+//! it was at capture time; then, every control cycle, the kernel's own per-pixel evaluation
+//! ([`scan_block`], [`finish_point`]) over those pixels only, for the point where it is now.
+//!
+//! Why the extraction keeps every pixel that matters: the kernel evaluates a pixel O at
+//! O′ = a·max(d_O, z_P′) (a = (x_u, y_v, 1) its ray factors), a point of the pixel's
+//! *shadow ray* {a·t : t ≥ d_O}. If the current centre P′ is within δ of the capture centre
+//! P, then ‖O′ − P′‖ ≥ dist(P′, shadow ray) ≥ dist(P, shadow ray) − δ, so a pixel whose
+//! shadow ray stays r + ρ + δ away from P is out of range at every such P′. The extraction
+//! keeps the kernel's lane blocks (8 aligned pixels of a row) holding any pixel whose shadow
+//! ray comes nearer (plus a pad against rounding), in scan order.
+//!
+//! Why the result is the kernel's, bit for bit: the evaluation runs the kernel's distance
+//! and weight passes on the same lane blocks (same lanes, same pixel indices) and sums them
+//! per band of [`BAND_ROWS`] rows, bands in order, as the kernel does; the extra blocks
+//! outside the current window hold only out-of-range pixels, which add exactly nothing. The
+//! window and blind counts come from per-row prefix counts of blind pixels. The result
+//! equals [`DistanceKernel::compute`](super::DistanceKernel::compute) at the current centre
+//! (tested on random poses against the kernel, and shown to differ with a cut margin).
+//!
+//! Several cameras: one `CandidateSet` per camera (a perception stage keeps a `Vec` of
+//! them); each is extracted from its own filtered frame.
+
+use super::lanes::{scan_block, Held, LaneAcc, FAR_M, LANES};
+use super::spans::{ball_extent, extent_rows, RowSpans};
+use super::{check_query, finish_point, RepulsionParams, SpherePlan, BAND_ROWS, SPAN_PAD_M};
+use super::{ControlSphere, PointDistance};
+use crate::camera::Camera;
+use crate::error::DepthError;
+use crate::frame::DepthFrame;
+
+/// Extra pad, metres, on the extraction radius r + ρ + δ: a superset is harmless, a pixel
+/// lost to rounding is not.
+const EXTRACT_PAD_M: f64 = 1e-3;
+
+/// How [`CandidateSet::evaluate`] answered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coverage {
+    /// The result is the kernel's at the given centre.
+    Exact,
+    /// The centre moved farther than the margin from its capture position (or the radius
+    /// changed): nothing was written; use a full kernel run or an older result.
+    OutsideMargin,
+    /// The extraction ran out of its preallocated blocks for this point, or the point was
+    /// not extracted: nothing was written.
+    Incomplete,
+    /// The sphere is one the kernel rejects (non-finite, behind the camera, too far):
+    /// nothing was written.
+    Invalid,
+}
+
+/// One lane block of a row: the kernel's 8 aligned pixels (padded with invalid pixels past
+/// the row's end).
+#[derive(Debug, Clone, Copy)]
+struct Block {
+    u: u16,
+    v: u16,
+    depth_m: [f32; LANES],
+}
+
+/// One control point's extraction.
+#[derive(Debug, Clone, Copy, Default)]
+struct Extracted {
+    at_capture: ControlSphere,
+    margin_m: f64,
+    blocks: (usize, usize),
+    complete: bool,
+}
+
+/// The candidate pixels of one camera's latest filtered frame for every control point, and
+/// the per-cycle evaluation over them. All buffers are sized in [`CandidateSet::new`];
+/// [`CandidateSet::extract`] and [`CandidateSet::evaluate`] allocate nothing.
+#[derive(Debug, Clone)]
+pub struct CandidateSet {
+    camera: Camera,
+    params: RepulsionParams,
+    stamp_ns: u64,
+    points: Vec<Extracted>,
+    count: usize,
+    blocks: Vec<Block>,
+    max_blocks: usize,
+    /// Per row v in `prefix_rows`: (w + 1) running counts of blind pixels (no depth reading:
+    /// 0, negative, NaN), `blind_prefix[v·(w+1) + u]` = blind pixels of columns < u.
+    blind_prefix: Vec<u32>,
+    prefix_rows: (usize, usize),
+}
+
+impl CandidateSet {
+    /// A set for `camera`, up to `max_points` control points and `max_blocks` lane blocks
+    /// over all points (8 pixels each, 36 bytes).
+    pub fn new(
+        camera: &Camera,
+        params: RepulsionParams,
+        max_points: usize,
+        max_blocks: usize,
+    ) -> Result<CandidateSet, DepthError> {
+        // The kernel's own parameter check.
+        super::DistanceKernel::new(camera, params, 0)?;
+        let (w, h) = (camera.width() as usize, camera.height() as usize);
+        if w > usize::from(u16::MAX) || h > usize::from(u16::MAX) {
+            return Err(DepthError::InvalidParameter {
+                name: "camera width/height for candidate sets",
+                value: w.max(h) as f64,
+            });
+        }
+        Ok(CandidateSet {
+            camera: camera.clone(),
+            params,
+            stamp_ns: 0,
+            points: vec![Extracted::default(); max_points],
+            count: 0,
+            blocks: Vec::with_capacity(max_blocks),
+            max_blocks,
+            blind_prefix: vec![0; (w + 1) * h],
+            prefix_rows: (1, 0),
+        })
+    }
+
+    /// Capture time of the frame the set was extracted from, ns.
+    pub fn stamp_ns(&self) -> u64 {
+        self.stamp_ns
+    }
+
+    /// Control points extracted.
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    /// Whether no point was extracted.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// Lane blocks kept over all points (8 pixels each).
+    pub fn blocks(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Extracts, from `frame` (captured at `stamp_ns`, filtered as the kernel gets it), the
+    /// pixels each `spheres[i]` (at capture time) can come within ρ of while its centre stays
+    /// within `margins_m[i]` metres of where it is. Errors as the kernel's `compute` (and a
+    /// margin that is negative or not finite, or fewer margins than spheres); a point whose
+    /// blocks do not fit is marked incomplete ([`Coverage::Incomplete`]).
+    pub fn extract(
+        &mut self,
+        frame: &DepthFrame,
+        stamp_ns: u64,
+        spheres: &[ControlSphere],
+        margins_m: &[f64],
+    ) -> Result<(), DepthError> {
+        self.extract_with_cut(frame, stamp_ns, spheres, margins_m, 1.0)
+    }
+
+    /// [`CandidateSet::extract`] keeping only the pixels within r + ρ + `cut`·δ while
+    /// trusting the full margin δ: for the test that shows a cut bound gives wrong results.
+    #[doc(hidden)]
+    pub fn extract_with_cut(
+        &mut self,
+        frame: &DepthFrame,
+        stamp_ns: u64,
+        spheres: &[ControlSphere],
+        margins_m: &[f64],
+        cut: f64,
+    ) -> Result<(), DepthError> {
+        self.count = 0;
+        self.blocks.clear();
+        check_query(
+            &self.camera,
+            &self.params,
+            self.points.len(),
+            frame,
+            spheres,
+            spheres.len(),
+        )?;
+        if let Some((index, &m)) = margins_m
+            .iter()
+            .enumerate()
+            .find(|(_, m)| !(m.is_finite() && **m >= 0.0))
+        {
+            return Err(DepthError::InvalidParameter {
+                name: "candidate margin_m",
+                value: if index < spheres.len() { m } else { f64::NAN },
+            });
+        }
+        if margins_m.len() < spheres.len() {
+            return Err(DepthError::InvalidParameter {
+                name: "candidate margins (fewer than spheres)",
+                value: margins_m.len() as f64,
+            });
+        }
+        self.stamp_ns = stamp_ns;
+        let mut rows = (usize::MAX, 0usize);
+        for (i, (s, &margin_m)) in spheres.iter().zip(margins_m).enumerate() {
+            let start = self.blocks.len();
+            // The blind counts cover the full margin's window, whatever the cut.
+            let p = s.center_in_camera_m.map(f64::from);
+            let full = self.reach_m(s, margin_m) + SPAN_PAD_M;
+            if let Some((v0, v1)) =
+                ball_extent(&self.camera, p, full).and_then(|e| extent_rows(&self.camera, &e))
+            {
+                rows = (rows.0.min(v0), rows.1.max(v1));
+            }
+            let reach = self.reach_m(s, margin_m * cut);
+            let complete = self.extract_point(frame, s, reach);
+            self.points[i] = Extracted {
+                at_capture: *s,
+                margin_m,
+                blocks: (start, self.blocks.len()),
+                complete,
+            };
+        }
+        self.count = spheres.len();
+        self.fill_blind_prefix(frame, rows);
+        Ok(())
+    }
+
+    /// The extraction radius r + ρ + δ (+ pad), metres.
+    fn reach_m(&self, s: &ControlSphere, margin_m: f64) -> f64 {
+        f64::from(s.radius_m) + f64::from(self.params.rho_m) + margin_m + EXTRACT_PAD_M
+    }
+
+    /// One point's blocks, in scan order. False if the blocks did not fit.
+    fn extract_point(&mut self, frame: &DepthFrame, s: &ControlSphere, reach_m: f64) -> bool {
+        let p = s.center_in_camera_m.map(f64::from);
+        let Some((v0, v1)) = ball_extent(&self.camera, p, reach_m + SPAN_PAD_M)
+            .and_then(|e| extent_rows(&self.camera, &e))
+        else {
+            return true;
+        };
+        let spans = RowSpans::new(&self.camera, p, reach_m + SPAN_PAD_M);
+        let (ray_x, ray_y) = self.camera.ray_factors();
+        let width = self.camera.width() as usize;
+        let depth = frame.depth_m();
+        let reach2 = reach_m * reach_m;
+        for v in v0..=v1 {
+            let (u0, u1) = spans.bounds(v as f64);
+            if u0 > u1 {
+                continue;
+            }
+            let (b0, b1) = (u0 as usize / LANES, u1 as usize / LANES);
+            let row = &depth[v * width..(v + 1) * width];
+            let y = f64::from(ray_y[v]);
+            for b in b0..=b1 {
+                let mut block = [0.0f32; LANES];
+                let mut keep = false;
+                for (l, slot) in block.iter_mut().enumerate() {
+                    let u = b * LANES + l;
+                    let (Some(&d), Some(&x)) = (row.get(u), ray_x.get(u)) else {
+                        continue; // past the row's end: padded invalid, as in the kernel
+                    };
+                    *slot = d;
+                    keep |= shadow_ray_within(p, [f64::from(x), y], d, reach2);
+                }
+                if keep {
+                    if self.blocks.len() == self.max_blocks {
+                        return false;
+                    }
+                    self.blocks.push(Block {
+                        u: (b * LANES) as u16,
+                        v: v as u16,
+                        depth_m: block,
+                    });
+                }
+            }
+        }
+        true
+    }
+
+    /// Blind-pixel prefix counts of rows `rows.0..=rows.1`.
+    fn fill_blind_prefix(&mut self, frame: &DepthFrame, rows: (usize, usize)) {
+        self.prefix_rows = rows;
+        if rows.0 > rows.1 {
+            return;
+        }
+        let width = self.camera.width() as usize;
+        let depth = frame.depth_m();
+        for v in rows.0..=rows.1 {
+            let prefix = &mut self.blind_prefix[v * (width + 1)..(v + 1) * (width + 1)];
+            let mut n = 0u32;
+            prefix[0] = 0;
+            for (slot, &d) in prefix[1..]
+                .iter_mut()
+                .zip(&depth[v * width..(v + 1) * width])
+            {
+                n += u32::from(!(d > 0.0));
+                *slot = n;
+            }
+        }
+    }
+
+    /// Point `index`'s distance, closest point and repulsion with its centre at `current`
+    /// (camera frame), against the extracted frame: exactly the kernel's result there when
+    /// [`Coverage::Exact`] (else `out` is left as it was).
+    pub fn evaluate(
+        &self,
+        index: usize,
+        current: &ControlSphere,
+        out: &mut PointDistance,
+    ) -> Coverage {
+        let Some(e) = self.points[..self.count].get(index) else {
+            return Coverage::Incomplete;
+        };
+        if !e.complete {
+            return Coverage::Incomplete;
+        }
+        let c = current.center_in_camera_m;
+        let valid = c.iter().all(|x| x.is_finite())
+            && current.radius_m.is_finite()
+            && current.radius_m >= 0.0
+            && c[2] > 0.0
+            && c[2] + current.radius_m + self.params.rho_m < 0.5 * FAR_M;
+        if !valid {
+            return Coverage::Invalid;
+        }
+        let p0 = e.at_capture.center_in_camera_m;
+        let moved2: f64 = (0..3)
+            .map(|k| (f64::from(c[k]) - f64::from(p0[k])).powi(2))
+            .sum();
+        if current.radius_m != e.at_capture.radius_m || moved2 > e.margin_m * e.margin_m {
+            return Coverage::OutsideMargin;
+        }
+        let plan = SpherePlan::new(&self.camera, &self.params, current);
+        let Some((window, blind)) = self.window_counts(&plan) else {
+            return Coverage::OutsideMargin;
+        };
+        let blocks = &self.blocks[e.blocks.0..e.blocks.1];
+        let mut acc = self.scan(blocks, &plan);
+        acc.window = window;
+        acc.blind = blind;
+        let width = self.camera.width() as usize;
+        let depth_at = |idx: usize| {
+            let (u, v) = ((idx % width) as u16, (idx / width) as u16);
+            let at = blocks.partition_point(|b| (b.v, b.u) <= (v, u));
+            at.checked_sub(1)
+                .and_then(|i| blocks.get(i))
+                .and_then(|b| b.depth_m.get(usize::from(u - b.u)).copied())
+                .unwrap_or(0.0)
+        };
+        *out = finish_point(&self.camera, &self.params, depth_at, current, &acc);
+        Coverage::Exact
+    }
+
+    /// The kernel's distance and weight passes over `blocks`, per band of rows, bands merged
+    /// in order (see the module doc).
+    fn scan(&self, blocks: &[Block], plan: &SpherePlan) -> LaneAcc {
+        let (ray_x, ray_y) = self.camera.ray_factors();
+        let width = self.camera.width() as usize;
+        let k = &plan.k;
+        let mut total = LaneAcc::new();
+        let mut band_acc = LaneAcc::new();
+        let mut held = Held::new();
+        let mut band = usize::MAX;
+        for b in blocks {
+            let (u, v) = (usize::from(b.u), usize::from(b.v));
+            if v / BAND_ROWS != band {
+                held.flush(&mut band_acc, k);
+                total.merge(&band_acc);
+                band_acc = LaneAcc::new();
+                band = v / BAND_ROWS;
+            }
+            let mut x = [0.0f32; LANES];
+            let xs = &ray_x[u.min(ray_x.len())..(u + LANES).min(ray_x.len())];
+            x[..xs.len()].copy_from_slice(xs);
+            let idx = (v * width + u) as u32;
+            scan_block(&mut band_acc, &mut held, (&b.depth_m, &x, ray_y[v]), idx, k);
+        }
+        held.flush(&mut band_acc, k);
+        total.merge(&band_acc);
+        total
+    }
+
+    /// The kernel's window and blind counts for `plan`; `None` if a row of its window has
+    /// no prefix counts (the point is outside what was extracted).
+    fn window_counts(&self, plan: &SpherePlan) -> Option<(u32, u32)> {
+        let Some((v0, v1)) = plan.rows else {
+            return Some((0, 0));
+        };
+        if v0 < self.prefix_rows.0 || v1 > self.prefix_rows.1 {
+            return None;
+        }
+        let width = self.camera.width() as usize;
+        let (mut window, mut blind) = (0u32, 0u32);
+        for v in v0..=v1 {
+            let (u0, u1) = plan.spans.bounds(v as f64);
+            if u0 > u1 {
+                continue;
+            }
+            let (u0, u1) = (u0 as usize, u1 as usize);
+            let prefix = &self.blind_prefix[v * (width + 1)..(v + 1) * (width + 1)];
+            window = window.wrapping_add((u1 - u0 + 1) as u32);
+            blind = blind.wrapping_add(prefix[u1 + 1] - prefix[u0]);
+        }
+        Some((window, blind))
+    }
+}
+
+/// Whether the shadow ray {a·t : t ≥ d} of a pixel with ray factors `xy` and valid depth `d`
+/// comes within √`reach2` of `p` (camera frame, metres). An invalid or removed pixel (the
+/// kernel puts it at 10⁶ m) never does.
+fn shadow_ray_within(p: [f64; 3], xy: [f64; 2], d: f32, reach2: f64) -> bool {
+    if !(d > 0.0 && d < FAR_M) {
+        return false;
+    }
+    let a = [xy[0], xy[1], 1.0];
+    let aa = a[0] * a[0] + a[1] * a[1] + 1.0;
+    let t = ((p[0] * a[0] + p[1] * a[1] + p[2]) / aa).max(f64::from(d));
+    let q = [a[0] * t - p[0], a[1] * t - p[1], t - p[2]];
+    q[0] * q[0] + q[1] * q[1] + q[2] * q[2] < reach2
+}
