@@ -34,8 +34,8 @@ use std::hint::black_box;
 use std::path::Path;
 
 use ca_depth::{
-    Camera, CameraIntrinsics, Capsule, ControlSphere, DepthFrame, DistanceKernel, PointDistance,
-    Primitive, RepulsionParams, SelfFilter, Sphere,
+    CandidateSet, Camera, CameraIntrinsics, Capsule, ControlSphere, Coverage, DepthFrame,
+    DistanceKernel, PointDistance, Primitive, RepulsionParams, SelfFilter, Sphere,
 };
 use ca_sim::KinectConfig;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -125,6 +125,9 @@ fn cartesian(fx: &Fixture, frame: &DepthFrame, cloud: &mut Vec<[f32; 3]>, out: &
         *o = nn.distance.sqrt() - s.radius_m;
     }
 }
+
+/// The daemon's default per-cycle margin, metres (see `ca_control::per_cycle`).
+const PER_CYCLE_MARGIN_M: f64 = 0.055;
 
 fn memory_floor(depth: &[f32]) -> f32 {
     let mut acc = [0.0f32; 8];
@@ -217,6 +220,52 @@ fn bench(c: &mut Criterion) {
                     .unwrap();
                 black_box(&raw_out);
             })
+        })
+    });
+    // Per-cycle distances (issue 19): candidates extracted once from the same filtered frame
+    // with the daemon's default margin (1.1 × 1 m/s × 1.5 frame periods), then every control
+    // point evaluated on one thread at a centre moved 0.05 m (the arm's pose some cycles
+    // after the capture), as the control thread does each cycle.
+    let margin_m = PER_CYCLE_MARGIN_M;
+    let mut set = CandidateSet::new(&fx.camera, fx.params, fx.spheres.len(), 1 << 18).unwrap();
+    set.extract(&filtered, 1, &fx.spheres, &vec![margin_m; fx.spheres.len()])
+        .unwrap();
+    let now: Vec<ControlSphere> = fx
+        .spheres
+        .iter()
+        .map(|s| {
+            let mut m = *s;
+            m.center_in_camera_m[0] += 0.03;
+            m.center_in_camera_m[1] -= 0.03;
+            m.center_in_camera_m[2] -= 0.03;
+            m
+        })
+        .collect();
+    let mut per_cycle = vec![PointDistance::default(); fx.spheres.len()];
+    eprintln!(
+        "per-cycle: margin {margin_m} m, {} lane blocks ({} pixels) kept of {pixels}",
+        set.blocks(),
+        set.blocks() * 8
+    );
+    g.bench_function("per_cycle", |b| {
+        b.iter(|| {
+            for (i, s) in now.iter().enumerate() {
+                let c = set.evaluate(i, black_box(s), &mut per_cycle[i]);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&per_cycle);
+        })
+    });
+    g.bench_function("per_cycle_extract", |b| {
+        b.iter(|| {
+            set.extract(
+                black_box(&filtered),
+                1,
+                &fx.spheres,
+                &[margin_m; 16][..fx.spheres.len()],
+            )
+            .unwrap();
+            black_box(set.blocks());
         })
     });
     let mut scratch = DepthFrame::new(fx.camera.width(), fx.camera.height());

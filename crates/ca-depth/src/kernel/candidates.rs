@@ -32,7 +32,7 @@ use crate::frame::DepthFrame;
 
 /// Extra pad, metres, on the extraction radius r + ρ + δ: a superset is harmless, a pixel
 /// lost to rounding is not.
-const EXTRACT_PAD_M: f64 = 1e-3;
+const EXTRACT_PAD_M: f64 = 2e-3;
 
 /// How [`CandidateSet::evaluate`] answered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -232,7 +232,11 @@ impl CandidateSet {
         let (ray_x, ray_y) = self.camera.ray_factors();
         let width = self.camera.width() as usize;
         let depth = frame.depth_m();
-        let reach2 = reach_m * reach_m;
+        let pf = s.center_in_camera_m;
+        let reach = reach_m as f32;
+        let reach2 = reach * reach;
+        // A pixel deeper than the ball's far side has its whole shadow ray beyond it.
+        let far = pf[2] + reach;
         for v in v0..=v1 {
             let (u0, u1) = spans.bounds(v as f64);
             if u0 > u1 {
@@ -240,24 +244,23 @@ impl CandidateSet {
             }
             let (b0, b1) = (u0 as usize / LANES, u1 as usize / LANES);
             let row = &depth[v * width..(v + 1) * width];
-            let y = f64::from(ray_y[v]);
+            let y = ray_y[v];
             for b in b0..=b1 {
-                let mut block = [0.0f32; LANES];
-                let mut keep = false;
-                for (l, slot) in block.iter_mut().enumerate() {
-                    let u = b * LANES + l;
-                    let (Some(&d), Some(&x)) = (row.get(u), ray_x.get(u)) else {
-                        continue; // past the row's end: padded invalid, as in the kernel
-                    };
-                    *slot = d;
-                    keep |= shadow_ray_within(p, [f64::from(x), y], d, reach2);
+                let lo = (b * LANES).min(width);
+                let hi = (lo + LANES).min(width);
+                let pixels = &row[lo..hi];
+                if !pixels.iter().any(|&d| d > 0.0 && d <= far) {
+                    continue; // nothing valid in front of the far side
                 }
+                let mut block = [0.0f32; LANES];
+                block[..pixels.len()].copy_from_slice(pixels);
+                let keep = (lo..hi).any(|u| shadow_ray_within(pf, [ray_x[u], y], row[u], reach2));
                 if keep {
                     if self.blocks.len() == self.max_blocks {
                         return false;
                     }
                     self.blocks.push(Block {
-                        u: (b * LANES) as u16,
+                        u: lo as u16,
                         v: v as u16,
                         depth_m: block,
                     });
@@ -396,15 +399,15 @@ impl CandidateSet {
 }
 
 /// Whether the shadow ray {a·t : t ≥ d} of a pixel with ray factors `xy` and valid depth `d`
-/// comes within √`reach2` of `p` (camera frame, metres). An invalid or removed pixel (the
-/// kernel puts it at 10⁶ m) never does.
-fn shadow_ray_within(p: [f64; 3], xy: [f64; 2], d: f32, reach2: f64) -> bool {
+/// comes within √`reach2` of `p` (camera frame, metres; `f32`, the extraction pad covers its
+/// rounding). An invalid or removed pixel (the kernel puts it at 10⁶ m) never does.
+fn shadow_ray_within(p: [f32; 3], xy: [f32; 2], d: f32, reach2: f32) -> bool {
     if !(d > 0.0 && d < FAR_M) {
         return false;
     }
-    let a = [xy[0], xy[1], 1.0];
-    let aa = a[0] * a[0] + a[1] * a[1] + 1.0;
-    let t = ((p[0] * a[0] + p[1] * a[1] + p[2]) / aa).max(f64::from(d));
-    let q = [a[0] * t - p[0], a[1] * t - p[1], t - p[2]];
+    let aa = xy[0] * xy[0] + xy[1] * xy[1] + 1.0;
+    let t = (p[0] * xy[0] + p[1] * xy[1] + p[2]) / aa;
+    let t = if t > d { t } else { d };
+    let q = [xy[0] * t - p[0], xy[1] * t - p[1], t - p[2]];
     q[0] * q[0] + q[1] * q[1] + q[2] * q[2] < reach2
 }
