@@ -242,6 +242,16 @@ impl Controller {
 }
 
 impl Controller {
+    /// The arm's kinematic chain.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// The control points (index 0 = the tool point).
+    pub fn control_points(&self) -> &ControlPoints {
+        &self.points
+    }
+
     /// Return to the held configuration in joint space once nothing repels (step 3c).
     ///
     /// A long evasion can leave the arm in a configuration from which the Cartesian pose task

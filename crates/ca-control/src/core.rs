@@ -12,6 +12,7 @@ use nalgebra::Vector3;
 use crate::controller::{ControlInput, ControlOutput, Controller};
 use crate::faults::{FaultEdge, FaultKind, FaultMonitor, LateCycles};
 use crate::io::{CycleRecord, RecordSink};
+use crate::per_cycle::{FrameCandidates, PerCycle};
 use crate::perception::{PerceptionResult, MAX_POINTS};
 use crate::settings::Settings;
 
@@ -30,6 +31,9 @@ pub struct CoreStats {
     pub last_tool_displacement_m: f64,
     /// Largest control-point speed from the measured joint states, m/s.
     pub max_control_point_speed_m_s: f64,
+    /// Cycles whose control-point distances were all evaluated at that cycle's measured
+    /// pose (per-cycle distances, issue 19).
+    pub distance_updates: u64,
 }
 
 /// The control core, recording to `R`.
@@ -52,6 +56,7 @@ pub struct ControlCore<R: RecordSink> {
     /// joints before the next command.
     resync: bool,
     late: LateCycles,
+    per_cycle: PerCycle,
 }
 
 /// A fault edge for the log, sent through a bounded channel so the control thread never
@@ -91,7 +96,9 @@ impl<R: RecordSink> ControlCore<R> {
     ) -> Self {
         let resume = config.faults.resume_after_ms;
         let q0 = config.start_q_rad;
+        let per_cycle = PerCycle::new(config, controller.chain(), controller.control_points());
         Self {
+            per_cycle,
             controller,
             faults: FaultMonitor::new((resume >= 0.0).then_some((resume * 1e6) as u64)),
             latest: PerceptionResult::default(),
@@ -136,6 +143,7 @@ impl<R: RecordSink> ControlCore<R> {
             return; // out of order: keep the newer one
         }
         self.latest = *result;
+        self.per_cycle.frame_applied(result);
         self.stats.results += 1;
         self.set_fault(
             FaultKind::Nan,
@@ -165,6 +173,20 @@ impl<R: RecordSink> ControlCore<R> {
                 self.stats.min_control_point_distance_m = Some(m);
             }
         }
+    }
+
+    /// Hands the per-cycle candidates of the latest applied result to the loop (call right
+    /// after [`ControlCore::apply_result`] with the same frame's package): a swap, so
+    /// `candidates` comes back holding the previous package's buffers for reuse. A package
+    /// of another frame is left where it is.
+    pub fn apply_candidates(&mut self, candidates: &mut FrameCandidates) {
+        self.per_cycle.accept(candidates, &self.latest);
+    }
+
+    /// How old, ns, the arm pose behind the distances of the last cycle at `now_ns` is (the
+    /// capture time of the frame without per-cycle distances).
+    pub fn distance_pose_age_ns(&self, now_ns: u64) -> u64 {
+        self.per_cycle.pose_age_ns(now_ns, &self.latest)
     }
 
     /// Reports a backend verdict on the previous command. A rejection also resynchronises
@@ -211,6 +233,19 @@ impl<R: RecordSink> ControlCore<R> {
         let q_ok = q_measured_rad.iter().all(|q| q.is_finite());
         if q_ok {
             self.input.q_measured_rad = *q_measured_rad;
+            if self
+                .per_cycle
+                .update(now_ns, q_measured_rad, &mut self.latest)
+            {
+                self.stats.distance_updates += 1;
+                if let Some(d) = self.latest.min_distance_m() {
+                    let m = self
+                        .stats
+                        .min_control_point_distance_m
+                        .map_or(d, |m| m.min(d));
+                    self.stats.min_control_point_distance_m = Some(m);
+                }
+            }
         }
         let ee = &self.latest.points[0];
         let usable = !self.latest.invalid && self.latest.count > 0;

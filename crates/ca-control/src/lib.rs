@@ -116,6 +116,7 @@ pub mod core;
 pub mod faults;
 pub mod history;
 pub mod io;
+pub mod per_cycle;
 pub mod perception;
 pub mod settings;
 pub mod speed_bound;
@@ -128,6 +129,7 @@ pub use crate::history::JointHistory;
 pub use crate::io::{
     CapturedFrame, CommandRejected, CycleRecord, DepthSource, RecordSink, RobotBackend, Scene,
 };
+pub use crate::per_cycle::{CameraCandidates, CandidateQueue, FrameCandidates, PerCycle};
 pub use crate::perception::{
     control_point_specs, Perception, PerceptionResult, PointResult, MAX_POINTS,
 };

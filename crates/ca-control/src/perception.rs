@@ -13,6 +13,7 @@ use ca_kin::{Chain, ControlPoints, LinkPoses};
 use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
 
+use crate::per_cycle::{CameraCandidates, FrameCandidates};
 use crate::settings::PerceptionConfig;
 use crate::support::SupportFilter;
 
@@ -139,6 +140,8 @@ pub struct Perception {
     robot_max_speed_m_s: f64,
     min_valid_pixels: usize,
     max_blind_fraction: f64,
+    /// Per-cycle distances (issue 19): the frame's candidates and each point's margin, m.
+    candidates: Option<(FrameCandidates, Vec<f64>)>,
 }
 
 impl Perception {
@@ -206,7 +209,46 @@ impl Perception {
             velocity_rotation: config.velocity_rotation,
             robot_max_speed_m_s: config.robot_max_speed_m_s,
             max_blind_fraction,
+            candidates: None,
         })
+    }
+
+    /// Switches on the per-frame candidate extraction for per-cycle distances
+    /// ([`crate::per_cycle`]): every control point may move `margin_m` metres from its
+    /// capture-time position. Allocates the package (room for two lane blocks per image
+    /// block).
+    pub fn enable_per_cycle(&mut self, margin_m: f64) -> Result<()> {
+        let camera = self.kernel.camera().clone();
+        let max_blocks = 2 * (camera.width() as usize).div_ceil(8) * camera.height() as usize;
+        let set = ca_depth::CandidateSet::new(&camera, *self.kernel.params(), MAX_POINTS, max_blocks)
+            .context("cannot build the per-cycle candidate set")?;
+        let mut package = FrameCandidates::empty();
+        package.cameras.push(CameraCandidates {
+            set,
+            world_from_camera: self.world_from_camera,
+        });
+        self.candidates = Some((package, vec![margin_m; self.points.len()]));
+        Ok(())
+    }
+
+    /// A package like the one [`Perception::swap_candidates`] fills (for a driver's pool of
+    /// buffers); `None` when per-cycle distances are off.
+    pub fn candidate_buffer(&self) -> Option<FrameCandidates> {
+        self.candidates.as_ref().map(|(c, _)| c.clone())
+    }
+
+    /// Swaps the last frame's candidates into `other` (giving this stage `other`'s buffers
+    /// for the next frame); nothing when per-cycle distances are off. An `other` without
+    /// buffers (the control core's initial empty package, on its way back) gets a copy
+    /// instead: the one allocation, once per session, on the caller's thread.
+    pub fn swap_candidates(&mut self, other: &mut FrameCandidates) {
+        if let Some((c, _)) = self.candidates.as_mut() {
+            if other.cameras.len() == c.cameras.len() {
+                std::mem::swap(c, other);
+            } else {
+                other.clone_from(c);
+            }
+        }
     }
 
     /// Names of the control points, in result order.
@@ -248,6 +290,10 @@ impl Perception {
         out.count = self.points.len();
         out.invalid = false;
         out.blind = false;
+        if let Some((c, _)) = self.candidates.as_mut() {
+            c.valid = false;
+            c.stamp_ns = stamp_ns;
+        }
         // A blind sensor (covered, saturated, all NaN) shows no obstacle at all: that is a
         // fault, not a free workspace.
         let valid = count_valid(frame);
@@ -299,6 +345,11 @@ impl Perception {
             let own_velocity = dt_s.map_or_else(Vector3::zeros, |dt| {
                 (self.centers_in_world[i] - self.previous_centers[i]) / dt
             });
+            if let Some((c, _)) = self.candidates.as_mut() {
+                if let Some(v) = c.own_velocity_in_world_m_s.get_mut(i) {
+                    *v = own_velocity;
+                }
+            }
             out.points[i] = self.point_result(i, stamp_ns, &own_velocity);
             out.points[i].blind = self.is_blind(&self.distances[i]);
             out.blind |= out.points[i].blind;
@@ -312,6 +363,22 @@ impl Perception {
         self.previous_centers
             .copy_from_slice(&self.centers_in_world);
         self.previous_stamp_ns = Some(stamp_ns);
+        self.extract_candidates(stamp_ns, out.invalid);
+    }
+
+    /// The per-cycle candidates of the frame just filtered (when on and the frame is valid).
+    fn extract_candidates(&mut self, stamp_ns: u64, invalid: bool) {
+        let Some((c, margins)) = self.candidates.as_mut() else {
+            return;
+        };
+        let Some(camera) = c.cameras.first_mut() else {
+            return;
+        };
+        camera.world_from_camera = self.world_from_camera;
+        let extracted = camera
+            .set
+            .extract(&self.filtered, stamp_ns, &self.spheres, margins);
+        c.valid = !invalid && extracted.is_ok();
     }
 
     /// Whether a point's window has a larger share of pixels without depth than allowed.

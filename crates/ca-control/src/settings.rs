@@ -41,6 +41,10 @@ pub struct PerceptionConfig {
     pub lockstep_latency_ms: f64,
     /// Control points; empty = the default set of ca-kin (tool point first).
     pub control_points: Vec<ca_kin::ControlPointSpec>,
+    /// Rate of the per-cycle distances (issue 19: every control point against the latest
+    /// frame at the arm's current pose), Hz; at or above the control rate every cycle, 0 =
+    /// off (distances per frame, at the capture-time pose).
+    pub distance_rate_hz: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -60,6 +64,7 @@ impl Default for PerceptionConfig {
             velocity_jump_gate_m: 0.25,
             lockstep_latency_ms: 10.0,
             control_points: Vec::new(),
+            distance_rate_hz: 1000.0,
         }
     }
 }

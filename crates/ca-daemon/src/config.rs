@@ -469,8 +469,18 @@ fn check_perception(p: &PerceptionConfig) -> Result<()> {
             NON_NEGATIVE,
             1.0,
         ),
+        (
+            "perception.distance_rate_hz",
+            p.distance_rate_hz,
+            NON_NEGATIVE,
+            MAX_RATE_HZ,
+        ),
     ])
 }
+
+/// Largest `perception.distance_rate_hz`, Hz (anything at or above the control rate means
+/// every cycle).
+const MAX_RATE_HZ: f64 = 1e6;
 
 fn check_control(c: &ControlConfig) -> Result<()> {
     const MAX: f64 = f64::MAX;

@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend};
-use ca_control::{JointHistory, Perception, PerceptionResult};
+use ca_control::{CandidateQueue, JointHistory, Perception, PerceptionResult};
 
 use crate::progress::Progress;
 use crate::session::{CoreOutcome, DriverReport, RunOptions, Setup};
@@ -43,6 +43,7 @@ where
     let mut history = JointHistory::new(4096);
     let mut pending: VecDeque<PerceptionResult> = VecDeque::with_capacity(16);
     let mut result = PerceptionResult::default();
+    let mut candidates = CandidateQueue::default();
     let latency_ns = (config.perception.lockstep_latency_ms * 1e6) as u64;
     let mut report = DriverReport::default();
     let mut progress = Progress::new(options.progress, config.session.duration_s);
@@ -70,6 +71,7 @@ where
                 report.frames += 1;
                 recorder.frame(&frame, &perception, &result);
                 pending.push_back(result);
+                candidates.push_from(&mut perception);
             }
         }
         while pending
@@ -78,6 +80,7 @@ where
         {
             if let Some(r) = pending.pop_front() {
                 core.apply_result(&r, t);
+                candidates.apply_next(&mut core);
             }
         }
         crate::session::control_cycle(&mut core, backend, &q, (t, setup.period_ns), &mut report);

@@ -20,6 +20,7 @@ use std::time::Instant;
 use anyhow::{anyhow, Context, Result};
 use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend, Scene, Settings};
 use ca_control::{ControlCore, FaultEvent, JointHistory, Perception, PerceptionResult};
+use ca_control::FrameCandidates;
 use crossbeam_channel::{bounded, Receiver, Sender};
 
 use crate::pacer::Pacer;
@@ -82,6 +83,14 @@ where
     }
     let (joint_tx, joint_rx) = rtrb::RingBuffer::<(u64, [f64; 7])>::new(4096);
     let (result_tx, result_rx) = bounded::<PerceptionResult>(8);
+    // Per-cycle candidates (issue 19): filled by perception, swapped into the core, the
+    // core's previous package back through a wait-free ring; every buffer made here.
+    let (candidates_tx, candidates_rx) = bounded::<FrameCandidates>(CANDIDATE_BUFFERS);
+    let (mut candidates_back_tx, candidates_back_rx) =
+        rtrb::RingBuffer::<FrameCandidates>::new(CANDIDATE_BUFFERS + 2);
+    for buffer in (0..CANDIDATE_BUFFERS).filter_map(|_| perception.candidate_buffer()) {
+        let _ = candidates_back_tx.push(buffer);
+    }
     let (perf_tx, perf_rx) = bounded::<u64>(64);
     let shared = Arc::new(Shared::default());
 
@@ -131,7 +140,7 @@ where
                     frame_rx,
                     frame_pool_tx,
                     joint_rx,
-                    result_tx,
+                    (result_tx, candidates_tx, candidates_back_rx),
                     perf_tx,
                     rec,
                 )
@@ -145,6 +154,8 @@ where
         snap_pool_rx,
         joint_tx,
         result_rx,
+        candidates_rx,
+        candidates_back_tx,
         shared: Arc::clone(&shared),
         stop: Arc::clone(stop),
     };
@@ -264,6 +275,17 @@ impl<R: RecordSink> CoreSetup<R> {
     }
 }
 
+/// Per-cycle candidate packages in circulation besides the core's and perception's own.
+const CANDIDATE_BUFFERS: usize = 3;
+
+/// Where perception's outputs go: results, per-cycle candidates, and the candidate buffers
+/// coming back from the control thread.
+type PerceptionOutputs = (
+    Sender<PerceptionResult>,
+    Sender<FrameCandidates>,
+    rtrb::Consumer<FrameCandidates>,
+);
+
 /// How long the sensor thread sleeps when no snapshot is waiting (the control thread's ring
 /// wakes nobody).
 const SNAPSHOT_POLL: std::time::Duration = std::time::Duration::from_micros(500);
@@ -303,10 +325,11 @@ fn perception_loop<R: RecordSink>(
     frames: Receiver<CapturedFrame>,
     frame_pool: Sender<CapturedFrame>,
     mut joints: rtrb::Consumer<(u64, [f64; 7])>,
-    results: Sender<PerceptionResult>,
+    (results, candidates, mut candidates_back): PerceptionOutputs,
     perf: Sender<u64>,
     mut recorder: R,
 ) -> u64 {
+    let mut spare: Option<FrameCandidates> = None;
     let mut history = JointHistory::new(4096);
     let mut result = PerceptionResult::default();
     let mut count = 0;
@@ -323,6 +346,13 @@ fn perception_loop<R: RecordSink>(
         result.processing_ns = started.elapsed().as_nanos() as u64;
         let _ = perf.try_send(result.processing_ns);
         let _ = results.try_send(result);
+        if let Some(mut buffer) = spare.take().or_else(|| candidates_back.pop().ok()) {
+            perception.swap_candidates(&mut buffer);
+            // Full (the control thread is behind): keep the buffer for the next frame.
+            if let Err(e) = candidates.try_send(buffer) {
+                spare = Some(e.into_inner());
+            }
+        }
         count += 1;
         recorder.frame(&msg, &perception, &result);
         let _ = frame_pool.try_send(msg);
@@ -349,6 +379,8 @@ struct ControlThread<B: RobotBackend> {
     snap_pool_rx: Receiver<Snapshot<B::Scene>>,
     joint_tx: rtrb::Producer<(u64, [f64; 7])>,
     result_rx: Receiver<PerceptionResult>,
+    candidates_rx: Receiver<FrameCandidates>,
+    candidates_back_tx: rtrb::Producer<FrameCandidates>,
     shared: Arc<Shared>,
     stop: Arc<AtomicBool>,
 }
@@ -435,6 +467,11 @@ impl<B: RobotBackend> ControlThread<B> {
         }
         while let Ok(r) = self.result_rx.try_recv() {
             core.apply_result(&r, t);
+        }
+        while let Ok(mut c) = self.candidates_rx.try_recv() {
+            core.apply_candidates(&mut c);
+            // The ring holds every buffer there is: it is never full.
+            let _ = self.candidates_back_tx.push(c);
         }
         crate::session::control_cycle(core, &mut self.plant, &q, (t, period_ns), report);
         let s = &self.shared;

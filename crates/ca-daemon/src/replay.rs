@@ -147,6 +147,8 @@ struct Replay {
     source: Option<RecordingSource>,
     frame: Option<CapturedFrame>,
     results: VecDeque<PerceptionResult>,
+    /// Per-cycle candidates of the queued results, in the same order.
+    candidates: ca_control::CandidateQueue,
     recorded_distances: VecDeque<DistancesInput>,
     report: DriverReport,
     joint_names: Option<[String; 7]>,
@@ -172,6 +174,7 @@ impl Replay {
             source: None,
             frame: None,
             results: VecDeque::new(),
+            candidates: ca_control::CandidateQueue::default(),
             recorded_distances: VecDeque::new(),
             report: DriverReport::default(),
             joint_names: None,
@@ -360,6 +363,7 @@ impl Replay {
                 )?;
             }
             self.results.push_back(result);
+            self.candidates.push_from(perception);
         }
         let latency_ns = (setup.config.perception.lockstep_latency_ms * 1e6) as u64;
         while let Some(r) = self.results.front() {
@@ -372,6 +376,7 @@ impl Replay {
             }
             if let Some(r) = self.results.pop_front() {
                 core.apply_result(&r, t);
+                self.candidates.apply_next(core);
             }
         }
         let (out, _) = core.cycle(t, &q);

@@ -74,12 +74,16 @@ impl Setup {
 
     /// The perception stage.
     pub fn perception(&self) -> Result<Perception> {
-        Perception::new(
+        let mut perception = Perception::new(
             &self.config.perception,
             self.chain.clone(),
             &self.camera,
             self.world_from_camera,
-        )
+        )?;
+        if self.config.perception.distance_rate_hz > 0.0 {
+            perception.enable_per_cycle(ca_control::per_cycle::margin_m(&self.settings))?;
+        }
+        Ok(perception)
     }
 
     /// The control core.
@@ -167,6 +171,9 @@ pub fn control_cycle<B: RobotBackend, R: RecordSink>(
 ) {
     let (out, _status) = core.cycle(t_ns, q);
     let (command, tool) = (out.command, out.tool_in_world);
+    report
+        .distance_pose_age
+        .record_us(core.distance_pose_age_ns(t_ns) as f64 * 1e-3);
     let verdict = backend.command(t_ns, &command, period_ns);
     core.backend_fault(verdict.is_err(), t_ns);
     backend.advance(t_ns + period_ns, &tool);
@@ -219,6 +226,8 @@ pub struct DriverReport {
     pub loop_period: Histogram,
     /// Perception time per frame, µs.
     pub perception_time: Histogram,
+    /// Per cycle: age of the arm pose behind the distances used, µs (issue 19).
+    pub distance_pose_age: Histogram,
     /// Ground truth.
     pub truth: TruthStats,
     /// Session time of the first cycle, ns (0 for our sessions; a replayed third-party bag
@@ -374,5 +383,7 @@ pub fn summarise(
         recording: recording.map(|p| p.display().to_string()),
         scheduling: report.scheduling.clone(),
         control_thread_allocations: report.control_thread_allocations,
+        distance_updates: stats.distance_updates,
+        distance_pose_age_us: report.distance_pose_age.stats(),
     }
 }

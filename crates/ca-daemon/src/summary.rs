@@ -129,6 +129,12 @@ pub struct Summary {
     /// Realtime with `session.count_allocations = true` (null otherwise): allocations made on
     /// the control thread after its first second; 0 is the contract.
     pub control_thread_allocations: Option<u64>,
+    /// Control cycles whose control-point distances were all evaluated at that cycle's
+    /// measured pose (per-cycle distances, `perception.distance_rate_hz`; 0 when off).
+    pub distance_updates: u64,
+    /// Per cycle: how old the arm pose behind the distances used is, µs (the frame's
+    /// capture time without per-cycle distances).
+    pub distance_pose_age_us: Percentiles,
 }
 
 impl Summary {
@@ -189,6 +195,13 @@ impl Summary {
         for (k, v) in rows {
             let _ = writeln!(s, "  {k:<36} {v}");
         }
+        let _ = writeln!(
+            s,
+            "  {:<36} {} / {}",
+            "distance updates / pose age p50/p99/max",
+            self.distance_updates,
+            pct(&self.distance_pose_age_us)
+        );
         if let Some(n) = self.control_thread_allocations {
             let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");
         }
