@@ -362,11 +362,19 @@ impl CandidateSet {
                 band_acc = LaneAcc::new();
                 band = v / BAND_ROWS;
             }
-            let mut x = [0.0f32; LANES];
-            let xs = &ray_x[u.min(ray_x.len())..(u + LANES).min(ray_x.len())];
-            x[..xs.len()].copy_from_slice(xs);
             let idx = (v * width + u) as u32;
-            scan_block(&mut band_acc, &mut held, (&b.depth_m, &x, ray_y[v]), idx, k);
+            let y = ray_y.get(v).copied().unwrap_or(0.0);
+            match ray_x.get(u..u + LANES).and_then(|x| <&[f32; LANES]>::try_from(x).ok()) {
+                Some(x) => scan_block(&mut band_acc, &mut held, (&b.depth_m, x, y), idx, k),
+                None => {
+                    // The row's last block, past its end: padded as in the kernel.
+                    let mut x = [0.0f32; LANES];
+                    let xs = ray_x.get(u..).unwrap_or(&[]);
+                    let n = xs.len().min(LANES);
+                    x[..n].copy_from_slice(&xs[..n]);
+                    scan_block(&mut band_acc, &mut held, (&b.depth_m, &x, y), idx, k);
+                }
+            }
         }
         held.flush(&mut band_acc, k);
         total.merge(&band_acc);
