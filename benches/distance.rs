@@ -34,7 +34,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 use ca_depth::{
-    CandidateSet, Camera, CameraIntrinsics, Capsule, ControlSphere, Coverage, DepthFrame,
+    Camera, CameraIntrinsics, CandidateSet, Capsule, ControlSphere, Coverage, DepthFrame,
     DistanceKernel, PointDistance, Primitive, RepulsionParams, SelfFilter, Sphere,
 };
 use ca_sim::KinectConfig;

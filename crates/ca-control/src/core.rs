@@ -184,9 +184,10 @@ impl<R: RecordSink> ControlCore<R> {
     }
 
     /// How old, ns, the arm pose behind the distances of the last cycle at `now_ns` is (the
-    /// capture time of the frame without per-cycle distances).
-    pub fn distance_pose_age_ns(&self, now_ns: u64) -> u64 {
-        self.per_cycle.pose_age_ns(now_ns, &self.latest)
+    /// capture time of the frame without per-cycle distances); `None` before the first
+    /// result (no distances used yet).
+    pub fn distance_pose_age_ns(&self, now_ns: u64) -> Option<u64> {
+        (self.stats.results > 0).then(|| self.per_cycle.pose_age_ns(now_ns, &self.latest))
     }
 
     /// Reports a backend verdict on the previous command. A rejection also resynchronises

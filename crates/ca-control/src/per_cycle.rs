@@ -133,10 +133,13 @@ impl PerCycle {
     }
 
     /// Takes `candidates` if they belong to `latest` (same stamp, valid), giving the previous
-    /// package back in its place (a swap: nothing is allocated or freed).
+    /// package back in its place (a swap: nothing is allocated or freed); the next update is
+    /// due at once.
     pub fn accept(&mut self, candidates: &mut FrameCandidates, latest: &PerceptionResult) {
         if candidates.valid && candidates.stamp_ns == latest.stamp_ns {
             std::mem::swap(&mut self.current, candidates);
+            // A new frame: the next cycle evaluates it, whatever the rate's phase.
+            self.counter = 0;
         }
     }
 

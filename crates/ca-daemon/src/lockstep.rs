@@ -14,8 +14,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::Result;
-use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend};
 use ca_control::{CandidateQueue, JointHistory, Perception, PerceptionResult};
+use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend};
 
 use crate::progress::Progress;
 use crate::session::{CoreOutcome, DriverReport, RunOptions, Setup};

@@ -18,9 +18,9 @@ use std::thread;
 use std::time::Instant;
 
 use anyhow::{anyhow, Context, Result};
+use ca_control::FrameCandidates;
 use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend, Scene, Settings};
 use ca_control::{ControlCore, FaultEvent, JointHistory, Perception, PerceptionResult};
-use ca_control::FrameCandidates;
 use crossbeam_channel::{bounded, Receiver, Sender};
 
 use crate::pacer::Pacer;

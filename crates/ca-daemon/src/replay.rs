@@ -381,9 +381,11 @@ impl Replay {
         }
         let (out, _) = core.cycle(t, &q);
         let cmd = out.command;
-        self.report
-            .distance_pose_age
-            .record_us(core.distance_pose_age_ns(t) as f64 * 1e-3);
+        if let Some(age_ns) = core.distance_pose_age_ns(t) {
+            self.report
+                .distance_pose_age
+                .record_us(age_ns as f64 * 1e-3);
+        }
         // A replay follows the recording: a simulated arm's verdict is not a fault here.
         let _ = self.arm.command(t, &cmd, setup.period_ns);
         if self.report.end_ns == 0 {

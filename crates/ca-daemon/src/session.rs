@@ -171,9 +171,9 @@ pub fn control_cycle<B: RobotBackend, R: RecordSink>(
 ) {
     let (out, _status) = core.cycle(t_ns, q);
     let (command, tool) = (out.command, out.tool_in_world);
-    report
-        .distance_pose_age
-        .record_us(core.distance_pose_age_ns(t_ns) as f64 * 1e-3);
+    if let Some(age_ns) = core.distance_pose_age_ns(t_ns) {
+        report.distance_pose_age.record_us(age_ns as f64 * 1e-3);
+    }
     let verdict = backend.command(t_ns, &command, period_ns);
     core.backend_fault(verdict.is_err(), t_ns);
     backend.advance(t_ns + period_ns, &tool);

@@ -174,6 +174,8 @@ fn summary_json_has_every_key() {
         "max_tool_displacement_m",
         "final_tool_position_error_m",
         "max_control_point_speed_m_s",
+        "distance_updates",
+        "distance_pose_age_us",
     ] {
         assert!(s.get(key).is_some(), "missing key {key}");
     }

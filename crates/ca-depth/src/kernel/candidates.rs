@@ -34,6 +34,10 @@ use crate::frame::DepthFrame;
 /// lost to rounding is not.
 const EXTRACT_PAD_M: f64 = 2e-3;
 
+/// Slack, metres, on the move a block needs before it is evaluated (against the `f32`
+/// rounding of its distance; evaluating more blocks is harmless).
+const SKIP_SLACK_M: f64 = 1e-3;
+
 /// How [`CandidateSet::evaluate`] answered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Coverage {
@@ -56,6 +60,9 @@ pub enum Coverage {
 struct Block {
     u: u16,
     v: u16,
+    /// How far, metres, the centre must move from its capture position before a pixel of
+    /// the block can be in range: min over its pixels of dist(P, shadow ray) − (r + ρ).
+    needs_move_m: f32,
     depth_m: [f32; LANES],
 }
 
@@ -235,6 +242,7 @@ impl CandidateSet {
         let pf = s.center_in_camera_m;
         let reach = reach_m as f32;
         let reach2 = reach * reach;
+        let in_range_m = s.radius_m + self.params.rho_m;
         // A pixel deeper than the ball's far side has its whole shadow ray beyond it.
         let far = pf[2] + reach;
         for v in v0..=v1 {
@@ -254,14 +262,17 @@ impl CandidateSet {
                 }
                 let mut block = [0.0f32; LANES];
                 block[..pixels.len()].copy_from_slice(pixels);
-                let keep = (lo..hi).any(|u| shadow_ray_within(pf, [ray_x[u], y], row[u], reach2));
-                if keep {
+                let nearest2 = (lo..hi)
+                    .map(|u| shadow_ray_distance2(pf, [ray_x[u], y], row[u]))
+                    .fold(f32::INFINITY, f32::min);
+                if nearest2 < reach2 {
                     if self.blocks.len() == self.max_blocks {
                         return false;
                     }
                     self.blocks.push(Block {
                         u: lo as u16,
                         v: v as u16,
+                        needs_move_m: nearest2.sqrt() - in_range_m,
                         depth_m: block,
                     });
                 }
@@ -328,7 +339,7 @@ impl CandidateSet {
             return Coverage::OutsideMargin;
         };
         let blocks = &self.blocks[e.blocks.0..e.blocks.1];
-        let mut acc = self.scan(blocks, &plan);
+        let mut acc = self.scan(blocks, &plan, (moved2.sqrt() + SKIP_SLACK_M) as f32);
         acc.window = window;
         acc.blind = blind;
         let width = self.camera.width() as usize;
@@ -346,7 +357,9 @@ impl CandidateSet {
 
     /// The kernel's distance and weight passes over `blocks`, per band of rows, bands merged
     /// in order (see the module doc).
-    fn scan(&self, blocks: &[Block], plan: &SpherePlan) -> LaneAcc {
+    /// Blocks that need a larger move than `moved_m` are skipped: all their pixels are out
+    /// of range, they would add exactly nothing.
+    fn scan(&self, blocks: &[Block], plan: &SpherePlan, moved_m: f32) -> LaneAcc {
         let (ray_x, ray_y) = self.camera.ray_factors();
         let width = self.camera.width() as usize;
         let k = &plan.k;
@@ -354,7 +367,7 @@ impl CandidateSet {
         let mut band_acc = LaneAcc::new();
         let mut held = Held::new();
         let mut band = usize::MAX;
-        for b in blocks {
+        for b in blocks.iter().filter(|b| b.needs_move_m < moved_m) {
             let (u, v) = (usize::from(b.u), usize::from(b.v));
             if v / BAND_ROWS != band {
                 held.flush(&mut band_acc, k);
@@ -364,7 +377,10 @@ impl CandidateSet {
             }
             let idx = (v * width + u) as u32;
             let y = ray_y.get(v).copied().unwrap_or(0.0);
-            match ray_x.get(u..u + LANES).and_then(|x| <&[f32; LANES]>::try_from(x).ok()) {
+            match ray_x
+                .get(u..u + LANES)
+                .and_then(|x| <&[f32; LANES]>::try_from(x).ok())
+            {
                 Some(x) => scan_block(&mut band_acc, &mut held, (&b.depth_m, x, y), idx, k),
                 None => {
                     // The row's last block, past its end: padded as in the kernel.
@@ -406,16 +422,17 @@ impl CandidateSet {
     }
 }
 
-/// Whether the shadow ray {a·t : t ≥ d} of a pixel with ray factors `xy` and valid depth `d`
-/// comes within √`reach2` of `p` (camera frame, metres; `f32`, the extraction pad covers its
-/// rounding). An invalid or removed pixel (the kernel puts it at 10⁶ m) never does.
-fn shadow_ray_within(p: [f32; 3], xy: [f32; 2], d: f32, reach2: f32) -> bool {
+/// The squared distance from `p` (camera frame, metres) to the shadow ray {a·t : t ≥ d} of a
+/// pixel with ray factors `xy` and depth `d` (`f32`: the extraction pad and the evaluation's
+/// slack cover its rounding); +∞ for an invalid or removed pixel (the kernel puts it at
+/// 10⁶ m, out of range of everything).
+fn shadow_ray_distance2(p: [f32; 3], xy: [f32; 2], d: f32) -> f32 {
     if !(d > 0.0 && d < FAR_M) {
-        return false;
+        return f32::INFINITY;
     }
     let aa = xy[0] * xy[0] + xy[1] * xy[1] + 1.0;
     let t = (p[0] * xy[0] + p[1] * xy[1] + p[2]) / aa;
     let t = if t > d { t } else { d };
     let q = [xy[0] * t - p[0], xy[1] * t - p[1], t - p[2]];
-    q[0] * q[0] + q[1] * q[1] + q[2] * q[2] < reach2
+    q[0] * q[0] + q[1] * q[1] + q[2] * q[2]
 }
