@@ -34,6 +34,8 @@ pub struct CoreStats {
     /// Cycles whose control-point distances were all evaluated at that cycle's measured
     /// pose (per-cycle distances, issue 19).
     pub distance_updates: u64,
+    /// Largest joint jerk of the commands, |Δ acceleration| over one period, rad/s³.
+    pub max_command_jerk_rad_s3: f64,
 }
 
 /// The control core, recording to `R`.
@@ -57,6 +59,9 @@ pub struct ControlCore<R: RecordSink> {
     resync: bool,
     late: LateCycles,
     per_cycle: PerCycle,
+    /// The previous command's acceleration, for the jerk statistic.
+    last_acceleration_rad_s2: Option<[f64; 7]>,
+    period_s: f64,
 }
 
 /// A fault edge for the log, sent through a bounded channel so the control thread never
@@ -99,6 +104,8 @@ impl<R: RecordSink> ControlCore<R> {
         let per_cycle = PerCycle::new(config, controller.chain(), controller.control_points());
         Self {
             per_cycle,
+            last_acceleration_rad_s2: None,
+            period_s: config.period_ns as f64 * 1e-9,
             controller,
             faults: FaultMonitor::new((resume >= 0.0).then_some((resume * 1e6) as u64)),
             latest: PerceptionResult::default(),
@@ -281,6 +288,7 @@ impl<R: RecordSink> ControlCore<R> {
             "non-finite command or state",
         );
         self.stats.cycles += 1;
+        self.command_jerk(command_ok);
         self.stats.last_tool_displacement_m = self.out.tool_displacement_m;
         self.stats.max_tool_displacement_m = self
             .stats
@@ -294,6 +302,23 @@ impl<R: RecordSink> ControlCore<R> {
             self.record_cycle(now_ns);
         }
         (&self.out, status)
+    }
+
+    /// Updates the largest command jerk from this cycle's command acceleration.
+    fn command_jerk(&mut self, command_ok: bool) {
+        let a = self.out.command.acceleration_rad_s2;
+        if let (Some(prev), true) = (
+            self.last_acceleration_rad_s2,
+            command_ok && self.period_s > 0.0,
+        ) {
+            for (now, before) in a.iter().zip(&prev) {
+                let jerk = (now - before).abs() / self.period_s;
+                if jerk.is_finite() && jerk > self.stats.max_command_jerk_rad_s3 {
+                    self.stats.max_command_jerk_rad_s3 = jerk;
+                }
+            }
+        }
+        self.last_acceleration_rad_s2 = Some(a);
     }
 
     fn record_cycle(&mut self, now_ns: u64) {

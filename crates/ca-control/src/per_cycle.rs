@@ -46,7 +46,7 @@ pub fn margin_m(settings: &Settings) -> f64 {
 
 /// Control cycles between per-cycle updates at `distance_rate_hz` (0: never).
 pub fn cycles_per_update(distance_rate_hz: f64, period_ns: u64) -> u64 {
-    if !(distance_rate_hz > 0.0) || period_ns == 0 {
+    if distance_rate_hz.is_nan() || distance_rate_hz <= 0.0 || period_ns == 0 {
         return 0;
     }
     let control_rate_hz = 1e9 / period_ns as f64;

@@ -385,5 +385,6 @@ pub fn summarise(
         control_thread_allocations: report.control_thread_allocations,
         distance_updates: stats.distance_updates,
         distance_pose_age_us: report.distance_pose_age.stats(),
+        max_command_jerk_rad_s3: stats.max_command_jerk_rad_s3,
     }
 }

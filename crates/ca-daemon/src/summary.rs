@@ -135,6 +135,8 @@ pub struct Summary {
     /// Per cycle: how old the arm pose behind the distances used is, µs (the frame's
     /// capture time without per-cycle distances).
     pub distance_pose_age_us: Percentiles,
+    /// Largest joint jerk of the commands (acceleration change over one period), rad/s³.
+    pub max_command_jerk_rad_s3: f64,
 }
 
 impl Summary {

@@ -301,7 +301,7 @@ fn check_query(
         return Err(DepthError::PointCount {
             count: spheres.len(),
             max: max_points,
-            out_len: out_len,
+            out_len,
         });
     }
     for (index, s) in spheres.iter().enumerate() {
