@@ -262,6 +262,12 @@ impl Perception {
         &self.mask
     }
 
+    /// The last processed frame after the self-filter and the support filter, as the
+    /// distance kernel got it.
+    pub fn filtered_frame(&self) -> &DepthFrame {
+        &self.filtered
+    }
+
     /// Control spheres of the last processed frame: world-frame centres and radii.
     pub fn spheres_in_world(&self) -> impl Iterator<Item = (Point3<f64>, f64)> + '_ {
         self.centers_in_world

@@ -1,5 +1,6 @@
 //! The per-cycle contract of the library: once built, the control core's cycle (with fault
-//! edges and records going to a sink) and the per-frame perception allocate nothing. A
+//! edges and records going to a sink, per-cycle distances included) and the per-frame
+//! perception (with the candidate extraction and the package swap) allocate nothing. A
 //! counting global allocator over all threads (perception runs on rayon's pool) proves it.
 //! One test per file, so no other test allocates while it counts.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -60,6 +61,9 @@ fn core_cycle_and_perception_do_not_allocate() {
         world_from_camera,
     )
     .unwrap();
+    // Per-cycle distances (issue 19): the frame's candidates swapped into the core.
+    perception.enable_per_cycle(0.05).unwrap();
+    let mut candidates = perception.candidate_buffer().unwrap();
     let (events, log) = crossbeam_channel::bounded(64);
     let mut result = PerceptionResult::default();
     let mut q = q0;
@@ -78,6 +82,8 @@ fn core_cycle_and_perception_do_not_allocate() {
             };
             perception.process(&f.depth, t, &q, &mut result);
             core.apply_result(&result, t);
+            perception.swap_candidates(&mut candidates);
+            core.apply_candidates(&mut candidates);
         }
         let mid = count();
         let (out, _) = core.cycle(t, &q);
@@ -107,6 +113,11 @@ fn core_cycle_and_perception_do_not_allocate() {
         let (faults, min) = (
             core.faults().counts(),
             core.stats().min_control_point_distance_m,
+        );
+        assert!(
+            core.stats().distance_updates > 2000,
+            "per-cycle distances ran in {} cycles",
+            core.stats().distance_updates
         );
         (ours, most, faults, min)
     });
