@@ -196,14 +196,7 @@ impl DistanceKernel {
         spheres: &[ControlSphere],
         out: &mut [PointDistance],
     ) -> Result<(), DepthError> {
-        check_query(
-            &self.camera,
-            &self.params,
-            self.max_points,
-            frame,
-            spheres,
-            out.len(),
-        )?;
+        self.check_query(frame, spheres, self.max_points, out.len())?;
         let w = self.camera.width();
         let depth = frame.depth_m();
         let n = spheres.len();
@@ -244,13 +237,53 @@ impl DistanceKernel {
                     }
                 }
             }
-            *o = finish_point(
-                &self.camera,
-                &self.params,
-                |idx| depth[idx],
-                &spheres[i],
-                &acc,
-            );
+            *o = self.finish(|idx| depth[idx], &spheres[i], &acc);
+        }
+        Ok(())
+    }
+
+    /// The checks of [`DistanceKernel::compute`] on a query (see its errors), for up to
+    /// `max_points` spheres and `out_len` outputs; shared with the candidate extraction.
+    fn check_query(
+        &self,
+        frame: &DepthFrame,
+        spheres: &[ControlSphere],
+        max_points: usize,
+        out_len: usize,
+    ) -> Result<(), DepthError> {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        if frame.width() != w || frame.height() != h {
+            return Err(DepthError::FrameSize {
+                frame_width: frame.width(),
+                frame_height: frame.height(),
+                camera_width: w,
+                camera_height: h,
+            });
+        }
+        if spheres.len() > max_points || spheres.len() > out_len {
+            return Err(DepthError::PointCount {
+                count: spheres.len(),
+                max: max_points,
+                out_len,
+            });
+        }
+        for (index, s) in spheres.iter().enumerate() {
+            let c = s.center_in_camera_m;
+            if !(c.iter().all(|x| x.is_finite()) && s.radius_m.is_finite() && s.radius_m >= 0.0) {
+                return Err(DepthError::InvalidPoint {
+                    index,
+                    radius_m: s.radius_m,
+                });
+            }
+            if c[2] <= 0.0 {
+                return Err(DepthError::PointBehindCamera { index, z_m: c[2] });
+            }
+            if c[2] + s.radius_m + self.params.rho_m >= 0.5 * FAR_M {
+                return Err(DepthError::InvalidPoint {
+                    index,
+                    radius_m: s.radius_m,
+                });
+            }
         }
         Ok(())
     }
@@ -276,111 +309,63 @@ impl DistanceKernel {
         let cols = clip(e.u_lo, e.u_hi, w);
         (rows, cols.start / CULL_PX..cols.end.div_ceil(CULL_PX))
     }
-}
 
-/// The checks of [`DistanceKernel::compute`] on a query (see its errors); shared with the
-/// candidate extraction, which accepts exactly the queries the kernel accepts.
-fn check_query(
-    camera: &Camera,
-    params: &RepulsionParams,
-    max_points: usize,
-    frame: &DepthFrame,
-    spheres: &[ControlSphere],
-    out_len: usize,
-) -> Result<(), DepthError> {
-    let (w, h) = (camera.width(), camera.height());
-    if frame.width() != w || frame.height() != h {
-        return Err(DepthError::FrameSize {
-            frame_width: frame.width(),
-            frame_height: frame.height(),
-            camera_width: w,
-            camera_height: h,
-        });
-    }
-    if spheres.len() > max_points || spheres.len() > out_len {
-        return Err(DepthError::PointCount {
-            count: spheres.len(),
-            max: max_points,
-            out_len,
-        });
-    }
-    for (index, s) in spheres.iter().enumerate() {
-        let c = s.center_in_camera_m;
-        if !(c.iter().all(|x| x.is_finite()) && s.radius_m.is_finite() && s.radius_m >= 0.0) {
-            return Err(DepthError::InvalidPoint {
-                index,
-                radius_m: s.radius_m,
-            });
+    /// Reduces the lane accumulators to the result; `depth_at(i)`: the depth of pixel i.
+    fn finish(
+        &self,
+        depth_at: impl Fn(usize) -> f32,
+        s: &ControlSphere,
+        acc: &LaneAcc,
+    ) -> PointDistance {
+        let (ray_x, ray_y) = self.camera.ray_factors();
+        let width = self.camera.width() as usize;
+        let mut best = (f32::INFINITY, u32::MAX);
+        let mut count = 0u32;
+        let mut sum = [0.0f32; 3];
+        for l in 0..LANES {
+            let cand = (acc.min_d2[l], acc.min_idx[l]);
+            if cand.0 < best.0 || (cand.0 == best.0 && cand.1 < best.1) {
+                best = cand;
+            }
+            count += acc.count[l];
+            sum[0] += acc.sx[l];
+            sum[1] += acc.sy[l];
+            sum[2] += acc.sz[l];
         }
-        if c[2] <= 0.0 {
-            return Err(DepthError::PointBehindCamera { index, z_m: c[2] });
+        if !(best.0 < f32::INFINITY) {
+            return PointDistance {
+                window_pixels: acc.window,
+                blind_pixels: acc.blind,
+                ..PointDistance::default()
+            };
         }
-        if c[2] + s.radius_m + params.rho_m >= 0.5 * FAR_M {
-            return Err(DepthError::InvalidPoint {
-                index,
-                radius_m: s.radius_m,
-            });
-        }
-    }
-    Ok(())
-}
-
-/// Reduces the lane accumulators to the result.
-fn finish_point(
-    camera: &Camera,
-    params: &RepulsionParams,
-    depth_at: impl Fn(usize) -> f32,
-    s: &ControlSphere,
-    acc: &LaneAcc,
-) -> PointDistance {
-    let (ray_x, ray_y) = camera.ray_factors();
-    let width = camera.width() as usize;
-    let mut best = (f32::INFINITY, u32::MAX);
-    let mut count = 0u32;
-    let mut sum = [0.0f32; 3];
-    for l in 0..LANES {
-        let cand = (acc.min_d2[l], acc.min_idx[l]);
-        if cand.0 < best.0 || (cand.0 == best.0 && cand.1 < best.1) {
-            best = cand;
-        }
-        count += acc.count[l];
-        sum[0] += acc.sx[l];
-        sum[1] += acc.sy[l];
-        sum[2] += acc.sz[l];
-    }
-    if !(best.0 < f32::INFINITY) {
-        return PointDistance {
+        let idx = best.1 as usize;
+        let (u, v) = (idx % width, idx / width);
+        let p = s.center_in_camera_m;
+        let de = fmax(depth_at(idx), p[2]);
+        let o = [ray_x[u] * de, ray_y[v] * de, de];
+        let d = [o[0] - p[0], o[1] - p[1], o[2] - p[2]];
+        let norm_d = norm3(d);
+        let dist = norm_d - s.radius_m;
+        let norm_sum = norm3(sum);
+        let dir = if norm_sum > 1e-6 {
+            scale3(sum, 1.0 / norm_sum)
+        } else if norm_d > 0.0 {
+            scale3(d, -1.0 / norm_d)
+        } else {
+            // The obstacle point is the sphere centre itself: push towards the camera.
+            let np = norm3(p);
+            scale3(p, -1.0 / np)
+        };
+        let mag = repulsive_magnitude(dist, &self.params);
+        PointDistance {
+            min_distance_m: Some(dist),
+            closest_point_in_camera_m: o,
+            repulsive_in_camera_m_s: scale3(dir, mag),
+            pixels_in_range: count,
             window_pixels: acc.window,
             blind_pixels: acc.blind,
-            ..PointDistance::default()
-        };
-    }
-    let idx = best.1 as usize;
-    let (u, v) = (idx % width, idx / width);
-    let p = s.center_in_camera_m;
-    let de = fmax(depth_at(idx), p[2]);
-    let o = [ray_x[u] * de, ray_y[v] * de, de];
-    let d = [o[0] - p[0], o[1] - p[1], o[2] - p[2]];
-    let norm_d = norm3(d);
-    let dist = norm_d - s.radius_m;
-    let norm_sum = norm3(sum);
-    let dir = if norm_sum > 1e-6 {
-        scale3(sum, 1.0 / norm_sum)
-    } else if norm_d > 0.0 {
-        scale3(d, -1.0 / norm_d)
-    } else {
-        // The obstacle point is the sphere centre itself: push towards the camera.
-        let np = norm3(p);
-        scale3(p, -1.0 / np)
-    };
-    let mag = repulsive_magnitude(dist, params);
-    PointDistance {
-        min_distance_m: Some(dist),
-        closest_point_in_camera_m: o,
-        repulsive_in_camera_m_s: scale3(dir, mag),
-        pixels_in_range: count,
-        window_pixels: acc.window,
-        blind_pixels: acc.blind,
+        }
     }
 }
 

@@ -1,7 +1,7 @@
 //! Per-cycle distances against the latest frame (issue 19): once per frame, the obstacle
 //! pixels a control point can come within ρ of while it moves at most a margin δ from where
 //! it was at capture time; then, every control cycle, the kernel's own per-pixel evaluation
-//! ([`scan_block`], [`finish_point`]) over those pixels only, for the point where it is now.
+//! ([`scan_block`] and the kernel's reduction) over those pixels only, for the point where it is now.
 //!
 //! Why the extraction keeps every pixel that matters: the kernel evaluates a pixel O at
 //! O′ = a·max(d_O, z_P′) (a = (x_u, y_v, 1) its ray factors), a point of the pixel's
@@ -24,8 +24,8 @@
 
 use super::lanes::{scan_block, Held, LaneAcc, FAR_M, LANES};
 use super::spans::{ball_extent, extent_rows, RowSpans};
-use super::{check_query, finish_point, RepulsionParams, SpherePlan, BAND_ROWS, SPAN_PAD_M};
-use super::{ControlSphere, PointDistance};
+use super::{ControlSphere, DistanceKernel, PointDistance};
+use super::{RepulsionParams, SpherePlan, BAND_ROWS, SPAN_PAD_M};
 use crate::camera::Camera;
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
@@ -80,6 +80,8 @@ struct Extracted {
 /// [`CandidateSet::extract`] and [`CandidateSet::evaluate`] allocate nothing.
 #[derive(Debug, Clone)]
 pub struct CandidateSet {
+    /// The kernel's checks and final reduction (its scan buffers are not used).
+    kernel: DistanceKernel,
     camera: Camera,
     params: RepulsionParams,
     stamp_ns: u64,
@@ -103,7 +105,7 @@ impl CandidateSet {
         max_blocks: usize,
     ) -> Result<CandidateSet, DepthError> {
         // The kernel's own parameter check.
-        super::DistanceKernel::new(camera, params, 0)?;
+        let kernel = DistanceKernel::new(camera, params, max_points)?;
         let (w, h) = (camera.width() as usize, camera.height() as usize);
         if w > usize::from(u16::MAX) || h > usize::from(u16::MAX) {
             return Err(DepthError::InvalidParameter {
@@ -112,6 +114,7 @@ impl CandidateSet {
             });
         }
         Ok(CandidateSet {
+            kernel,
             camera: camera.clone(),
             params,
             stamp_ns: 0,
@@ -172,14 +175,8 @@ impl CandidateSet {
     ) -> Result<(), DepthError> {
         self.count = 0;
         self.blocks.clear();
-        check_query(
-            &self.camera,
-            &self.params,
-            self.points.len(),
-            frame,
-            spheres,
-            spheres.len(),
-        )?;
+        self.kernel
+            .check_query(frame, spheres, self.points.len(), spheres.len())?;
         if let Some((index, &m)) = margins_m
             .iter()
             .enumerate()
@@ -351,7 +348,7 @@ impl CandidateSet {
                 .and_then(|b| b.depth_m.get(usize::from(u - b.u)).copied())
                 .unwrap_or(0.0)
         };
-        *out = finish_point(&self.camera, &self.params, depth_at, current, &acc);
+        *out = self.kernel.finish(depth_at, current, &acc);
         Coverage::Exact
     }
 
