@@ -9,8 +9,8 @@
 //! [`ControlCore::apply_candidates`](crate::ControlCore::apply_candidates). Per cycle,
 //! [`PerCycle::update`] runs forward kinematics at the measured joints and evaluates every
 //! point over its candidates: bit for bit the full kernel's result at that pose. The
-//! obstacle-velocity estimate and the self-filter stay per frame; the velocity rotation of
-//! paper §IV is applied with the frame's estimate. A point that has moved farther than the
+//! obstacle-velocity estimate, the self-filter and the blind-window and NaN faults stay per
+//! frame; the velocity rotation of paper §IV is applied with the frame's estimate. A point that has moved farther than the
 //! margin (its frame is late) keeps its last exact result, and the pose behind it ages
 //! ([`PerCycle::pose_age_ns`]).
 //!
