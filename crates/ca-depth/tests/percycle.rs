@@ -12,6 +12,10 @@ use ca_depth::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+// Counts per thread: the other tests of this file may run alongside.
+#[global_allocator]
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
+
 /// The committed VGA fixture (a person beside the arm) and its nine control spheres.
 fn fixture() -> (Camera, DepthFrame, Vec<ControlSphere>, RepulsionParams) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/depth_frames");
@@ -210,4 +214,18 @@ fn moves_beyond_the_margin_are_refused() {
         .filter(|&i| small.evaluate(i, &spheres[i], &mut out) == Coverage::Incomplete)
         .count();
     assert!(refused > 0);
+}
+
+/// A clone (how a driver makes its pool of packages) has the full block capacity: extracting
+/// into it allocates nothing.
+#[test]
+fn a_cloned_set_extracts_without_allocating() {
+    let (camera, frame, spheres, params) = fixture();
+    let empty = CandidateSet::new(&camera, params, spheres.len(), 100_000).unwrap();
+    let mut copy = empty.clone();
+    let margins = vec![0.05; spheres.len()];
+    let before = ca_testkit::allocations_this_thread();
+    copy.extract(&frame, 1, &spheres, &margins).unwrap();
+    assert_eq!(ca_testkit::allocations_this_thread() - before, 0);
+    assert!(copy.blocks() > 1000, "{}", copy.blocks());
 }

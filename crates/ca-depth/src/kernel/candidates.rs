@@ -77,8 +77,9 @@ struct Extracted {
 
 /// The candidate pixels of one camera's latest filtered frame for every control point, and
 /// the per-cycle evaluation over them. All buffers are sized in [`CandidateSet::new`];
-/// [`CandidateSet::extract`] and [`CandidateSet::evaluate`] allocate nothing.
-#[derive(Debug, Clone)]
+/// [`CandidateSet::extract`] and [`CandidateSet::evaluate`] allocate nothing (a clone
+/// gets the full block capacity too).
+#[derive(Debug)]
 pub struct CandidateSet {
     /// The kernel's checks and final reduction (its scan buffers are not used).
     kernel: DistanceKernel,
@@ -93,6 +94,27 @@ pub struct CandidateSet {
     /// 0, negative, NaN), `blind_prefix[v·(w+1) + u]` = blind pixels of columns < u.
     blind_prefix: Vec<u32>,
     prefix_rows: (usize, usize),
+}
+
+impl Clone for CandidateSet {
+    /// A copy with room for `max_blocks` blocks, like the original (a derived clone would
+    /// size the block buffer to the blocks held, and the next extraction would allocate).
+    fn clone(&self) -> Self {
+        let mut blocks = Vec::with_capacity(self.max_blocks);
+        blocks.extend_from_slice(&self.blocks);
+        CandidateSet {
+            kernel: self.kernel.clone(),
+            camera: self.camera.clone(),
+            params: self.params,
+            stamp_ns: self.stamp_ns,
+            points: self.points.clone(),
+            count: self.count,
+            blocks,
+            max_blocks: self.max_blocks,
+            blind_prefix: self.blind_prefix.clone(),
+            prefix_rows: self.prefix_rows,
+        }
+    }
 }
 
 impl CandidateSet {
