@@ -275,15 +275,12 @@ impl CandidateSet {
             for b in b0..=b1 {
                 let lo = (b * LANES).min(width);
                 let hi = (lo + LANES).min(width);
-                let pixels = &row[lo..hi];
-                if !pixels.iter().any(|&d| d > 0.0 && d <= far) {
-                    continue; // nothing valid in front of the far side
-                }
+                // Padded past the row's end with invalid pixels, as in the kernel.
                 let mut block = [0.0f32; LANES];
-                block[..pixels.len()].copy_from_slice(pixels);
-                let nearest2 = (lo..hi)
-                    .map(|u| shadow_ray_distance2(pf, [ray_x[u], y], row[u]))
-                    .fold(f32::INFINITY, f32::min);
+                let mut xs = [0.0f32; LANES];
+                block[..hi - lo].copy_from_slice(&row[lo..hi]);
+                xs[..hi - lo].copy_from_slice(&ray_x[lo..hi]);
+                let nearest2 = block_distance2(pf, &xs, y, &block, far);
                 if nearest2 < reach2 {
                     if self.blocks.len() == self.max_blocks {
                         return false;
@@ -441,17 +438,24 @@ impl CandidateSet {
     }
 }
 
-/// The squared distance from `p` (camera frame, metres) to the shadow ray {a·t : t ≥ d} of a
-/// pixel with ray factors `xy` and depth `d` (`f32`: the extraction pad and the evaluation's
-/// slack cover its rounding); +∞ for an invalid or removed pixel (the kernel puts it at
-/// 10⁶ m, out of range of everything).
-fn shadow_ray_distance2(p: [f32; 3], xy: [f32; 2], d: f32) -> f32 {
-    if !(d > 0.0 && d < FAR_M) {
-        return f32::INFINITY;
+/// The least squared distance from `p` (camera frame, metres) to the shadow rays
+/// {a·t : t ≥ d} of a lane block's pixels (x ray factors `xs`, the row's y factor `y`,
+/// depths `depth`), `f32` (the extraction pad and the evaluation's slack cover its
+/// rounding); +∞ if no pixel is valid and nearer than `far` (a shadow ray starting beyond
+/// the ball's far side misses it; the kernel puts invalid and removed pixels at 10⁶ m).
+/// Branch-free over the lanes, so it vectorises.
+fn block_distance2(p: [f32; 3], xs: &[f32; LANES], y: f32, depth: &[f32; LANES], far: f32) -> f32 {
+    let mut q2 = [f32::INFINITY; LANES];
+    for l in 0..LANES {
+        let (x, d) = (xs[l], depth[l]);
+        let aa = x * x + y * y + 1.0;
+        let t = (p[0] * x + p[1] * y + p[2]) / aa;
+        let t = if t > d { t } else { d };
+        let q = [x * t - p[0], y * t - p[1], t - p[2]];
+        let dist2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+        let valid = d > 0.0 && d <= far && d < FAR_M;
+        q2[l] = if valid { dist2 } else { f32::INFINITY };
     }
-    let aa = xy[0] * xy[0] + xy[1] * xy[1] + 1.0;
-    let t = (p[0] * xy[0] + p[1] * xy[1] + p[2]) / aa;
-    let t = if t > d { t } else { d };
-    let q = [xy[0] * t - p[0], xy[1] * t - p[1], t - p[2]];
-    q[0] * q[0] + q[1] * q[1] + q[2] * q[2]
+    q2.iter()
+        .fold(f32::INFINITY, |m, &v| if v < m { v } else { m })
 }
