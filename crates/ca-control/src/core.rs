@@ -12,6 +12,7 @@ use nalgebra::Vector3;
 use crate::controller::{ControlInput, ControlOutput, Controller};
 use crate::faults::{FaultEdge, FaultKind, FaultMonitor, LateCycles};
 use crate::io::{CycleRecord, RecordSink};
+use crate::per_cycle::{FrameCandidates, PerCycle};
 use crate::perception::{PerceptionResult, PointResult, MAX_POINTS};
 use crate::settings::Settings;
 use crate::ssm::SafetyState;
@@ -35,6 +36,11 @@ pub struct CoreStats {
     pub ssm_reduced_s: f64,
     /// Protective stops begun by speed and separation monitoring (mode stop).
     pub ssm_protective_stops: u64,
+    /// Cycles whose control-point distances were all evaluated at that cycle's measured
+    /// pose (per-cycle distances, issue 19).
+    pub distance_updates: u64,
+    /// Largest joint jerk of the commands, |Δ acceleration| over one period, rad/s³.
+    pub max_command_jerk_rad_s3: f64,
 }
 
 /// The control core, recording to `R`.
@@ -57,6 +63,9 @@ pub struct ControlCore<R: RecordSink> {
     /// joints before the next command.
     resync: bool,
     late: LateCycles,
+    per_cycle: PerCycle,
+    /// The previous command's acceleration, for the jerk statistic.
+    last_acceleration_rad_s2: Option<[f64; 7]>,
     period_s: f64,
 }
 
@@ -97,7 +106,11 @@ impl<R: RecordSink> ControlCore<R> {
     ) -> Self {
         let resume = config.faults.resume_after_ms;
         let q0 = config.start_q_rad;
+        let per_cycle = PerCycle::new(config, controller.chain(), controller.control_points());
         Self {
+            per_cycle,
+            last_acceleration_rad_s2: None,
+            period_s: config.period_ns as f64 * 1e-9,
             controller,
             faults: FaultMonitor::new((resume >= 0.0).then_some((resume * 1e6) as u64)),
             latest: PerceptionResult::default(),
@@ -120,7 +133,6 @@ impl<R: RecordSink> ControlCore<R> {
             first_cycle_ns: None,
             resync: false,
             late: LateCycles::new(config.faults.max_late_cycles),
-            period_s: config.period_ns as f64 * 1e-9,
         }
     }
 
@@ -145,6 +157,7 @@ impl<R: RecordSink> ControlCore<R> {
             return; // out of order: keep the newer one
         }
         self.latest = *result;
+        self.per_cycle.frame_applied(result);
         self.stats.results += 1;
         self.set_fault(
             FaultKind::Nan,
@@ -174,6 +187,21 @@ impl<R: RecordSink> ControlCore<R> {
                 self.stats.min_control_point_distance_m = Some(m);
             }
         }
+    }
+
+    /// Hands the per-cycle candidates of the latest applied result to the loop (call right
+    /// after [`ControlCore::apply_result`] with the same frame's package): a swap, so
+    /// `candidates` comes back holding the previous package's buffers for reuse. A package
+    /// of another frame is left where it is.
+    pub fn apply_candidates(&mut self, candidates: &mut FrameCandidates) {
+        self.per_cycle.accept(candidates, &self.latest);
+    }
+
+    /// How old, ns, the arm pose behind the distances of the last cycle at `now_ns` is (the
+    /// capture time of the frame without per-cycle distances); `None` before the first
+    /// result (no distances used yet).
+    pub fn distance_pose_age_ns(&self, now_ns: u64) -> Option<u64> {
+        (self.stats.results > 0).then(|| self.per_cycle.pose_age_ns(now_ns, &self.latest))
     }
 
     /// Reports a backend verdict on the previous command. A rejection also resynchronises
@@ -220,6 +248,19 @@ impl<R: RecordSink> ControlCore<R> {
         let q_ok = q_measured_rad.iter().all(|q| q.is_finite());
         if q_ok {
             self.input.q_measured_rad = *q_measured_rad;
+            if self
+                .per_cycle
+                .update(now_ns, q_measured_rad, &mut self.latest)
+            {
+                self.stats.distance_updates += 1;
+                if let Some(d) = self.latest.min_distance_m() {
+                    let m = self
+                        .stats
+                        .min_control_point_distance_m
+                        .map_or(d, |m| m.min(d));
+                    self.stats.min_control_point_distance_m = Some(m);
+                }
+            }
         }
         let ee = &self.latest.points[0];
         let usable = !self.latest.invalid && self.latest.count > 0;
@@ -258,6 +299,7 @@ impl<R: RecordSink> ControlCore<R> {
             "non-finite command or state",
         );
         self.stats.cycles += 1;
+        self.command_jerk(command_ok);
         self.stats.last_tool_displacement_m = self.out.tool_displacement_m;
         self.stats.max_tool_displacement_m = self
             .stats
@@ -278,6 +320,23 @@ impl<R: RecordSink> ControlCore<R> {
             }
         }
         (&self.out, status)
+    }
+
+    /// Updates the largest command jerk from this cycle's command acceleration.
+    fn command_jerk(&mut self, command_ok: bool) {
+        let a = self.out.command.acceleration_rad_s2;
+        if let (Some(prev), true) = (
+            self.last_acceleration_rad_s2,
+            command_ok && self.period_s > 0.0,
+        ) {
+            for (now, before) in a.iter().zip(&prev) {
+                let jerk = (now - before).abs() / self.period_s;
+                if jerk.is_finite() && jerk > self.stats.max_command_jerk_rad_s3 {
+                    self.stats.max_command_jerk_rad_s3 = jerk;
+                }
+            }
+        }
+        self.last_acceleration_rad_s2 = Some(a);
     }
 
     fn record_cycle(&mut self, now_ns: u64) {

@@ -1,5 +1,6 @@
 //! The per-cycle contract of the library: once built, the control core's cycle (with fault
-//! edges and records going to a sink) and the per-frame perception allocate nothing. A
+//! edges and records going to a sink, per-cycle distances included) and the per-frame
+//! perception (with the candidate extraction and the package swap) allocate nothing. A
 //! counting global allocator over all threads (perception runs on rayon's pool) proves it.
 //! One test per file, so no other test allocates while it counts.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -74,6 +75,9 @@ fn run_without_allocating(safety: ca_control::SafetyConfig) {
         world_from_camera,
     )
     .unwrap();
+    // Per-cycle distances (issue 19): the frame's candidates swapped into the core.
+    perception.enable_per_cycle(0.05).unwrap();
+    let mut candidates = perception.candidate_buffer().unwrap();
     let (events, log) = crossbeam_channel::bounded(64);
     let mut result = PerceptionResult::default();
     let mut q = q0;
@@ -92,6 +96,8 @@ fn run_without_allocating(safety: ca_control::SafetyConfig) {
             };
             perception.process(&f.depth, t, &q, &mut result);
             core.apply_result(&result, t);
+            perception.swap_candidates(&mut candidates);
+            core.apply_candidates(&mut candidates);
         }
         let mid = count();
         let (out, _) = core.cycle(t, &q);
@@ -104,6 +110,9 @@ fn run_without_allocating(safety: ca_control::SafetyConfig) {
         .num_threads(2)
         .build()
         .unwrap();
+    // Every worker started (a thread's start-up allocates; the counter counts all threads,
+    // and on a loaded machine the second worker may otherwise start inside the count).
+    pool.broadcast(|_| ());
     // On a worker of the pool, as the realtime driver runs perception (and the core is
     // built on its own thread: Ruckig's handle is not `Send`).
     let (ours, most_in_a_cycle, faults, min_distance) = pool.install(|| {
@@ -121,6 +130,11 @@ fn run_without_allocating(safety: ca_control::SafetyConfig) {
         let (faults, min) = (
             core.faults().counts(),
             core.stats().min_control_point_distance_m,
+        );
+        assert!(
+            core.stats().distance_updates > 2000,
+            "per-cycle distances ran in {} cycles",
+            core.stats().distance_updates
         );
         (ours, most, faults, min)
     });

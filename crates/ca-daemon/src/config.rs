@@ -480,8 +480,18 @@ fn check_perception(p: &PerceptionConfig) -> Result<()> {
             NON_NEGATIVE,
             1.0,
         ),
+        (
+            "perception.distance_rate_hz",
+            p.distance_rate_hz,
+            NON_NEGATIVE,
+            MAX_RATE_HZ,
+        ),
     ])
 }
+
+/// Largest `perception.distance_rate_hz`, Hz (anything at or above the control rate means
+/// every cycle).
+const MAX_RATE_HZ: f64 = 1e6;
 
 fn check_control(c: &ControlConfig) -> Result<()> {
     const MAX: f64 = f64::MAX;
@@ -784,6 +794,9 @@ mod tests {
             "session.perception_priority = 100",
             "control.max_point_speed_m_s = 0.0",
             "perception.max_invalid_window_fraction = 1.5",
+            "perception.distance_rate_hz = -1.0",
+            "perception.distance_rate_hz = nan",
+            "perception.distance_rate_hz = 1e300",
             "robot.start_q_rad = [0, 0, 0, inf, 0, 0, 0]",
             "camera.width = 32768; camera.height = 32768",
             "camera.rate_hz = 1e-300",

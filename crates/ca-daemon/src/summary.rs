@@ -142,6 +142,14 @@ pub struct Summary {
     /// Cycles where the true distance was below the protective separation distance computed
     /// with the true speeds while the arm approached and was not braking (`ssm_truth.rs`).
     pub ground_truth_ssm_violations: u64,
+    /// Control cycles whose control-point distances were all evaluated at that cycle's
+    /// measured pose (per-cycle distances, `perception.distance_rate_hz`; 0 when off).
+    pub distance_updates: u64,
+    /// Per cycle: how old the arm pose behind the distances used is, µs (the frame's
+    /// capture time without per-cycle distances).
+    pub distance_pose_age_us: Percentiles,
+    /// Largest joint jerk of the commands (acceleration change over one period), rad/s³.
+    pub max_command_jerk_rad_s3: f64,
 }
 
 impl Summary {
@@ -215,6 +223,13 @@ impl Summary {
             "SSM ground truth",
             self.ground_truth_ssm_violations,
             self.contact_approach_speed_max_m_s
+        );
+        let _ = writeln!(
+            s,
+            "  {:<36} {} / {}",
+            "distance updates / pose age p50/p99/max",
+            self.distance_updates,
+            pct(&self.distance_pose_age_us)
         );
         if let Some(n) = self.control_thread_allocations {
             let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");

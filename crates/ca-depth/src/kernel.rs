@@ -29,8 +29,11 @@ use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::geometry::Extent;
 
+mod candidates;
 mod lanes;
 mod spans;
+
+pub use candidates::{CandidateSet, Coverage};
 
 use lanes::{
     blind_in_span, blind_masks, block_mins, fmax, scan_row, BlindSegment, Consts, Held, LaneAcc,
@@ -193,40 +196,8 @@ impl DistanceKernel {
         spheres: &[ControlSphere],
         out: &mut [PointDistance],
     ) -> Result<(), DepthError> {
-        let (w, h) = (self.camera.width(), self.camera.height());
-        if frame.width() != w || frame.height() != h {
-            return Err(DepthError::FrameSize {
-                frame_width: frame.width(),
-                frame_height: frame.height(),
-                camera_width: w,
-                camera_height: h,
-            });
-        }
-        if spheres.len() > self.max_points || spheres.len() > out.len() {
-            return Err(DepthError::PointCount {
-                count: spheres.len(),
-                max: self.max_points,
-                out_len: out.len(),
-            });
-        }
-        for (index, s) in spheres.iter().enumerate() {
-            let c = s.center_in_camera_m;
-            if !(c.iter().all(|x| x.is_finite()) && s.radius_m.is_finite() && s.radius_m >= 0.0) {
-                return Err(DepthError::InvalidPoint {
-                    index,
-                    radius_m: s.radius_m,
-                });
-            }
-            if c[2] <= 0.0 {
-                return Err(DepthError::PointBehindCamera { index, z_m: c[2] });
-            }
-            if c[2] + s.radius_m + self.params.rho_m >= 0.5 * FAR_M {
-                return Err(DepthError::InvalidPoint {
-                    index,
-                    radius_m: s.radius_m,
-                });
-            }
-        }
+        self.check_query(frame, spheres, self.max_points, out.len())?;
+        let w = self.camera.width();
         let depth = frame.depth_m();
         let n = spheres.len();
         for (plan, s) in self.plans.iter_mut().zip(spheres) {
@@ -266,7 +237,53 @@ impl DistanceKernel {
                     }
                 }
             }
-            *o = self.finish(depth, &spheres[i], &acc);
+            *o = self.finish(|idx| depth[idx], &spheres[i], &acc);
+        }
+        Ok(())
+    }
+
+    /// The checks of [`DistanceKernel::compute`] on a query (see its errors), for up to
+    /// `max_points` spheres and `out_len` outputs; shared with the candidate extraction.
+    fn check_query(
+        &self,
+        frame: &DepthFrame,
+        spheres: &[ControlSphere],
+        max_points: usize,
+        out_len: usize,
+    ) -> Result<(), DepthError> {
+        let (w, h) = (self.camera.width(), self.camera.height());
+        if frame.width() != w || frame.height() != h {
+            return Err(DepthError::FrameSize {
+                frame_width: frame.width(),
+                frame_height: frame.height(),
+                camera_width: w,
+                camera_height: h,
+            });
+        }
+        if spheres.len() > max_points || spheres.len() > out_len {
+            return Err(DepthError::PointCount {
+                count: spheres.len(),
+                max: max_points,
+                out_len,
+            });
+        }
+        for (index, s) in spheres.iter().enumerate() {
+            let c = s.center_in_camera_m;
+            if !(c.iter().all(|x| x.is_finite()) && s.radius_m.is_finite() && s.radius_m >= 0.0) {
+                return Err(DepthError::InvalidPoint {
+                    index,
+                    radius_m: s.radius_m,
+                });
+            }
+            if c[2] <= 0.0 {
+                return Err(DepthError::PointBehindCamera { index, z_m: c[2] });
+            }
+            if c[2] + s.radius_m + self.params.rho_m >= 0.5 * FAR_M {
+                return Err(DepthError::InvalidPoint {
+                    index,
+                    radius_m: s.radius_m,
+                });
+            }
         }
         Ok(())
     }
@@ -293,8 +310,13 @@ impl DistanceKernel {
         (rows, cols.start / CULL_PX..cols.end.div_ceil(CULL_PX))
     }
 
-    /// Reduces the lane accumulators to the result.
-    fn finish(&self, depth: &[f32], s: &ControlSphere, acc: &LaneAcc) -> PointDistance {
+    /// Reduces the lane accumulators to the result; `depth_at(i)`: the depth of pixel i.
+    fn finish(
+        &self,
+        depth_at: impl Fn(usize) -> f32,
+        s: &ControlSphere,
+        acc: &LaneAcc,
+    ) -> PointDistance {
         let (ray_x, ray_y) = self.camera.ray_factors();
         let width = self.camera.width() as usize;
         let mut best = (f32::INFINITY, u32::MAX);
@@ -320,7 +342,7 @@ impl DistanceKernel {
         let idx = best.1 as usize;
         let (u, v) = (idx % width, idx / width);
         let p = s.center_in_camera_m;
-        let de = fmax(depth[idx], p[2]);
+        let de = fmax(depth_at(idx), p[2]);
         let o = [ray_x[u] * de, ray_y[v] * de, de];
         let d = [o[0] - p[0], o[1] - p[1], o[2] - p[2]];
         let norm_d = norm3(d);

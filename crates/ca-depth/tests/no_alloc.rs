@@ -53,6 +53,7 @@ fn kernel_and_self_filter_do_not_allocate_per_frame() {
         .num_threads(2)
         .build()
         .unwrap();
+    pool.broadcast(|_| ()); // every worker started: a thread's start-up allocates
     let during = pool.install(|| {
         // Warm-up: the first calls may size scratch memory.
         for _ in 0..3 {
