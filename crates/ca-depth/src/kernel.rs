@@ -29,8 +29,13 @@ use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::geometry::Extent;
 
+mod clearing;
 mod lanes;
+mod multi;
 mod spans;
+
+pub use clearing::{CameraRig, ClearingContext, ClearingFrame};
+pub use multi::{CameraInput, MultiCameraKernel, MultiPointDistance, WorldSphere, MAX_CAMERAS};
 
 use lanes::{
     blind_in_span, blind_masks, block_mins, fmax, scan_row, BlindSegment, Consts, Held, LaneAcc,
@@ -193,6 +198,19 @@ impl DistanceKernel {
         spheres: &[ControlSphere],
         out: &mut [PointDistance],
     ) -> Result<(), DepthError> {
+        self.compute_with_sums(frame, spheres, out, &mut [])
+    }
+
+    /// [`DistanceKernel::compute`], also writing into `sums[i]` (when `sums` is that long)
+    /// sphere i's unnormalised direction sum Σ v(dist)/v_max·(−D/‖D‖), camera frame, which
+    /// several cameras add up (see [`MultiCameraKernel`]).
+    pub(crate) fn compute_with_sums(
+        &mut self,
+        frame: &DepthFrame,
+        spheres: &[ControlSphere],
+        out: &mut [PointDistance],
+        sums: &mut [[f32; 3]],
+    ) -> Result<(), DepthError> {
         let (w, h) = (self.camera.width(), self.camera.height());
         if frame.width() != w || frame.height() != h {
             return Err(DepthError::FrameSize {
@@ -267,6 +285,9 @@ impl DistanceKernel {
                 }
             }
             *o = self.finish(depth, &spheres[i], &acc);
+            if let Some(sum) = sums.get_mut(i) {
+                *sum = acc.direction_sum();
+            }
         }
         Ok(())
     }

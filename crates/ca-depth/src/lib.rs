@@ -43,8 +43,9 @@ pub use error::DepthError;
 pub use frame::{quantise_mm_slice, DepthFrame, MAX_FRAME_PIXELS};
 pub use geometry::{Capsule, Primitive, Sphere};
 pub use kernel::{
-    repulsive_magnitude, ControlSphere, DistanceKernel, PointDistance, RepulsionParams,
-    NEAR_LIMIT_M,
+    repulsive_magnitude, CameraInput, CameraRig, ClearingContext, ClearingFrame, ControlSphere,
+    DistanceKernel, MultiCameraKernel, MultiPointDistance, PointDistance, RepulsionParams,
+    WorldSphere, MAX_CAMERAS, NEAR_LIMIT_M,
 };
 pub use moving::{
     rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_BLEND_SIN,

@@ -185,6 +185,17 @@ impl LaneAcc {
         }
     }
 
+    /// The lanes' direction sums added up in lane order (as the kernel's result does).
+    pub(super) fn direction_sum(&self) -> [f32; 3] {
+        let mut sum = [0.0f32; 3];
+        for l in 0..LANES {
+            sum[0] += self.sx[l];
+            sum[1] += self.sy[l];
+            sum[2] += self.sz[l];
+        }
+        sum
+    }
+
     /// Folds `other` in, lane by lane (minimum with the lower index on ties, sums).
     pub(super) fn merge(&mut self, other: &LaneAcc) {
         for l in 0..LANES {

@@ -1,0 +1,180 @@
+//! Several cameras: the clearing rule of issue 17 (space carving of the paper's occlusion
+//! assumption).
+//!
+//! For a control point P (centre, radius r) and every camera k, every valid pixel of k's
+//! latest self-filtered frame within P's window counts, as with one camera. A pixel whose
+//! measured point O lies behind P (d_O ≥ d_P) contributes O. A pixel in front (d_O < d_P)
+//! has the paper's assumed point O′ on its ray at depth d_P; O′ is *cleared* when some other
+//! camera j sees it as free space: O′ lies in front of j (z_j > 0), projects inside j's image
+//! onto the nearest pixel centre (u = round(fx·x/z + cx), v = round(fy·y/z + cy)) whose depth
+//! is valid (not 0, NaN or removed by j's self-filter) and exceeds O′'s depth in j by more
+//! than the free-space margin, and j's frame is fresh (a frame older than the configured age
+//! clears nothing). A cleared pixel contributes O, an uncleared one O′. P's result is the
+//! union of the contributions of all cameras: the minimum distance over all of them, the
+//! direction from the sum of all, the magnitude from the minimum. With one camera nothing
+//! can be cleared and the result is the single-camera kernel's.
+//!
+//! The per-pixel step is [`ClearingContext::contribution`]: a caller may apply it to any
+//! subset of camera k's pixels (the whole window here; a per-cycle evaluator its extracted
+//! obstacle pixels), the other cameras' frames, intrinsics and poses being the read-only
+//! context.
+
+use nalgebra::Isometry3;
+
+use crate::camera::Camera;
+
+/// The fixed geometry of several cameras: intrinsics and the pose of every camera in every
+/// other one, precomputed once.
+#[derive(Debug, Clone)]
+pub struct CameraRig {
+    cameras: Vec<Camera>,
+    world_from_camera: Vec<Isometry3<f64>>,
+    /// Row-major 3×4 `camera_j_from_camera_k` at index `j·n + k`.
+    j_from_k: Vec<[f64; 12]>,
+}
+
+impl CameraRig {
+    /// The rig of `cameras` at their poses (`world_from_camera[k]`, metres); empty lists are
+    /// allowed (no camera, nothing seen). Allocates; nothing later does.
+    pub fn new(cameras: &[Camera], world_from_camera: &[Isometry3<f64>]) -> CameraRig {
+        let n = cameras.len().min(world_from_camera.len());
+        let mut j_from_k = Vec::with_capacity(n * n);
+        for wj in &world_from_camera[..n] {
+            for wk in &world_from_camera[..n] {
+                let t = wj.inverse() * wk;
+                let r = t.rotation.to_rotation_matrix();
+                let m = r.matrix();
+                let p = t.translation.vector;
+                j_from_k.push([
+                    m[(0, 0)],
+                    m[(0, 1)],
+                    m[(0, 2)],
+                    p.x,
+                    m[(1, 0)],
+                    m[(1, 1)],
+                    m[(1, 2)],
+                    p.y,
+                    m[(2, 0)],
+                    m[(2, 1)],
+                    m[(2, 2)],
+                    p.z,
+                ]);
+            }
+        }
+        CameraRig {
+            cameras: cameras[..n].to_vec(),
+            world_from_camera: world_from_camera[..n].to_vec(),
+            j_from_k,
+        }
+    }
+
+    /// Number of cameras.
+    pub fn len(&self) -> usize {
+        self.cameras.len()
+    }
+
+    /// No camera at all.
+    pub fn is_empty(&self) -> bool {
+        self.cameras.is_empty()
+    }
+
+    /// Camera `k`'s model.
+    pub fn camera(&self, k: usize) -> &Camera {
+        &self.cameras[k]
+    }
+
+    /// Camera `k`'s pose in the world frame.
+    pub fn world_from_camera(&self, k: usize) -> &Isometry3<f64> {
+        &self.world_from_camera[k]
+    }
+
+    /// `p` (camera k frame, metres) in camera j's frame.
+    #[inline]
+    fn transform(&self, j: usize, k: usize, p: [f64; 3]) -> [f64; 3] {
+        let m = &self.j_from_k[j * self.cameras.len() + k];
+        [
+            m[0] * p[0] + m[1] * p[1] + m[2] * p[2] + m[3],
+            m[4] * p[0] + m[5] * p[1] + m[6] * p[2] + m[7],
+            m[8] * p[0] + m[9] * p[1] + m[10] * p[2] + m[11],
+        ]
+    }
+}
+
+/// One camera's latest self-filtered frame as the clearing rule reads it.
+#[derive(Debug, Clone, Copy)]
+pub struct ClearingFrame<'a> {
+    /// Planar depth, metres, row-major, the camera's size (0/NaN invalid, +∞ removed).
+    pub depth_m: &'a [f32],
+    /// Whether the frame is recent enough to clear anything (younger than the configured
+    /// age); a stale frame's obstacles still count, but it clears nothing.
+    pub clears: bool,
+}
+
+/// The read-only context of the per-pixel step: the rig, every camera's latest frame (index
+/// = camera) and the free-space margin.
+#[derive(Debug, Clone, Copy)]
+pub struct ClearingContext<'a> {
+    /// The cameras' geometry.
+    pub rig: &'a CameraRig,
+    /// The latest frame of every camera of the rig, in rig order.
+    pub frames: &'a [ClearingFrame<'a>],
+    /// How much farther than O′ camera j's measured depth must be for O′ to count as free
+    /// (`perception.free_space_margin_m`), metres.
+    pub free_space_margin_m: f64,
+}
+
+impl ClearingContext<'_> {
+    /// Whether some camera other than `k` sees `point` (camera k frame, metres) as free
+    /// space (see the module doc).
+    pub fn is_cleared(&self, k: usize, point_in_k: [f32; 3]) -> bool {
+        let p = point_in_k.map(f64::from);
+        let n = self.rig.len().min(self.frames.len());
+        (0..n).any(|j| j != k && self.frames[j].clears && self.free_in(j, k, p))
+    }
+
+    /// Whether camera j sees `p` (camera k frame) as free.
+    #[inline]
+    fn free_in(&self, j: usize, k: usize, p: [f64; 3]) -> bool {
+        let q = self.rig.transform(j, k, p);
+        if !(q[2] > 0.0) {
+            return false;
+        }
+        let cam = self.rig.camera(j);
+        let i = cam.intrinsics();
+        let u = (i.fx * q[0] / q[2] + i.cx).round();
+        let v = (i.fy * q[1] / q[2] + i.cy).round();
+        if !(u >= 0.0 && v >= 0.0 && u < f64::from(i.width) && v < f64::from(i.height)) {
+            return false;
+        }
+        let idx = v as usize * i.width as usize + u as usize;
+        let d = f64::from(self.frames[j].depth_m.get(idx).copied().unwrap_or(0.0));
+        d.is_finite() && d > 0.0 && d > q[2] + self.free_space_margin_m
+    }
+
+    /// The contribution of camera k's pixel (u, v) with measured planar depth `depth_m`
+    /// (valid: finite, > 0) to the control point centred at `p_in_k` (camera k frame): the
+    /// measured point O if it lies behind P or O′ is cleared, else O′ = the pixel's ray at
+    /// depth d_P. Camera k frame, metres.
+    #[inline]
+    pub fn contribution(
+        &self,
+        k: usize,
+        (u, v): (usize, usize),
+        depth_m: f32,
+        p_in_k: [f32; 3],
+    ) -> [f32; 3] {
+        let (rx, ry) = self.rig.camera(k).ray_factors();
+        let (x, y) = (rx[u], ry[v]);
+        let o = [x * depth_m, y * depth_m, depth_m];
+        if depth_m >= p_in_k[2] {
+            return o;
+        }
+        let dp = p_in_k[2];
+        let o_assumed = [x * dp, y * dp, dp];
+        if self.is_cleared(k, o_assumed) {
+            o
+        } else {
+            o_assumed
+        }
+    }
+}

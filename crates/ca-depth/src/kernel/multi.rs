@@ -1,0 +1,370 @@
+//! The distance kernel over several cameras with the clearing rule ([`super::clearing`]).
+//!
+//! Per camera k: when no other camera's frame can clear anything (one camera, or all the
+//! others stale) the single-camera [`DistanceKernel`] runs unchanged (its result is exactly
+//! the rule's); otherwise a scalar scan of the same window applies
+//! [`ClearingContext::contribution`] to every valid pixel, one task per control sphere (each
+//! summed in pixel order, so the result does not depend on the thread count). The cameras'
+//! partial results are then joined in world frame: minimum distance over all (ties to the
+//! lower camera), direction from the sum of all, magnitude v(min).
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+use super::clearing::{CameraRig, ClearingContext, ClearingFrame};
+use super::spans::{ball_extent, extent_rows, RowSpans};
+use super::{
+    norm3, repulsive_magnitude, ControlSphere, DistanceKernel, PointDistance, RepulsionParams,
+    SPAN_PAD_M,
+};
+use crate::error::DepthError;
+use crate::frame::DepthFrame;
+use super::lanes::FAR_M;
+
+/// Largest number of cameras of a [`MultiCameraKernel`].
+pub const MAX_CAMERAS: usize = 8;
+
+/// A control sphere in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WorldSphere {
+    /// Centre P, metres, world frame.
+    pub center_in_world_m: [f64; 3],
+    /// Radius r, metres.
+    pub radius_m: f64,
+}
+
+/// One camera's latest frame handed to [`MultiCameraKernel::compute`].
+#[derive(Debug, Clone, Copy)]
+pub struct CameraInput<'a> {
+    /// The self-filtered frame, the camera's size.
+    pub frame: &'a DepthFrame,
+    /// Whether it is young enough to clear other cameras' assumed points.
+    pub clears: bool,
+}
+
+/// Result for one control sphere over all cameras, world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MultiPointDistance {
+    /// Minimum surface distance over every camera's in-range contributions, metres; `None`
+    /// when no camera has a contribution within ρ.
+    pub min_distance_m: Option<f32>,
+    /// The closest contribution (O or O′), metres, world frame; zero when none.
+    pub closest_point_in_world_m: [f64; 3],
+    /// The camera whose pixel gave the minimum.
+    pub closest_camera: usize,
+    /// Repulsive velocity, m/s, world frame: direction of the sum over all cameras,
+    /// magnitude v(min); zero when none.
+    pub repulsive_in_world_m_s: [f64; 3],
+    /// In-range contributions over all cameras.
+    pub pixels_in_range: u32,
+    /// Window pixels over all cameras (see [`PointDistance::window_pixels`]).
+    pub window_pixels: u32,
+    /// Blind window pixels over all cameras (see [`PointDistance::blind_pixels`]).
+    pub blind_pixels: u32,
+}
+
+/// One camera's result for one sphere and its unnormalised direction sum (camera frame).
+#[derive(Debug, Clone, Copy, Default)]
+struct Partial {
+    d: PointDistance,
+    sum: [f32; 3],
+}
+
+/// The multi-camera kernel: a rig, the parameters, one single-camera kernel per camera and
+/// the scratch of its calls; [`MultiCameraKernel::compute`] is allocation-free.
+#[derive(Debug, Clone)]
+pub struct MultiCameraKernel {
+    rig: CameraRig,
+    params: RepulsionParams,
+    free_space_margin_m: f64,
+    max_points: usize,
+    kernels: Vec<DistanceKernel>,
+    /// Per camera (`max_points` apart): the spheres in its frame and its partial results.
+    spheres: Vec<ControlSphere>,
+    partial: Vec<Partial>,
+    fast_out: Vec<PointDistance>,
+    fast_sums: Vec<[f32; 3]>,
+}
+
+impl MultiCameraKernel {
+    /// A kernel for the cameras of `rig` (1 to [`MAX_CAMERAS`]) and up to `max_points`
+    /// spheres per call; `free_space_margin_m` ≥ 0 (finite).
+    pub fn new(
+        rig: CameraRig,
+        params: RepulsionParams,
+        free_space_margin_m: f64,
+        max_points: usize,
+    ) -> Result<MultiCameraKernel, DepthError> {
+        let n = rig.len();
+        if n == 0 || n > MAX_CAMERAS {
+            return Err(DepthError::InvalidParameter {
+                name: "cameras",
+                value: n as f64,
+            });
+        }
+        if !(free_space_margin_m.is_finite() && free_space_margin_m >= 0.0) {
+            return Err(DepthError::InvalidParameter {
+                name: "free_space_margin_m",
+                value: free_space_margin_m,
+            });
+        }
+        let kernels = (0..n)
+            .map(|k| DistanceKernel::new(rig.camera(k), params, max_points))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(MultiCameraKernel {
+            rig,
+            params,
+            free_space_margin_m,
+            max_points,
+            kernels,
+            spheres: vec![ControlSphere::default(); n * max_points],
+            partial: vec![Partial::default(); n * max_points],
+            fast_out: vec![PointDistance::default(); max_points],
+            fast_sums: vec![[0.0; 3]; max_points],
+        })
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &CameraRig {
+        &self.rig
+    }
+
+    /// Computes `out[i]` for every `spheres[i]` from `frames` (one per camera, rig order).
+    ///
+    /// Errors (nothing is written): not one frame per camera, a frame of the wrong size, more
+    /// spheres than `max_points` or `out` holds, a non-finite sphere or negative radius. A
+    /// sphere at or behind a camera's plane gets nothing from that camera. No allocation.
+    pub fn compute(
+        &mut self,
+        frames: &[CameraInput<'_>],
+        spheres: &[WorldSphere],
+        out: &mut [MultiPointDistance],
+    ) -> Result<(), DepthError> {
+        self.check(frames, spheres, out)?;
+        let (n, mp) = (self.rig.len(), self.max_points);
+        let mut views = [ClearingFrame {
+            depth_m: &[],
+            clears: false,
+        }; MAX_CAMERAS];
+        for (view, f) in views.iter_mut().zip(frames) {
+            *view = ClearingFrame {
+                depth_m: f.frame.depth_m(),
+                clears: f.clears,
+            };
+        }
+        let ctx = ClearingContext {
+            rig: &self.rig,
+            frames: &views[..n],
+            free_space_margin_m: self.free_space_margin_m,
+        };
+        for k in 0..n {
+            let camera_from_world = self.rig.world_from_camera(k).inverse();
+            let mut all_visible = true;
+            for (s, w) in self.spheres[k * mp..].iter_mut().zip(spheres) {
+                let p = camera_from_world * Point3::from(w.center_in_world_m);
+                *s = ControlSphere {
+                    center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+                    radius_m: w.radius_m as f32,
+                };
+                all_visible &= sphere_in_reach(s, self.params.rho_m);
+            }
+            let clears_here = (0..n).any(|j| j != k && frames[j].clears);
+            let spheres_k = &self.spheres[k * mp..k * mp + spheres.len()];
+            let partial = &mut self.partial[k * mp..k * mp + spheres.len()];
+            if !clears_here && all_visible {
+                let m = spheres.len();
+                self.kernels[k].compute_with_sums(
+                    frames[k].frame,
+                    spheres_k,
+                    &mut self.fast_out[..m],
+                    &mut self.fast_sums[..m],
+                )?;
+                for ((p, d), sum) in partial.iter_mut().zip(&self.fast_out).zip(&self.fast_sums) {
+                    *p = Partial { d: *d, sum: *sum };
+                }
+            } else {
+                let params = self.params;
+                partial
+                    .par_iter_mut()
+                    .zip(spheres_k)
+                    .with_max_len(1)
+                    .for_each(|(p, s)| *p = scan_clearing(&ctx, k, s, &params));
+            }
+        }
+        for (i, o) in out.iter_mut().enumerate().take(spheres.len()) {
+            *o = self.join(i, &spheres[i]);
+        }
+        Ok(())
+    }
+
+    fn check(
+        &self,
+        frames: &[CameraInput<'_>],
+        spheres: &[WorldSphere],
+        out: &[MultiPointDistance],
+    ) -> Result<(), DepthError> {
+        if frames.len() != self.rig.len() {
+            return Err(DepthError::InvalidParameter {
+                name: "frames",
+                value: frames.len() as f64,
+            });
+        }
+        for (k, f) in frames.iter().enumerate() {
+            let cam = self.rig.camera(k);
+            if f.frame.width() != cam.width() || f.frame.height() != cam.height() {
+                return Err(DepthError::FrameSize {
+                    frame_width: f.frame.width(),
+                    frame_height: f.frame.height(),
+                    camera_width: cam.width(),
+                    camera_height: cam.height(),
+                });
+            }
+        }
+        if spheres.len() > self.max_points || spheres.len() > out.len() {
+            return Err(DepthError::PointCount {
+                count: spheres.len(),
+                max: self.max_points,
+                out_len: out.len(),
+            });
+        }
+        for (index, s) in spheres.iter().enumerate() {
+            let c = s.center_in_world_m;
+            let far = c.iter().any(|x| x.abs() >= 0.25 * f64::from(FAR_M));
+            if !(c.iter().all(|x| x.is_finite()) && s.radius_m.is_finite() && s.radius_m >= 0.0)
+                || far
+                || s.radius_m >= 0.25 * f64::from(FAR_M)
+            {
+                return Err(DepthError::InvalidPoint {
+                    index,
+                    radius_m: s.radius_m as f32,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Sphere i's result over all cameras.
+    fn join(&self, i: usize, s: &WorldSphere) -> MultiPointDistance {
+        let mp = self.max_points;
+        let mut out = MultiPointDistance::default();
+        let mut best: Option<(f32, usize)> = None;
+        let mut sum = Vector3::zeros();
+        for k in 0..self.rig.len() {
+            let p = &self.partial[k * mp + i];
+            out.pixels_in_range += p.d.pixels_in_range;
+            out.window_pixels += p.d.window_pixels;
+            out.blind_pixels += p.d.blind_pixels;
+            let r = self.rig.world_from_camera(k).rotation;
+            sum += r * Vector3::from(p.sum.map(f64::from));
+            if let Some(d) = p.d.min_distance_m {
+                if best.is_none_or(|(b, _)| d < b) {
+                    best = Some((d, k));
+                }
+            }
+        }
+        let Some((dist, k)) = best else {
+            return out;
+        };
+        let closest = self.partial[k * mp + i].d.closest_point_in_camera_m;
+        let closest = self.rig.world_from_camera(k) * Point3::from(closest.map(f64::from));
+        let centre = Point3::from(s.center_in_world_m);
+        let norm = sum.norm();
+        let dir = if norm > 1e-6 {
+            sum / norm
+        } else if (closest - centre).norm() > 0.0 {
+            (centre - closest).normalize()
+        } else {
+            // The obstacle point is the centre itself: push towards the closest camera.
+            let eye = Point3::from(self.rig.world_from_camera(k).translation.vector);
+            (eye - centre).try_normalize(0.0).unwrap_or_else(Vector3::z)
+        };
+        let mag = f64::from(repulsive_magnitude(dist, &self.params));
+        out.min_distance_m = Some(dist);
+        out.closest_point_in_world_m = closest.coords.into();
+        out.closest_camera = k;
+        out.repulsive_in_world_m_s = (dir * mag).into();
+        out
+    }
+}
+
+/// Whether the single-camera kernel accepts `s` (in front of the camera, not absurdly far).
+fn sphere_in_reach(s: &ControlSphere, rho_m: f32) -> bool {
+    let z = s.center_in_camera_m[2];
+    z > 0.0 && z + s.radius_m + rho_m < 0.5 * FAR_M
+}
+
+/// Camera k's partial result for sphere `s` (camera k frame) under the clearing rule: every
+/// valid pixel of the sphere's window through [`ClearingContext::contribution`].
+fn scan_clearing(
+    ctx: &ClearingContext<'_>,
+    k: usize,
+    s: &ControlSphere,
+    params: &RepulsionParams,
+) -> Partial {
+    let mut part = Partial::default();
+    if !sphere_in_reach(s, params.rho_m) {
+        return part;
+    }
+    let camera = ctx.rig.camera(k);
+    let depth = ctx.frames[k].depth_m;
+    let width = camera.width() as usize;
+    let p = s.center_in_camera_m;
+    let p64 = p.map(f64::from);
+    let reach_pad = f64::from(s.radius_m) + f64::from(params.rho_m) + SPAN_PAD_M;
+    let Some(rows) = ball_extent(camera, p64, reach_pad).and_then(|e| extent_rows(camera, &e))
+    else {
+        return part;
+    };
+    let spans = RowSpans::new(camera, p64, reach_pad);
+    let reach = s.radius_m + params.rho_m;
+    let (reach2, far) = (reach * reach, p[2] + reach);
+    let mut best = (f32::INFINITY, usize::MAX, [0.0f32; 3]);
+    for v in rows.0..=rows.1 {
+        let (u0, u1) = spans.bounds(v as f64);
+        if u0 > u1 {
+            continue;
+        }
+        let (u0, u1) = (u0 as usize, u1 as usize);
+        part.d.window_pixels += (u1 - u0 + 1) as u32;
+        for u in u0..=u1 {
+            let idx = v * width + u;
+            let d = depth[idx];
+            if !(d > 0.0) {
+                part.d.blind_pixels += 1;
+                continue;
+            }
+            if !(d < far) {
+                continue; // removed (+∞), or behind P and out of range
+            }
+            let c = ctx.contribution(k, (u, v), d, p);
+            let dv = [c[0] - p[0], c[1] - p[1], c[2] - p[2]];
+            let d2 = dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2];
+            if !(d2 < reach2) {
+                continue;
+            }
+            part.d.pixels_in_range += 1;
+            if d2 < best.0 {
+                best = (d2, idx, c);
+            }
+            let n = d2.sqrt().max(1e-20);
+            let w = weight(n, s.radius_m, params);
+            for a in 0..3 {
+                part.sum[a] -= w * dv[a];
+            }
+        }
+    }
+    if best.1 != usize::MAX {
+        let c = best.2;
+        let dv = [c[0] - p[0], c[1] - p[1], c[2] - p[2]];
+        part.d.min_distance_m = Some(norm3(dv) - s.radius_m);
+        part.d.closest_point_in_camera_m = c;
+    }
+    part
+}
+
+/// A pixel's weight in the direction sum, per metre of D: v(dist)/v_max / ‖D‖ with
+/// dist = ‖D‖ − r clamped at 0 (the single-camera kernel's weight, exact exponential).
+fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
+    let d = (norm_d - r).max(0.0);
+    1.0 / ((1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp()) * norm_d)
+}

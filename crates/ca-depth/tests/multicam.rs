@@ -1,0 +1,319 @@
+//! The multi-camera kernel (issue 17's clearing rule) against a float64 brute-force
+//! reference of the rule, on ray-cast frames of a person seen by two cameras; with one
+//! camera (or the other camera stale) it is the single-camera kernel.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use ca_depth::{
+    repulsive_magnitude, Camera, CameraInput, CameraIntrinsics, CameraRig, Capsule, ControlSphere,
+    DepthFrame, DistanceKernel, MultiCameraKernel, MultiPointDistance, PointDistance, Primitive,
+    RepulsionParams, Sphere, WorldSphere, REMOVED_M,
+};
+use nalgebra::{Isometry3, Point3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const MARGIN_M: f64 = 0.05;
+
+fn camera() -> Camera {
+    Camera::new(CameraIntrinsics {
+        width: 160,
+        height: 120,
+        fx: 140.0,
+        fy: 140.0,
+        cx: 79.5,
+        cy: 59.5,
+    })
+    .unwrap()
+}
+
+/// Camera 0 looks along +x from (0, 0, 1); camera 1 looks along +y from (1.5, −2.5, 1), at
+/// the person's side.
+fn poses() -> [Isometry3<f64>; 2] {
+    let eye0 = Point3::new(0.0, 0.0, 1.0);
+    let eye1 = Point3::new(1.5, -2.5, 1.0);
+    [
+        Isometry3::face_towards(&eye0, &(eye0 + Vector3::x()), &-Vector3::z()),
+        Isometry3::face_towards(&eye1, &(eye1 + Vector3::y()), &-Vector3::z()),
+    ]
+}
+
+/// A person at x = 1.5 m (torso capsule, head, an arm reaching towards camera 0).
+fn person() -> Vec<Primitive> {
+    vec![
+        Primitive::Capsule(Capsule {
+            a: Point3::new(1.5, 0.0, 0.2),
+            b: Point3::new(1.5, 0.0, 1.4),
+            radius_m: 0.18,
+        }),
+        Primitive::Sphere(Sphere {
+            center: Point3::new(1.5, 0.0, 1.65),
+            radius_m: 0.11,
+        }),
+        Primitive::Capsule(Capsule {
+            a: Point3::new(1.45, 0.2, 1.2),
+            b: Point3::new(1.1, 0.25, 1.1),
+            radius_m: 0.05,
+        }),
+    ]
+}
+
+/// Ray-cast depth of the person, a wall at x = 3.2 m, a side wall at y = 1.6 m and the floor
+/// z = 0 (beyond 6 m: invalid), then a sprinkle of dropped (0, NaN) and removed (+∞) pixels.
+fn render(cam: &Camera, world_from_camera: &Isometry3<f64>, seed: u64) -> DepthFrame {
+    let k = *cam.intrinsics();
+    let prims: Vec<Primitive> = person()
+        .iter()
+        .map(|p| p.transformed(&world_from_camera.inverse()))
+        .collect();
+    let eye = world_from_camera.translation.vector;
+    let planes = [(Vector3::x(), 3.2), (Vector3::y(), 1.6), (Vector3::z(), 0.0)];
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut frame = DepthFrame::new(k.width, k.height);
+    for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
+        let (u, v) = ((i as u32 % k.width) as f64, (i as u32 / k.width) as f64);
+        let (xf, yf) = ((u - k.cx) / k.fx, (v - k.cy) / k.fy);
+        let ray = world_from_camera.rotation * Vector3::new(xf, yf, 1.0);
+        let mut best = f64::INFINITY;
+        for (n, c) in planes {
+            let t = (c - n.dot(&eye)) / n.dot(&ray);
+            if t > 0.0 {
+                best = best.min(t);
+            }
+        }
+        for p in &prims {
+            if let Some(t) = p.ray_hit_depth(xf, yf) {
+                best = best.min(t);
+            }
+        }
+        *d = if best < 6.0 { best as f32 } else { 0.0 };
+        match rng.gen_range(0..100) {
+            0 => *d = 0.0,
+            1 => *d = f32::NAN,
+            2 => *d = REMOVED_M,
+            _ => {}
+        }
+    }
+    frame
+}
+
+/// The rule straight from issue 17, f64, every pixel of every camera.
+fn reference(
+    cams: &[Camera],
+    poses: &[Isometry3<f64>],
+    frames: &[DepthFrame],
+    clears: &[bool],
+    s: &WorldSphere,
+    params: &RepulsionParams,
+) -> (Option<f64>, Vector3<f64>, u32) {
+    let (rho, r) = (f64::from(params.rho_m), s.radius_m);
+    let centre = Point3::from(s.center_in_world_m);
+    let mut best: Option<f64> = None;
+    let mut sum = Vector3::zeros();
+    let mut count = 0;
+    for (k, cam) in cams.iter().enumerate() {
+        let ki = *cam.intrinsics();
+        let p = poses[k].inverse() * centre;
+        if p.z <= 0.0 {
+            continue;
+        }
+        for (i, &d) in frames[k].depth_m().iter().enumerate() {
+            let d = f64::from(d);
+            if !(d.is_finite() && d > 0.0) {
+                continue;
+            }
+            let (u, v) = ((i as u32 % ki.width) as f64, (i as u32 / ki.width) as f64);
+            let ray = Vector3::new((u - ki.cx) / ki.fx, (v - ki.cy) / ki.fy, 1.0);
+            let o = Point3::from(ray * d);
+            let point = if d >= p.z {
+                o
+            } else {
+                let assumed = Point3::from(ray * p.z);
+                let world = poses[k] * assumed;
+                let seen_free = (0..cams.len()).any(|j| {
+                    j != k && clears[j] && free_in(&cams[j], &poses[j], &frames[j], &world)
+                });
+                if seen_free {
+                    o
+                } else {
+                    assumed
+                }
+            };
+            let dv = poses[k].rotation * (point - p);
+            let dist = dv.norm() - r;
+            if dist >= rho {
+                continue;
+            }
+            count += 1;
+            best = Some(best.map_or(dist, |b: f64| b.min(dist)));
+            let mag = f64::from(repulsive_magnitude(dist as f32, params));
+            sum -= dv / dv.norm() * mag;
+        }
+    }
+    let rep = best.map_or(Vector3::zeros(), |b| {
+        sum.normalize() * f64::from(repulsive_magnitude(b as f32, params))
+    });
+    (best, rep, count)
+}
+
+fn free_in(cam: &Camera, pose: &Isometry3<f64>, frame: &DepthFrame, world: &Point3<f64>) -> bool {
+    let q = pose.inverse() * world;
+    let Some((u, v, z)) = cam.project(&q) else {
+        return false;
+    };
+    let (u, v) = (u.round(), v.round());
+    if u < 0.0 || v < 0.0 || u >= f64::from(cam.width()) || v >= f64::from(cam.height()) {
+        return false;
+    }
+    let d = f64::from(frame.get(u as u32, v as u32).unwrap());
+    d.is_finite() && d > z + MARGIN_M
+}
+
+/// Points near, behind (as camera 0 sees it) and inside the person, and random ones around it.
+fn spheres() -> Vec<WorldSphere> {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mut out: Vec<WorldSphere> = [
+        [1.2, 0.0, 1.0],   // in front of the torso
+        [1.9, 0.0, 1.0],   // behind it, hidden from camera 0
+        [2.1, 0.1, 0.7],   // farther behind
+        [1.5, 0.05, 0.9],  // inside the torso
+        [1.5, 0.45, 1.0],  // beside it
+        [1.05, 0.25, 1.1], // at the hand
+    ]
+    .iter()
+    .map(|c| WorldSphere {
+        center_in_world_m: *c,
+        radius_m: 0.08,
+    })
+    .collect();
+    for _ in 0..10 {
+        out.push(WorldSphere {
+            center_in_world_m: [
+                rng.gen_range(0.9..2.4),
+                rng.gen_range(-0.5..0.5),
+                rng.gen_range(0.3..1.6),
+            ],
+            radius_m: rng.gen_range(0.0..0.12),
+        });
+    }
+    out
+}
+
+fn rig_frames() -> (Vec<Camera>, [Isometry3<f64>; 2], Vec<DepthFrame>) {
+    let cams = vec![camera(), camera()];
+    let poses = poses();
+    let frames = vec![render(&cams[0], &poses[0], 1), render(&cams[1], &poses[1], 2)];
+    (cams, poses, frames)
+}
+
+fn multi(
+    cams: &[Camera],
+    poses: &[Isometry3<f64>],
+    frames: &[DepthFrame],
+    clears: &[bool],
+    spheres: &[WorldSphere],
+) -> Vec<MultiPointDistance> {
+    let rig = CameraRig::new(cams, poses);
+    let params = RepulsionParams::default();
+    let mut kernel = MultiCameraKernel::new(rig, params, MARGIN_M, 32).unwrap();
+    let inputs: Vec<CameraInput> = frames
+        .iter()
+        .zip(clears)
+        .map(|(frame, &clears)| CameraInput { frame, clears })
+        .collect();
+    let mut out = vec![MultiPointDistance::default(); spheres.len()];
+    kernel.compute(&inputs, spheres, &mut out).unwrap();
+    out
+}
+
+fn assert_matches(got: &MultiPointDistance, want: &(Option<f64>, Vector3<f64>, u32), what: &str) {
+    let (want_d, want_rep, want_n) = want;
+    match (got.min_distance_m, want_d) {
+        (None, None) => {}
+        (Some(g), Some(w)) => assert!((f64::from(g) - w).abs() < 2e-3, "{what}: {g} vs {w}"),
+        (g, w) => panic!("{what}: {g:?} vs {w:?}"),
+    }
+    // f32 against f64 may flip the odd pixel on the border of ρ or of a clearing test.
+    let slack = (f64::from(*want_n) * 0.01).max(3.0);
+    assert!(
+        (f64::from(got.pixels_in_range) - f64::from(*want_n)).abs() <= slack,
+        "{what}: {} pixels vs {want_n}",
+        got.pixels_in_range
+    );
+    let rep = Vector3::from(got.repulsive_in_world_m_s);
+    assert!((rep - want_rep).norm() < 5e-3, "{what}: {rep:?} vs {want_rep:?}");
+}
+
+#[test]
+fn two_cameras_match_a_float64_reference_of_the_clearing_rule() {
+    let (cams, poses, frames) = rig_frames();
+    let spheres = spheres();
+    let got = multi(&cams, &poses, &frames, &[true, true], &spheres);
+    let params = RepulsionParams::default();
+    let mut cleared_something = 0;
+    for (i, (s, g)) in spheres.iter().zip(&got).enumerate() {
+        let want = reference(&cams, &poses, &frames, &[true, true], s, &params);
+        assert_matches(g, &want, &format!("sphere {i} {s:?}"));
+        let occluded = reference(&cams, &poses, &frames, &[false, false], s, &params);
+        if want.0.zip(occluded.0).is_some_and(|(a, b)| a > b + 0.05) {
+            cleared_something += 1;
+        }
+    }
+    // The point hidden behind the torso: camera 1 clears the torso's shadow, the perceived
+    // distance grows from the one-camera worst case (negative) towards the true one.
+    let hidden = reference(&cams, &poses, &frames, &[true, true], &spheres[1], &params);
+    let shadow = reference(&cams[..1], &poses[..1], &frames[..1], &[true], &spheres[1], &params);
+    let true_m = 1.9 - 1.5 - 0.18 - 0.08;
+    assert!(shadow.0.unwrap() < 0.0, "one camera: {shadow:?}");
+    // Not all of it: the shadow's O′ that fall on camera 1's dropped pixels stay.
+    let (h, sh) = (hidden.0.unwrap(), shadow.0.unwrap());
+    assert!(h > sh + 0.1 && h > 0.05 && h < true_m + 0.05, "{h} vs {sh}, true {true_m}");
+    assert!(cleared_something >= 2, "{cleared_something}");
+}
+
+#[test]
+fn a_stale_camera_clears_nothing() {
+    let (cams, poses, frames) = rig_frames();
+    let spheres = spheres();
+    let params = RepulsionParams::default();
+    for clears in [[true, false], [false, true], [false, false]] {
+        let got = multi(&cams, &poses, &frames, &clears, &spheres);
+        for (i, (s, g)) in spheres.iter().zip(&got).enumerate() {
+            let want = reference(&cams, &poses, &frames, &clears, s, &params);
+            assert_matches(g, &want, &format!("{clears:?} sphere {i}"));
+        }
+    }
+}
+
+/// One camera: the single-camera kernel's distances, counts and closest points bit for bit.
+#[test]
+fn one_camera_is_the_single_camera_kernel() {
+    let (cams, poses, frames) = rig_frames();
+    let spheres = spheres();
+    let got = multi(&cams[..1], &poses[..1], &frames[..1], &[true], &spheres);
+    let mut kernel = DistanceKernel::new(&cams[0], RepulsionParams::default(), 32).unwrap();
+    let camera_from_world = poses[0].inverse();
+    let in_camera: Vec<ControlSphere> = spheres
+        .iter()
+        .map(|s| {
+            let p = camera_from_world * Point3::from(s.center_in_world_m);
+            ControlSphere {
+                center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+                radius_m: s.radius_m as f32,
+            }
+        })
+        .collect();
+    let mut want = vec![PointDistance::default(); spheres.len()];
+    kernel.compute(&frames[0], &in_camera, &mut want).unwrap();
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!(g.min_distance_m.map(f32::to_bits), w.min_distance_m.map(f32::to_bits));
+        assert_eq!(g.pixels_in_range, w.pixels_in_range);
+        assert_eq!(g.window_pixels, w.window_pixels);
+        assert_eq!(g.blind_pixels, w.blind_pixels);
+        let closest = poses[0] * Point3::from(w.closest_point_in_camera_m.map(f64::from));
+        if w.min_distance_m.is_some() {
+            assert_eq!(g.closest_point_in_world_m, <[f64; 3]>::from(closest.coords));
+        }
+        let rep = poses[0].rotation * Vector3::from(w.repulsive_in_camera_m_s.map(f64::from));
+        assert!((Vector3::from(g.repulsive_in_world_m_s) - rep).norm() < 1e-6);
+    }
+}
