@@ -144,6 +144,20 @@ pub trait RecordSink {
     /// control spheres, link poses at capture time) and its result. Frame rate, off the
     /// control thread in realtime.
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult);
+
+    /// One perceived frame of camera `k` (issue 17; camera 0 is [`RecordSink::frame`], which
+    /// the default calls; a sink that records several cameras overrides this).
+    fn camera_frame(
+        &mut self,
+        k: usize,
+        frame: &CapturedFrame,
+        perception: &Perception,
+        result: &PerceptionResult,
+    ) {
+        if k == 0 {
+            self.frame(frame, perception, result);
+        }
+    }
 }
 
 /// Records nothing.
@@ -168,6 +182,17 @@ impl<R: RecordSink> RecordSink for Option<R> {
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
         if let Some(r) = self {
             r.frame(frame, perception, result);
+        }
+    }
+    fn camera_frame(
+        &mut self,
+        k: usize,
+        frame: &CapturedFrame,
+        perception: &Perception,
+        result: &PerceptionResult,
+    ) {
+        if let Some(r) = self {
+            r.camera_frame(k, frame, perception, result);
         }
     }
 }

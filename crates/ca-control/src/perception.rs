@@ -16,6 +16,9 @@ use rayon::prelude::*;
 use crate::settings::PerceptionConfig;
 use crate::support::SupportFilter;
 
+#[path = "cameras.rs"]
+mod cameras;
+
 /// Largest number of control points a session may configure.
 pub const MAX_POINTS: usize = 32;
 
@@ -139,6 +142,8 @@ pub struct Perception {
     robot_max_speed_m_s: f64,
     min_valid_pixels: usize,
     max_blind_fraction: f64,
+    /// Cameras beyond the first (issue 17); `None` with one camera.
+    multi: Option<Box<cameras::Cameras>>,
 }
 
 impl Perception {
@@ -206,6 +211,7 @@ impl Perception {
             velocity_rotation: config.velocity_rotation,
             robot_max_speed_m_s: config.robot_max_speed_m_s,
             max_blind_fraction,
+            multi: None,
         })
     }
 
@@ -244,6 +250,9 @@ impl Perception {
         q_at_capture_rad: &[f64; 7],
         out: &mut PerceptionResult,
     ) {
+        if self.multi.is_some() {
+            return self.process_camera(0, frame, stamp_ns, q_at_capture_rad, out);
+        }
         out.stamp_ns = stamp_ns;
         out.count = self.points.len();
         out.invalid = false;

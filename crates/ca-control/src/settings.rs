@@ -41,6 +41,12 @@ pub struct PerceptionConfig {
     pub lockstep_latency_ms: f64,
     /// Control points; empty = the default set of ca-kin (tool point first).
     pub control_points: Vec<ca_kin::ControlPointSpec>,
+    /// Several cameras (issue 17): another camera clears a pixel's assumed occluded point
+    /// only where its measured depth is farther than that point by more than this, metres.
+    pub free_space_margin_m: f64,
+    /// Several cameras: a camera's latest frame older than this (behind the frame being
+    /// processed) clears nothing, ms.
+    pub clearing_max_age_ms: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -60,6 +66,8 @@ impl Default for PerceptionConfig {
             velocity_jump_gate_m: 0.25,
             lockstep_latency_ms: 10.0,
             control_points: Vec::new(),
+            free_space_margin_m: 0.05,
+            clearing_max_age_ms: 50.0,
         }
     }
 }

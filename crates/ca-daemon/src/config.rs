@@ -21,6 +21,10 @@ pub struct Config {
     pub robot: RobotConfig,
     /// The simulated Kinect (intrinsics, pose, noise).
     pub camera: ca_sim::KinectConfig,
+    /// Further simulated Kinects, cameras 1, 2, … (`[camera]` is camera 0), each a whole
+    /// `[camera]`-like table with its own intrinsics, pose, rate, phase and noise seed
+    /// (issue 17). Empty: one camera.
+    pub extra_cameras: Vec<ca_sim::KinectConfig>,
     /// Static scene primitives (table, floor, walls).
     pub scene: ca_sim::SceneConfig,
     /// The simulated human.
@@ -324,6 +328,7 @@ const MAX_QUEUE_RECORDS: usize = 1 << 20;
 pub(crate) fn validate(c: &Config) -> Result<()> {
     check_session(c)?;
     c.camera.validate()?;
+    check_extra_cameras(c)?;
     check_perception(&c.perception)?;
     check_control(&c.control)?;
     check_trajectory(&c.trajectory)?;
@@ -469,7 +474,38 @@ fn check_perception(p: &PerceptionConfig) -> Result<()> {
             NON_NEGATIVE,
             1.0,
         ),
+        (
+            "perception.free_space_margin_m",
+            p.free_space_margin_m,
+            NON_NEGATIVE,
+            10.0,
+        ),
+        (
+            "perception.clearing_max_age_ms",
+            p.clearing_max_age_ms,
+            NON_NEGATIVE,
+            MAX_DELAY_MS,
+        ),
     ])
+}
+
+/// `[[extra_cameras]]`: each camera checked like `[camera]`, the error naming its index;
+/// at most `ca_depth::MAX_CAMERAS` cameras in all.
+fn check_extra_cameras(c: &Config) -> Result<()> {
+    if c.extra_cameras.len() + 1 > ca_depth::MAX_CAMERAS {
+        bail!(
+            "key `extra_cameras`: {} cameras in all, at most {}",
+            c.extra_cameras.len() + 1,
+            ca_depth::MAX_CAMERAS
+        );
+    }
+    for (i, cam) in c.extra_cameras.iter().enumerate() {
+        cam.validate()
+            .with_context(|| format!("key `extra_cameras[{i}]` (camera {})", i + 1))?;
+        cam.world_from_camera()
+            .with_context(|| format!("key `extra_cameras[{i}]` (camera {})", i + 1))?;
+    }
+    Ok(())
 }
 
 fn check_control(c: &ControlConfig) -> Result<()> {

@@ -25,7 +25,7 @@ use crate::session::{CoreOutcome, DriverReport, RunOptions, Setup};
 pub fn run<S, B, R>(
     setup: &Setup,
     mut perception: Perception,
-    mut source: S,
+    mut sources: Vec<S>,
     backend: &mut B,
     mut recorder: R,
     stop: &AtomicBool,
@@ -39,16 +39,18 @@ where
     let config = &setup.config;
     let (events_tx, events) = crossbeam_channel::bounded(64);
     let mut core = setup.core(recorder.clone(), events_tx, false)?;
-    let mut frame = CapturedFrame::new(source.camera());
+    let mut frames: Vec<CapturedFrame> =
+        sources.iter().map(|s| CapturedFrame::new(s.camera())).collect();
     let mut history = JointHistory::new(4096);
     let mut pending: VecDeque<PerceptionResult> = VecDeque::with_capacity(16);
     let mut result = PerceptionResult::default();
     let latency_ns = (config.perception.lockstep_latency_ms * 1e6) as u64;
     let mut report = DriverReport::default();
     let mut progress = Progress::new(options.progress, config.session.duration_s);
-    // The first frame is captured one period in, so no capture time is 0 (0 means "no frame
-    // yet" in /ca/control_state, which replay relies on).
-    let mut next_frame_ns = setup.frame_period_ns;
+    // The first frame is captured one period (plus the camera's phase) in, so no capture
+    // time is 0 (0 means "no frame yet" in /ca/control_state, which replay relies on).
+    let clocks: Vec<(u64, u64)> = (0..sources.len()).map(|k| setup.frame_clock(k)).collect();
+    let mut next_frame_ns: Vec<u64> = clocks.iter().map(|c| c.1).collect();
 
     for k in 0..setup.cycles {
         if stop.load(Ordering::Relaxed) {
@@ -57,18 +59,22 @@ where
         let t = k * setup.period_ns;
         let q = backend.measured_rad(t);
         history.push(t, &q);
-        if t >= next_frame_ns {
-            next_frame_ns += setup.frame_period_ns;
-            if source.capture(t, backend.scene(), &mut frame)? {
+        // Cameras in index order, each on its own clock.
+        for (k, (source, frame)) in sources.iter_mut().zip(&mut frames).enumerate() {
+            if t < next_frame_ns[k] {
+                continue;
+            }
+            next_frame_ns[k] += clocks[k].0;
+            if source.capture(t, backend.scene(), frame)? {
                 let stamp = frame.stamp_ns;
                 let q_capture = history.at(stamp).unwrap_or(q);
                 let started = Instant::now();
-                perception.process(&frame.depth, stamp, &q_capture, &mut result);
+                perception.process_camera(k, &frame.depth, stamp, &q_capture, &mut result);
                 report
                     .perception_time
                     .record_us(started.elapsed().as_secs_f64() * 1e6);
                 report.frames += 1;
-                recorder.frame(&frame, &perception, &result);
+                recorder.camera_frame(k, frame, &perception, &result);
                 pending.push_back(result);
             }
         }

@@ -29,7 +29,18 @@ impl SimSensor {
         camera: &Camera,
         world_from_camera: &Isometry3<f64>,
     ) -> Result<Self> {
-        let noise = KinectNoise::new(&config.camera).context("key `camera`")?;
+        Self::with_kinect(config, &config.camera, camera, world_from_camera)
+    }
+
+    /// Builds the sensor of `kinect` (one of the session's cameras, its own noise seed);
+    /// fault injection from `config.faults` as for every camera.
+    pub fn with_kinect(
+        config: &Config,
+        kinect: &ca_sim::KinectConfig,
+        camera: &Camera,
+        world_from_camera: &Isometry3<f64>,
+    ) -> Result<Self> {
+        let noise = KinectNoise::new(kinect).context("key `camera`")?;
         Ok(Self {
             camera: camera.clone(),
             world_from_camera: *world_from_camera,

@@ -44,6 +44,23 @@ pub struct Setup {
     pub cycles: u64,
     /// The controller's settings (from the config).
     pub settings: Settings,
+    /// Cameras 1.. (`[[extra_cameras]]`); camera 0 is `camera`.
+    pub extra_cameras: Vec<CameraSetup>,
+    /// Capture time of camera 0's first frame, ns: one period plus its phase.
+    pub first_frame_ns: u64,
+}
+
+/// One further camera of a session.
+#[derive(Debug, Clone)]
+pub struct CameraSetup {
+    /// The camera model.
+    pub camera: Camera,
+    /// Its pose in the world.
+    pub world_from_camera: Isometry3<f64>,
+    /// Frame period, ns.
+    pub frame_period_ns: u64,
+    /// Capture time of its first frame, ns (one period plus its phase).
+    pub first_frame_ns: u64,
 }
 
 impl Setup {
@@ -60,7 +77,20 @@ impl Setup {
         let period_ns = (1e9 / config.session.control_rate_hz).round() as u64;
         let cycles = (config.session.duration_s * 1e9 / period_ns as f64).round() as u64;
         let frame_period_ns = config.camera.frame_period_ns();
+        let mut extra_cameras = Vec::with_capacity(config.extra_cameras.len());
+        for (i, c) in config.extra_cameras.iter().enumerate() {
+            let key = || format!("key `extra_cameras[{i}]`");
+            extra_cameras.push(CameraSetup {
+                camera: Camera::new(c.intrinsics()).with_context(key)?,
+                world_from_camera: c.world_from_camera().with_context(key)?,
+                frame_period_ns: c.frame_period_ns(),
+                first_frame_ns: c.frame_period_ns() + (c.phase_ms * 1e6).round() as u64,
+            });
+        }
+        let first_frame_ns = frame_period_ns + (config.camera.phase_ms * 1e6).round() as u64;
         Ok(Self {
+            extra_cameras,
+            first_frame_ns,
             settings: settings(&config, period_ns, frame_period_ns),
             frame_period_ns,
             config,
@@ -74,12 +104,21 @@ impl Setup {
 
     /// The perception stage.
     pub fn perception(&self) -> Result<Perception> {
-        Perception::new(
-            &self.config.perception,
-            self.chain.clone(),
-            &self.camera,
-            self.world_from_camera,
-        )
+        let mut cameras = vec![(self.camera.clone(), self.world_from_camera)];
+        cameras.extend(
+            self.extra_cameras
+                .iter()
+                .map(|c| (c.camera.clone(), c.world_from_camera)),
+        );
+        Perception::with_cameras(&self.config.perception, self.chain.clone(), &cameras)
+    }
+
+    /// Frame clock of camera `k`: (period, first capture time), ns.
+    pub fn frame_clock(&self, k: usize) -> (u64, u64) {
+        match k.checked_sub(1).and_then(|i| self.extra_cameras.get(i)) {
+            Some(c) => (c.frame_period_ns, c.first_frame_ns),
+            None => (self.frame_period_ns, self.first_frame_ns),
+        }
     }
 
     /// The control core.
@@ -287,6 +326,15 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
     let stop = stop_flag()?;
     let wall = Instant::now();
     let source = SimSensor::new(&setup.config, &setup.camera, &setup.world_from_camera)?;
+    let mut extra_sources = Vec::with_capacity(setup.extra_cameras.len());
+    for (c, kinect) in setup.extra_cameras.iter().zip(&setup.config.extra_cameras) {
+        extra_sources.push(SimSensor::with_kinect(
+            &setup.config,
+            kinect,
+            &c.camera,
+            &c.world_from_camera,
+        )?);
+    }
     // In realtime, the control thread's producers (the plant side, the core) each get their
     // own wait-free ring to the recorder.
     let control_thread_sink = || match setup.config.session.clock {
@@ -300,13 +348,19 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
         ClockMode::Lockstep => crate::lockstep::run(
             &setup,
             perception,
-            source,
+            std::iter::once(source).chain(extra_sources).collect(),
             &mut plant,
             sender.clone(),
             &stop,
             options,
         )?,
         ClockMode::Realtime => {
+            if !extra_sources.is_empty() {
+                anyhow::bail!(
+                    "key `extra_cameras`: several cameras run with `session.clock = \"lockstep\"` \
+                     only (the realtime driver takes one camera so far)"
+                );
+            }
             let (report, outcome, back) = crate::realtime::run(
                 &setup,
                 perception,

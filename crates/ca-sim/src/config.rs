@@ -56,6 +56,9 @@ pub struct KinectConfig {
     pub position_m: [f64; 3],
     /// Point the optical axis (+z) goes through, world frame, metres.
     pub look_at_m: [f64; 3],
+    /// Phase of the frame clock, ms: the first frame is captured one period plus this after
+    /// the session starts (several cameras are not synchronised), 0 ≤ phase < 10⁴.
+    pub phase_ms: f64,
 }
 
 impl Default for KinectConfig {
@@ -85,6 +88,7 @@ impl Default for KinectConfig {
             // the place where the human stands.
             position_m: [-2.0, 0.0, 1.2],
             look_at_m: [-0.3, -0.15, 0.3],
+            phase_ms: 0.0,
         }
     }
 }
@@ -181,6 +185,9 @@ impl KinectConfig {
                 "camera.max_range_m",
                 "must be finite and > min_range_m",
             ));
+        }
+        if !(self.phase_ms.is_finite() && (0.0..1e4).contains(&self.phase_ms)) {
+            return Err(SimError::config("camera.phase_ms", "must be in 0..10000"));
         }
         if !(0.0..=1.0).contains(&self.edge_dropout_probability) {
             return Err(SimError::config(

@@ -132,6 +132,13 @@ impl ClearingContext<'_> {
         (0..n).any(|j| j != k && self.frames[j].clears && self.free_in(j, k, p))
     }
 
+    /// Whether any camera other than `k` may clear (has a fresh frame).
+    #[inline]
+    pub fn clears_any(&self, k: usize) -> bool {
+        let n = self.rig.len().min(self.frames.len());
+        (0..n).any(|j| j != k && self.frames[j].clears)
+    }
+
     /// Whether camera j sees `p` (camera k frame) as free.
     #[inline]
     fn free_in(&self, j: usize, k: usize, p: [f64; 3]) -> bool {
@@ -171,7 +178,7 @@ impl ClearingContext<'_> {
         }
         let dp = p_in_k[2];
         let o_assumed = [x * dp, y * dp, dp];
-        if self.is_cleared(k, o_assumed) {
+        if self.clears_any(k) && self.is_cleared(k, o_assumed) {
             o
         } else {
             o_assumed

@@ -141,6 +141,47 @@ impl MultiCameraKernel {
         out: &mut [MultiPointDistance],
     ) -> Result<(), DepthError> {
         self.check(frames, spheres, out)?;
+        for k in 0..self.rig.len() {
+            self.update_camera(k, frames, spheres)?;
+        }
+        for (i, o) in out.iter_mut().enumerate().take(spheres.len()) {
+            *o = self.join(i, &spheres[i]);
+        }
+        Ok(())
+    }
+
+    /// Recomputes only camera `k`'s contributions (from `frames[k]`, cleared by the other
+    /// frames) and joins them with the other cameras' contributions as last computed (zero
+    /// before their first): a caller whose cameras deliver frames at different times calls
+    /// this once per frame. Errors as [`MultiCameraKernel::compute`], or `k` out of range.
+    pub fn compute_camera(
+        &mut self,
+        k: usize,
+        frames: &[CameraInput<'_>],
+        spheres: &[WorldSphere],
+        out: &mut [MultiPointDistance],
+    ) -> Result<(), DepthError> {
+        self.check(frames, spheres, out)?;
+        if k >= self.rig.len() {
+            return Err(DepthError::InvalidParameter {
+                name: "camera",
+                value: k as f64,
+            });
+        }
+        self.update_camera(k, frames, spheres)?;
+        for (i, o) in out.iter_mut().enumerate().take(spheres.len()) {
+            *o = self.join(i, &spheres[i]);
+        }
+        Ok(())
+    }
+
+    /// Camera `k`'s partial results for `spheres` (checked).
+    fn update_camera(
+        &mut self,
+        k: usize,
+        frames: &[CameraInput<'_>],
+        spheres: &[WorldSphere],
+    ) -> Result<(), DepthError> {
         let (n, mp) = (self.rig.len(), self.max_points);
         let mut views = [ClearingFrame {
             depth_m: &[],
@@ -157,42 +198,37 @@ impl MultiCameraKernel {
             frames: &views[..n],
             free_space_margin_m: self.free_space_margin_m,
         };
-        for k in 0..n {
-            let camera_from_world = self.rig.world_from_camera(k).inverse();
-            let mut all_visible = true;
-            for (s, w) in self.spheres[k * mp..].iter_mut().zip(spheres) {
-                let p = camera_from_world * Point3::from(w.center_in_world_m);
-                *s = ControlSphere {
-                    center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
-                    radius_m: w.radius_m as f32,
-                };
-                all_visible &= sphere_in_reach(s, self.params.rho_m);
-            }
-            let clears_here = (0..n).any(|j| j != k && frames[j].clears);
-            let spheres_k = &self.spheres[k * mp..k * mp + spheres.len()];
-            let partial = &mut self.partial[k * mp..k * mp + spheres.len()];
-            if !clears_here && all_visible {
-                let m = spheres.len();
-                self.kernels[k].compute_with_sums(
-                    frames[k].frame,
-                    spheres_k,
-                    &mut self.fast_out[..m],
-                    &mut self.fast_sums[..m],
-                )?;
-                for ((p, d), sum) in partial.iter_mut().zip(&self.fast_out).zip(&self.fast_sums) {
-                    *p = Partial { d: *d, sum: *sum };
-                }
-            } else {
-                let params = self.params;
-                partial
-                    .par_iter_mut()
-                    .zip(spheres_k)
-                    .with_max_len(1)
-                    .for_each(|(p, s)| *p = scan_clearing(&ctx, k, s, &params));
-            }
+        let camera_from_world = self.rig.world_from_camera(k).inverse();
+        let mut all_visible = true;
+        for (s, w) in self.spheres[k * mp..].iter_mut().zip(spheres) {
+            let p = camera_from_world * Point3::from(w.center_in_world_m);
+            *s = ControlSphere {
+                center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+                radius_m: w.radius_m as f32,
+            };
+            all_visible &= sphere_in_reach(s, self.params.rho_m);
         }
-        for (i, o) in out.iter_mut().enumerate().take(spheres.len()) {
-            *o = self.join(i, &spheres[i]);
+        let clears_here = (0..n).any(|j| j != k && frames[j].clears);
+        let spheres_k = &self.spheres[k * mp..k * mp + spheres.len()];
+        let partial = &mut self.partial[k * mp..k * mp + spheres.len()];
+        if !clears_here && all_visible {
+            let m = spheres.len();
+            self.kernels[k].compute_with_sums(
+                frames[k].frame,
+                spheres_k,
+                &mut self.fast_out[..m],
+                &mut self.fast_sums[..m],
+            )?;
+            for ((p, d), sum) in partial.iter_mut().zip(&self.fast_out).zip(&self.fast_sums) {
+                *p = Partial { d: *d, sum: *sum };
+            }
+        } else {
+            let params = self.params;
+            partial
+                .par_iter_mut()
+                .zip(spheres_k)
+                .with_max_len(1)
+                .for_each(|(p, s)| *p = scan_clearing(&ctx, k, s, &params));
         }
         Ok(())
     }
@@ -319,6 +355,7 @@ fn scan_clearing(
     let reach = s.radius_m + params.rho_m;
     let (reach2, far) = (reach * reach, p[2] + reach);
     let mut best = (f32::INFINITY, usize::MAX, [0.0f32; 3]);
+    let (rx, ry) = camera.ray_factors();
     for v in rows.0..=rows.1 {
         let (u0, u1) = spans.bounds(v as f64);
         if u0 > u1 {
@@ -336,7 +373,24 @@ fn scan_clearing(
             if !(d < far) {
                 continue; // removed (+∞), or behind P and out of range
             }
-            let c = ctx.contribution(k, (u, v), d, p);
+            // The rule of `ClearingContext::contribution`, with the clearing test only where
+            // its outcome can matter (O or O′ within reach).
+            let (x, y) = (rx[u], ry[v]);
+            let o = [x * d, y * d, d];
+            let c = if d >= p[2] {
+                o
+            } else {
+                let o_assumed = [x * p[2], y * p[2], p[2]];
+                let (n_o, n_a) = (dist2(o, p), dist2(o_assumed, p));
+                if !(n_o < reach2 || n_a < reach2) {
+                    continue;
+                }
+                if ctx.is_cleared(k, o_assumed) {
+                    o
+                } else {
+                    o_assumed
+                }
+            };
             let dv = [c[0] - p[0], c[1] - p[1], c[2] - p[2]];
             let d2 = dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2];
             if !(d2 < reach2) {
@@ -367,4 +421,9 @@ fn scan_clearing(
 fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
     let d = (norm_d - r).max(0.0);
     1.0 / ((1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp()) * norm_d)
+}
+
+fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
