@@ -140,6 +140,9 @@ pub struct RenderArgs {
     /// Turn all sensor noise off.
     #[arg(long)]
     pub no_noise: bool,
+    /// Which camera: 0 = `[camera]`, N = `[[extra_cameras]]` entry N − 1.
+    #[arg(long, default_value_t = 0)]
+    pub camera: usize,
     /// Also write camera intrinsics and world_from_camera (4×4 row-major) as JSON.
     #[arg(long)]
     pub info_json: Option<PathBuf>,

@@ -1,8 +1,11 @@
-//! `ca-daemon render CONFIG --time-s T --out FRAME.png [--no-noise] [--info-json INFO.json]`:
+//! `ca-daemon render CONFIG --time-s T --out FRAME.png [--camera N] [--no-noise] [--info-json INFO.json]`:
 //! the simulated Kinect frame of a session config at scene time T, with the robot held at its
 //! configured start pose (the human's pursuit aims at that pose's tool point). Writes a 16-bit
 //! PNG in millimetres (0 = invalid) and optionally the camera's intrinsics and
 //! `world_from_camera` (4×4, row-major, metres) as JSON; prints one JSON line on stdout.
+//!
+//! `--camera N` renders camera N of the config (0 = `[camera]`, default; N ≥ 1 the Nth
+//! `[[extra_cameras]]` entry), with that camera's intrinsics, pose, rate and seed.
 //!
 //! The noise stream is frame k = floor(T · rate_hz) of the session, so a render at T gives
 //! the same bytes as the session's frame captured at that time.
@@ -40,6 +43,16 @@ pub fn run(args: &cli::RenderArgs) -> Result<ExitCode> {
         bail!("--time-s must be a finite time >= 0, got {}", args.time_s);
     }
     let mut cfg = crate::config::load(&args.config, &[])?;
+    if args.camera > 0 {
+        let Some(extra) = cfg.extra_cameras.get(args.camera - 1) else {
+            bail!(
+                "--camera {}: the config has {} camera(s) (0 = [camera], 1.. = [[extra_cameras]])",
+                args.camera,
+                cfg.extra_cameras.len() + 1
+            );
+        };
+        cfg.camera = extra.clone();
+    }
     if args.no_noise {
         cfg.camera.noise = false;
     }
