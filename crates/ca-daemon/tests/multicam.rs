@@ -80,3 +80,19 @@ fn render_takes_the_camera_index() {
     assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--camera 2"));
 }
+
+#[test]
+fn touch_with_two_cameras_sees_past_the_person() {
+    let s = summary("config/scenarios/touch-two-cameras.toml", &[]);
+    assert_eq!(s["collisions"], 0, "{s}");
+    assert!(s["ground_truth_min_distance_m"].as_f64().unwrap() > 0.03, "{s}");
+    // One camera reads −r = −0.09 m here: the person's shadow assumed occupied.
+    assert!(s["min_control_point_distance_m"].as_f64().unwrap() > -0.05, "{s}");
+    assert_eq!(s["faults"]["total"], 0, "{s}");
+}
+
+#[test]
+fn walk_in_with_two_cameras_no_collision() {
+    let s = summary("config/scenarios/walk-in-two-cameras.toml", &[]);
+    assert_eq!(s["collisions"], 0, "{s}");
+}
