@@ -26,6 +26,13 @@
 //! - `distance/self_filter`: the self-filter above, on the raw fixture; in the pool like the
 //!   kernel.
 //!
+//! - `frame_set/one_camera`, `frame_set/two_cameras` (issue 17): perception of one frame
+//!   per camera (`ca_control::Perception`: self-filter, support filter, kernel, velocity
+//!   estimate) on frames the simulated Kinect renders of the lab scene at 6 s (the person's
+//!   hand reaching for the tool), the arm at its start pose; camera 0 is the lab's, camera 1
+//!   the one of `config/scenarios/touch-two-cameras.toml`. Two cameras run the clearing rule.
+//!   Target: two_cameras/one_camera ≤ 2.5.
+//!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
@@ -238,5 +245,79 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// One rendered (noise-free) frame of the lab scene at 6 s from a camera at `eye` looking at
+/// `target`, with the arm at `q`; the camera and its pose.
+fn lab_frame(
+    eye: [f64; 3],
+    target: [f64; 3],
+    chain: &ca_kin::Chain,
+    q: &[f64; 7],
+) -> (Camera, nalgebra::Isometry3<f64>, DepthFrame) {
+    let kinect = KinectConfig {
+        position_m: eye,
+        look_at_m: target,
+        ..KinectConfig::default()
+    };
+    let camera = Camera::new(kinect.intrinsics()).unwrap();
+    let pose = kinect.world_from_camera().unwrap();
+    let mut poses = ca_kin::LinkPoses::new(chain);
+    chain.forward(q, &mut poses);
+    let mut robot = chain.primitive_buffer();
+    let n = chain.collision_primitives(&poses, &nalgebra::Isometry3::identity(), &mut robot);
+    robot.truncate(n);
+    let tool = Point3::from(poses.world_from_tool().translation.vector);
+    let mut world = ca_sim::World::new(
+        &ca_sim::SceneConfig::default(),
+        &ca_sim::HumanConfig::default(),
+        &ca_sim::BallConfig::default(),
+    )
+    .unwrap();
+    for k in 0..=600 {
+        world.step(k * 10_000_000, &tool);
+    }
+    let mut frame = DepthFrame::new(camera.width(), camera.height());
+    ca_sim::DepthRenderer::new(&camera, &pose)
+        .render(&world, &robot, &mut frame)
+        .unwrap();
+    (camera, pose, frame)
+}
+
+fn bench_frame_set(c: &mut Criterion) {
+    let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/lwr4.urdf");
+    let chain = ca_kin::Chain::from_urdf_path(&urdf).unwrap();
+    let q = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0];
+    let lab = lab_frame([-2.0, 0.0, 1.2], [-0.3, -0.15, 0.3], &chain, &q);
+    let side = lab_frame([1.2, -1.6, 1.8], [-0.4, -0.2, 0.4], &chain, &q);
+    let config = ca_control::settings::PerceptionConfig::default();
+    let mut one =
+        ca_control::Perception::new(&config, chain.clone(), &lab.0, lab.1).unwrap();
+    let cameras = [(lab.0.clone(), lab.1), (side.0.clone(), side.1)];
+    let mut two = ca_control::Perception::with_cameras(&config, chain.clone(), &cameras).unwrap();
+    let mut result = ca_control::PerceptionResult::default();
+    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
+    let mut t_ns = 1_000_000_000u64;
+    let mut g = c.benchmark_group("frame_set");
+    g.bench_function("one_camera", |b| {
+        pool.install(|| {
+            b.iter(|| {
+                t_ns += 33_000_000;
+                one.process(black_box(&lab.2), t_ns, &q, &mut result);
+                black_box(&result);
+            })
+        })
+    });
+    g.bench_function("two_cameras", |b| {
+        pool.install(|| {
+            b.iter(|| {
+                t_ns += 33_000_000;
+                two.process_camera(0, black_box(&lab.2), t_ns, &q, &mut result);
+                two.process_camera(1, black_box(&side.2), t_ns + 16_000_000, &q, &mut result);
+                black_box(&result);
+            })
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_frame_set);
 criterion_main!(benches);

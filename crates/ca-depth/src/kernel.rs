@@ -151,6 +151,9 @@ pub struct DistanceKernel {
     /// Accumulators of the parallel tasks: per band of [`BAND_ROWS`] image rows, one per
     /// sphere (`max_points` apart).
     band_acc: Vec<LaneAcc>,
+    /// Count only the pixels behind each sphere (d_O ≥ d_P; see [`MultiCameraKernel`]);
+    /// `false` outside [`DistanceKernel::compute_behind_with_sums`].
+    behind_only: bool,
 }
 
 impl DistanceKernel {
@@ -173,6 +176,7 @@ impl DistanceKernel {
             ],
             plans: vec![SpherePlan::EMPTY; max_points],
             band_acc: vec![LaneAcc::new(); max_points * bands(camera)],
+            behind_only: false,
         })
     }
 
@@ -249,6 +253,10 @@ impl DistanceKernel {
         let n = spheres.len();
         for (plan, s) in self.plans.iter_mut().zip(spheres) {
             *plan = SpherePlan::new(&self.camera, &self.params, s);
+            if self.behind_only {
+                // The largest f32 below d_P > 0: d > it ⇔ d ≥ d_P.
+                plan.k.depth_floor = f32::from_bits(s.center_in_camera_m[2].to_bits() - 1);
+            }
         }
         let (rows, segments) = self.read_region(&self.plans[..n]);
         let (w, mp) = (w as usize, self.max_points);
@@ -290,6 +298,22 @@ impl DistanceKernel {
             }
         }
         Ok(())
+    }
+
+    /// [`DistanceKernel::compute_with_sums`] over the pixels behind each sphere only
+    /// (d_O ≥ d_P, whose contribution is their measured point whatever other cameras see);
+    /// the window and blind counts are the whole window's.
+    pub(crate) fn compute_behind_with_sums(
+        &mut self,
+        frame: &DepthFrame,
+        spheres: &[ControlSphere],
+        out: &mut [PointDistance],
+        sums: &mut [[f32; 3]],
+    ) -> Result<(), DepthError> {
+        self.behind_only = true;
+        let result = self.compute_with_sums(frame, spheres, out, sums);
+        self.behind_only = false;
+        result
     }
 
     /// The rows and culling segments any sphere's scan can read: the union of the balls'

@@ -125,6 +125,10 @@ pub(super) struct Consts {
     pub(super) e_floor: f32,
     /// Key ([`depth_key`]) of d_P + r + ρ: segments whose nearest depth exceeds it are skipped.
     pub(super) far_cull_key: u32,
+    /// Pixels count only if their depth exceeds this, metres: 0 (every valid pixel), or for
+    /// the several-camera kernel's pass over the pixels behind P the largest `f32` below d_P
+    /// (d > it ⇔ d ≥ d_P).
+    pub(super) depth_floor: f32,
 }
 
 impl Consts {
@@ -138,6 +142,7 @@ impl Consts {
         e_at_centre: 0.0,
         e_floor: 0.0,
         far_cull_key: 0,
+        depth_floor: 0.0,
     };
 
     pub(super) fn new(p: [f32; 3], r: f32, rho: f32, alpha: f32) -> Consts {
@@ -153,6 +158,7 @@ impl Consts {
             e_at_centre: e_offset - r * e_slope,
             e_floor: fmax(e_offset, -126.0),
             far_cull_key: depth_key(p[2] + reach),
+            depth_floor: 0.0,
         }
     }
 }
@@ -362,7 +368,7 @@ fn scan_block(
     // NaN, ±inf) are moved to a finite far depth, where they are out of range for any
     // sphere the kernel accepts, so no separate validity mask is needed.
     for l in 0..LANES {
-        let d = fmin(if d[l] > 0.0 { d[l] } else { FAR_M }, FAR_M);
+        let d = fmin(if d[l] > k.depth_floor { d[l] } else { FAR_M }, FAR_M);
         let de = fmax(d, k.pz); // the occlusion rule
         dx[l] = x[l] * de - k.px;
         dy[l] = yf * de - k.py;

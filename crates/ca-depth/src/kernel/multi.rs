@@ -21,6 +21,9 @@ use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use super::lanes::FAR_M;
 
+/// Pixels per candidate mask of the front pass.
+const CHUNK: usize = 32;
+
 /// Largest number of cameras of a [`MultiCameraKernel`].
 pub const MAX_CAMERAS: usize = 8;
 
@@ -222,6 +225,25 @@ impl MultiCameraKernel {
             for ((p, d), sum) in partial.iter_mut().zip(&self.fast_out).zip(&self.fast_sums) {
                 *p = Partial { d: *d, sum: *sum };
             }
+        } else if all_visible {
+            // Behind P the rule is the single-camera one: the vectorised kernel over those
+            // pixels; then the pixels in front of P, the only ones a clearing can change.
+            let m = spheres.len();
+            self.kernels[k].compute_behind_with_sums(
+                frames[k].frame,
+                spheres_k,
+                &mut self.fast_out[..m],
+                &mut self.fast_sums[..m],
+            )?;
+            for ((p, d), sum) in partial.iter_mut().zip(&self.fast_out).zip(&self.fast_sums) {
+                *p = Partial { d: *d, sum: *sum };
+            }
+            let params = self.params;
+            partial
+                .par_iter_mut()
+                .zip(spheres_k)
+                .with_max_len(1)
+                .for_each(|(p, s)| scan_front(&ctx, k, s, &params, p));
         } else {
             let params = self.params;
             partial
@@ -423,7 +445,95 @@ fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
     1.0 / ((1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp()) * norm_d)
 }
 
+#[inline(always)]
 fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+}
+
+/// Adds to `part` (camera k's result over the pixels behind sphere `s`) the valid pixels in
+/// front of it (d_O < d_P) under the clearing rule: their O′, or O where another camera
+/// clears O′. Window and blind counts stay `part`'s.
+fn scan_front(
+    ctx: &ClearingContext<'_>,
+    k: usize,
+    s: &ControlSphere,
+    params: &RepulsionParams,
+    part: &mut Partial,
+) {
+    let camera = ctx.rig.camera(k);
+    let depth = ctx.frames[k].depth_m;
+    let width = camera.width() as usize;
+    let p = s.center_in_camera_m;
+    let p64 = p.map(f64::from);
+    let reach_pad = f64::from(s.radius_m) + f64::from(params.rho_m) + SPAN_PAD_M;
+    let Some(rows) = ball_extent(camera, p64, reach_pad).and_then(|e| extent_rows(camera, &e))
+    else {
+        return;
+    };
+    let spans = RowSpans::new(camera, p64, reach_pad);
+    let reach = s.radius_m + params.rho_m;
+    let reach2 = reach * reach;
+    let (rx, ry) = camera.ray_factors();
+    let mut best = (f32::INFINITY, [0.0f32; 3]);
+    for v in rows.0..=rows.1 {
+        let (u0, u1) = spans.bounds(v as f64);
+        if u0 > u1 {
+            continue;
+        }
+        let row = &depth[v * width..(v + 1) * width];
+        let y = ry[v];
+        let (u0, u1) = (u0 as usize, u1 as usize + 1);
+        let mut c0 = u0;
+        while c0 < u1 {
+            let c1 = (c0 + CHUNK).min(u1);
+            let (mut ds, mut xs) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
+            ds[..c1 - c0].copy_from_slice(&row[c0..c1]);
+            xs[..c1 - c0].copy_from_slice(&rx[c0..c1]);
+            c0 = c1;
+            // Branch-free candidates (valid, in front of P, O or O′ within reach) over a
+            // fixed-size chunk, so it vectorises and the pixels that cannot count cost one
+            // vector pass (padding reads 0: invalid).
+            let mut keep = [false; CHUNK];
+            for l in 0..CHUNK {
+                let (d, x) = (ds[l], xs[l]);
+                let front = (d > 0.0) & (d < p[2]);
+                let n_o = dist2([x * d, y * d, d], p);
+                let n_a = dist2([x * p[2], y * p[2], p[2]], p);
+                keep[l] = front & ((n_o < reach2) | (n_a < reach2));
+            }
+            if !keep.iter().fold(false, |a, &b| a | b) {
+                continue;
+            }
+            for l in (0..CHUNK).filter(|&l| keep[l]) {
+                let (d, x) = (ds[l], xs[l]);
+                let o = [x * d, y * d, d];
+                let o_assumed = [x * p[2], y * p[2], p[2]];
+                let (c, d2) = if ctx.is_cleared(k, o_assumed) {
+                    (o, dist2(o, p))
+                } else {
+                    (o_assumed, dist2(o_assumed, p))
+                };
+                if !(d2 < reach2) {
+                    continue;
+                }
+                part.d.pixels_in_range += 1;
+                if d2 < best.0 {
+                    best = (d2, c);
+                }
+                let n = d2.sqrt().max(1e-20);
+                let w = weight(n, s.radius_m, params);
+                for a in 0..3 {
+                    part.sum[a] -= w * (c[a] - p[a]);
+                }
+            }
+        }
+    }
+    if best.0 < f32::INFINITY {
+        let dist = best.0.sqrt() - s.radius_m;
+        if part.d.min_distance_m.is_none_or(|m| dist < m) {
+            part.d.min_distance_m = Some(dist);
+            part.d.closest_point_in_camera_m = best.1;
+        }
+    }
 }
