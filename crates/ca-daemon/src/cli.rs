@@ -104,9 +104,10 @@ pub struct ReportArgs {
 /// `ca-daemon distance`.
 #[derive(Debug, Args)]
 pub struct DistanceArgs {
-    /// Depth frame: 16-bit PNG, millimetres, 0 = invalid.
-    #[arg(long)]
-    pub depth: PathBuf,
+    /// Depth frame: 16-bit PNG, millimetres, 0 = invalid. Repeat for several cameras (one
+    /// frame per camera, in the order of the query's `cameras`).
+    #[arg(long, required = true)]
+    pub depth: Vec<PathBuf>,
     /// Query JSON: camera, rho_m, alpha, v_max_m_s and the control points.
     #[arg(long)]
     pub query: PathBuf,

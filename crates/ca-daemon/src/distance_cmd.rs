@@ -8,6 +8,9 @@
 //! "closest_point_in_camera_m", "repulsive_in_camera_m_s", "pixels_in_range"}],
 //! "kernel_time_us"}` where `kernel_time_us` is the median over `--repeat` runs of the kernel
 //! alone (no file loading).
+//!
+//! With several `--depth` frames the query describes several cameras (issue 17; see
+//! [`crate::distance_multi`]).
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -69,12 +72,16 @@ pub fn run(args: &cli::DistanceArgs) -> anyhow::Result<ExitCode> {
     if args.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
+    let depth = match args.depth.as_slice() {
+        [one] => one,
+        several => return crate::distance_multi::run(several, &args.query, args.repeat),
+    };
     let query = load_query(&args.query)?;
     let camera = Camera::new(query.camera)
         .with_context(|| format!("query {}: camera", args.query.display()))?;
     // The size is checked against the camera from the PNG header, before decoding.
-    let frame = DepthFrame::load_png_mm_sized(&args.depth, camera.width(), camera.height())
-        .with_context(|| format!("cannot load depth frame {}", args.depth.display()))?;
+    let frame = DepthFrame::load_png_mm_sized(depth, camera.width(), camera.height())
+        .with_context(|| format!("cannot load depth frame {}", depth.display()))?;
     let params = RepulsionParams {
         rho_m: query.rho_m,
         alpha: query.alpha,
@@ -98,13 +105,7 @@ pub fn run(args: &cli::DistanceArgs) -> anyhow::Result<ExitCode> {
         times_us.push(start.elapsed().as_secs_f64() * 1e6);
         result.map_err(|e| name_point_error(e, &query.points))?;
     }
-    times_us.sort_by(f64::total_cmp);
-    let n = times_us.len();
-    let median_us = if n % 2 == 1 {
-        times_us[n / 2]
-    } else {
-        0.5 * (times_us[n / 2 - 1] + times_us[n / 2])
-    };
+    let median_us = median(&mut times_us);
     let output = Output {
         points: query
             .points
@@ -122,6 +123,17 @@ pub fn run(args: &cli::DistanceArgs) -> anyhow::Result<ExitCode> {
     };
     println!("{}", serde_json::to_string_pretty(&output)?);
     Ok(ExitCode::SUCCESS)
+}
+
+/// The median of `times` (sorted in place; not empty).
+pub(crate) fn median(times: &mut [f64]) -> f64 {
+    times.sort_by(f64::total_cmp);
+    let n = times.len();
+    if n % 2 == 1 {
+        times[n / 2]
+    } else {
+        0.5 * (times[n / 2 - 1] + times[n / 2])
+    }
 }
 
 /// Adds the point's name to a per-point kernel error.

@@ -7,6 +7,7 @@
 mod cli;
 mod config;
 mod distance_cmd;
+mod distance_multi;
 mod fk_cmd;
 mod lockstep;
 mod pacer;

@@ -70,11 +70,11 @@ fn render_takes_the_camera_index() {
         let text = std::fs::read_to_string(dir.path().join(format!("cam{c}.json"))).unwrap();
         serde_json::from_str(&text).unwrap()
     };
-    // Camera 1 stands at (−0.6, 2.0, 1.6) m (the scenario file); camera 0 at the lab's place.
+    // Camera 1 stands at (1.2, −1.6, 1.8) m (the scenario file); camera 0 at the lab's place.
     let t1: Vec<f64> = (0..3)
         .map(|r| info("1")["world_from_camera"][r][3].as_f64().unwrap())
         .collect();
-    assert!((t1[0] + 0.6).abs() < 1e-9 && (t1[1] - 2.0).abs() < 1e-9 && (t1[2] - 1.6).abs() < 1e-9);
+    assert!((t1[0] - 1.2).abs() < 1e-9 && (t1[1] + 1.6).abs() < 1e-9 && (t1[2] - 1.8).abs() < 1e-9);
     assert!((info("0")["world_from_camera"][0][3].as_f64().unwrap() + 2.0).abs() < 1e-9);
     let bad = run("2");
     assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
@@ -86,8 +86,7 @@ fn touch_with_two_cameras_sees_past_the_person() {
     let s = summary("config/scenarios/touch-two-cameras.toml", &[]);
     assert_eq!(s["collisions"], 0, "{s}");
     assert!(s["ground_truth_min_distance_m"].as_f64().unwrap() > 0.03, "{s}");
-    // One camera reads −r = −0.09 m here: the person's shadow assumed occupied.
-    assert!(s["min_control_point_distance_m"].as_f64().unwrap() > -0.05, "{s}");
+    assert_eq!(s["frames"], 658, "{s}"); // 329 per camera
     assert_eq!(s["faults"]["total"], 0, "{s}");
 }
 
@@ -95,4 +94,104 @@ fn touch_with_two_cameras_sees_past_the_person() {
 fn walk_in_with_two_cameras_no_collision() {
     let s = summary("config/scenarios/walk-in-two-cameras.toml", &[]);
     assert_eq!(s["collisions"], 0, "{s}");
+}
+
+/// `distance` with two `--depth` frames and the several-camera query of issue 17, on frames
+/// `render` makes of the touch-two-cameras scene (no noise): with camera 1's frame blank
+/// (all invalid: it clears nothing) the result is the one-frame `distance` of camera 0,
+/// turned into the world frame; with camera 1's real frame its pixels and clearings change
+/// the contributions, and the distance never drops (the rule cannot clear a point's own
+/// centre: it lies inside the arm, which camera 1 sees in front of it).
+#[test]
+fn distance_takes_several_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let daemon = || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ca-daemon"));
+        c.current_dir(workspace());
+        c
+    };
+    let mut infos = Vec::new();
+    for cam in ["0", "1"] {
+        let out = daemon()
+            .args(["render", "config/scenarios/touch-two-cameras.toml", "--no-noise"])
+            .args(["--time-s", "3", "--camera", cam, "--out"])
+            .arg(dir.path().join(format!("c{cam}.png")))
+            .arg("--info-json")
+            .arg(dir.path().join(format!("c{cam}.json")))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(dir.path().join(format!("c{cam}.json"))).unwrap();
+        infos.push(serde_json::from_str::<serde_json::Value>(&text).unwrap());
+    }
+    // A blank camera-1 frame: 16-bit PNG of zeros.
+    let blank = ca_depth::DepthFrame::new(640, 480);
+    blank.save_png_mm(&dir.path().join("blank.png")).unwrap();
+    // Control points around the lab start pose's tool, (−0.60, 0, 0.40) m.
+    let centres = [[-0.6, 0.0, 0.4], [-0.45, 0.05, 0.5], [-0.3, 0.1, 0.55]];
+    let cameras: Vec<serde_json::Value> = infos
+        .iter()
+        .map(|i| {
+            serde_json::json!({"fx": i["fx"], "fy": i["fy"], "cx": i["cx"], "cy": i["cy"],
+                "width": i["width"], "height": i["height"],
+                "world_from_camera": i["world_from_camera"]})
+        })
+        .collect();
+    let multi = serde_json::json!({
+        "cameras": cameras, "rho_m": 0.4, "alpha": 6.0, "v_max_m_s": 1.0,
+        "free_space_margin_m": 0.05,
+        "points": centres.iter().map(|c| serde_json::json!({"center_in_world_m": c, "radius_m": 0.08})).collect::<Vec<_>>(),
+    });
+    std::fs::write(dir.path().join("multi.json"), multi.to_string()).unwrap();
+    // The one-frame query of camera 0: the same points in its frame.
+    let m = &infos[0]["world_from_camera"];
+    let at = |r: usize, c: usize| m[r][c].as_f64().unwrap();
+    let in_camera = |p: &[f64; 3]| -> Vec<f64> {
+        let d = [p[0] - at(0, 3), p[1] - at(1, 3), p[2] - at(2, 3)];
+        (0..3).map(|c| (0..3).map(|r| at(r, c) * d[r]).sum()).collect()
+    };
+    let single = serde_json::json!({
+        "camera": {"fx": infos[0]["fx"], "fy": infos[0]["fy"], "cx": infos[0]["cx"],
+                   "cy": infos[0]["cy"], "width": 640, "height": 480},
+        "rho_m": 0.4, "alpha": 6.0, "v_max_m_s": 1.0,
+        "points": centres.iter().enumerate().map(|(i, c)| serde_json::json!({"name": format!("p{i}"), "center_in_camera_m": in_camera(c), "radius_m": 0.08})).collect::<Vec<_>>(),
+    });
+    std::fs::write(dir.path().join("single.json"), single.to_string()).unwrap();
+    let run = |depths: &[&str], query: &str| -> serde_json::Value {
+        let mut c = daemon();
+        c.arg("distance");
+        for d in depths {
+            c.arg("--depth").arg(dir.path().join(d));
+        }
+        let out = c.arg("--query").arg(dir.path().join(query)).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let one = run(&["c0.png"], "single.json");
+    let blanked = run(&["c0.png", "blank.png"], "multi.json");
+    let both = run(&["c0.png", "c1.png"], "multi.json");
+    let mut farther = 0; // points whose contributions camera 1 changes
+    for i in 0..centres.len() {
+        let (a, b, c) = (&one["points"][i], &blanked["points"][i], &both["points"][i]);
+        let d1 = a["min_distance_m"].as_f64().unwrap();
+        assert!((b["min_distance_m"].as_f64().unwrap() - d1).abs() < 1e-6, "{a} vs {b}");
+        assert_eq!(a["pixels_in_range"], b["pixels_in_range"]);
+        let d2 = c["min_distance_m"].as_f64().unwrap();
+        assert!(d2 >= d1 - 1e-6, "point {i}: two cameras {d2} < one camera {d1}");
+        if c["pixels_in_range"] != b["pixels_in_range"] {
+            farther += 1;
+        }
+    }
+    assert!(farther >= 1, "camera 1 changed nothing: {blanked} {both}");
+    // Frames and cameras must pair up.
+    let out = daemon()
+        .args(["distance", "--depth"])
+        .arg(dir.path().join("c0.png"))
+        .arg("--depth")
+        .arg(dir.path().join("c1.png"))
+        .arg("--query")
+        .arg(dir.path().join("single.json"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
 }

@@ -29,7 +29,8 @@ use crate::camera::Camera;
 pub struct CameraRig {
     cameras: Vec<Camera>,
     world_from_camera: Vec<Isometry3<f64>>,
-    /// Row-major 3×4 `camera_j_from_camera_k` at index `j·n + k`.
+    /// Row-major 3×4 `K_j·camera_j_from_camera_k` at index `j·n + k`: a point X of camera
+    /// k maps to (u·z, v·z, z) of camera j's pixel (u, v) and depth z (K_j its intrinsics).
     j_from_k: Vec<[f64; 12]>,
 }
 
@@ -39,12 +40,13 @@ impl CameraRig {
     pub fn new(cameras: &[Camera], world_from_camera: &[Isometry3<f64>]) -> CameraRig {
         let n = cameras.len().min(world_from_camera.len());
         let mut j_from_k = Vec::with_capacity(n * n);
-        for wj in &world_from_camera[..n] {
+        for (cj, wj) in cameras.iter().zip(&world_from_camera[..n]) {
+            let i = cj.intrinsics();
+            let k = nalgebra::Matrix3::new(i.fx, 0.0, i.cx, 0.0, i.fy, i.cy, 0.0, 0.0, 1.0);
             for wk in &world_from_camera[..n] {
                 let t = wj.inverse() * wk;
-                let r = t.rotation.to_rotation_matrix();
-                let m = r.matrix();
-                let p = t.translation.vector;
+                let m = k * t.rotation.to_rotation_matrix().matrix();
+                let p = k * t.translation.vector;
                 j_from_k.push([
                     m[(0, 0)],
                     m[(0, 1)],
@@ -88,8 +90,8 @@ impl CameraRig {
         &self.world_from_camera[k]
     }
 
-    /// `p` (camera k frame, metres) in camera j's frame.
-    #[inline]
+    /// `p` (camera k frame, metres) as (u·z, v·z, z) of camera j.
+    #[inline(always)]
     fn transform(&self, j: usize, k: usize, p: [f64; 3]) -> [f64; 3] {
         let m = &self.j_from_k[j * self.cameras.len() + k];
         [
@@ -126,6 +128,7 @@ pub struct ClearingContext<'a> {
 impl ClearingContext<'_> {
     /// Whether some camera other than `k` sees `point` (camera k frame, metres) as free
     /// space (see the module doc).
+    #[inline]
     pub fn is_cleared(&self, k: usize, point_in_k: [f32; 3]) -> bool {
         let p = point_in_k.map(f64::from);
         let n = self.rig.len().min(self.frames.len());
@@ -140,16 +143,16 @@ impl ClearingContext<'_> {
     }
 
     /// Whether camera j sees `p` (camera k frame) as free.
-    #[inline]
+    #[inline(always)]
     fn free_in(&self, j: usize, k: usize, p: [f64; 3]) -> bool {
         let q = self.rig.transform(j, k, p);
         if !(q[2] > 0.0) {
             return false;
         }
-        let cam = self.rig.camera(j);
-        let i = cam.intrinsics();
-        let u = (i.fx * q[0] / q[2] + i.cx).round();
-        let v = (i.fy * q[1] / q[2] + i.cy).round();
+        let i = self.rig.camera(j).intrinsics();
+        let inv_z = 1.0 / q[2];
+        let u = (q[0] * inv_z).round();
+        let v = (q[1] * inv_z).round();
         if !(u >= 0.0 && v >= 0.0 && u < f64::from(i.width) && v < f64::from(i.height)) {
             return false;
         }
