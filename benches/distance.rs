@@ -289,8 +289,7 @@ fn bench_frame_set(c: &mut Criterion) {
     let lab = lab_frame([-2.0, 0.0, 1.2], [-0.3, -0.15, 0.3], &chain, &q);
     let side = lab_frame([1.2, -1.6, 1.8], [-0.4, -0.2, 0.4], &chain, &q);
     let config = ca_control::settings::PerceptionConfig::default();
-    let mut one =
-        ca_control::Perception::new(&config, chain.clone(), &lab.0, lab.1).unwrap();
+    let mut one = ca_control::Perception::new(&config, chain.clone(), &lab.0, lab.1).unwrap();
     let cameras = [(lab.0.clone(), lab.1), (side.0.clone(), side.1)];
     let mut two = ca_control::Perception::with_cameras(&config, chain.clone(), &cameras).unwrap();
     let mut result = ca_control::PerceptionResult::default();

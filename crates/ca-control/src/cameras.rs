@@ -87,7 +87,8 @@ impl Cameras {
                 filtered,
                 mask: vec![0; (intr.width * intr.height) as usize],
                 min_valid_pixels: (config.min_valid_fraction.clamp(0.0, 1.0)
-                    * f64::from(intr.width * intr.height)) as usize,
+                    * f64::from(intr.width * intr.height))
+                    as usize,
             });
         }
         let params = RepulsionParams {
@@ -232,7 +233,12 @@ impl Perception {
         multi.stamps_ns[k] = Some(stamp_ns);
         self.points
             .positions_in_world(&self.poses, &mut self.centers_in_world);
-        for (i, (s, c)) in multi.spheres.iter_mut().zip(&self.centers_in_world).enumerate() {
+        for (i, (s, c)) in multi
+            .spheres
+            .iter_mut()
+            .zip(&self.centers_in_world)
+            .enumerate()
+        {
             *s = WorldSphere {
                 center_in_world_m: c.coords.into(),
                 radius_m: self.points.radius_m(i),
@@ -273,8 +279,7 @@ impl Perception {
             let d = &multi.out[i];
             out.points[i] = self.point_result_world(i, d, stamp_ns, &own_velocity);
             out.points[i].blind = d.window_pixels > 0
-                && f64::from(d.blind_pixels)
-                    > self.max_blind_fraction * f64::from(d.window_pixels);
+                && f64::from(d.blind_pixels) > self.max_blind_fraction * f64::from(d.window_pixels);
             out.blind |= out.points[i].blind;
             let p = &out.points[i];
             if !(p.repulsive_in_world_m_s.iter().all(|v| v.is_finite())

@@ -89,8 +89,12 @@ fn rigid(rows: &[[f64; 4]; 4], index: usize) -> Result<Isometry3<f64>> {
 pub fn run(depth: &[PathBuf], query_path: &Path, repeat: u32) -> Result<ExitCode> {
     let text = std::fs::read_to_string(query_path)
         .with_context(|| format!("cannot read query {}", query_path.display()))?;
-    let query: Query = serde_json::from_str(&text)
-        .with_context(|| format!("malformed several-camera query JSON in {}", query_path.display()))?;
+    let query: Query = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "malformed several-camera query JSON in {}",
+            query_path.display()
+        )
+    })?;
     if query.cameras.len() != depth.len() {
         bail!(
             "{} --depth frames but the query has {} cameras",

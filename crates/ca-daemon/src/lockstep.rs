@@ -39,8 +39,10 @@ where
     let config = &setup.config;
     let (events_tx, events) = crossbeam_channel::bounded(64);
     let mut core = setup.core(recorder.clone(), events_tx, false)?;
-    let mut frames: Vec<CapturedFrame> =
-        sources.iter().map(|s| CapturedFrame::new(s.camera())).collect();
+    let mut frames: Vec<CapturedFrame> = sources
+        .iter()
+        .map(|s| CapturedFrame::new(s.camera()))
+        .collect();
     let mut history = JointHistory::new(4096);
     let mut pending: VecDeque<PerceptionResult> = VecDeque::with_capacity(16);
     let mut result = PerceptionResult::default();

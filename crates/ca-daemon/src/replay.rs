@@ -190,6 +190,16 @@ impl Replay {
         if (w, h) != (width, height) {
             bail!("depth frames are {width}×{height} but the camera is {w}×{h}: pass --config");
         }
+        if !self.config.extra_cameras.is_empty() {
+            // Recordings hold camera 0's frames only so far (issue 17): replaying them with
+            // the other cameras missing would not be the session that was recorded.
+            bail!(
+                "the config has {} extra camera(s) (key `extra_cameras`); recordings hold \
+                 camera 0's frames only, so a several-camera session cannot be replayed yet: \
+                 pass --config without `extra_cameras` to replay camera 0 alone",
+                self.config.extra_cameras.len()
+            );
+        }
         let setup = Setup::new(self.config.clone())?;
         let perception = setup.perception()?;
         if let Some(path) = &self.record_path {

@@ -21,7 +21,11 @@ fn summary(config: &str, sets: &[&str]) -> serde_json::Value {
         cmd.args(["--set", s]);
     }
     let out = cmd.output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
 }
 
@@ -41,9 +45,19 @@ fn an_obstacle_only_the_second_camera_sees_is_avoided() {
     sets.push("extra_cameras=[{seed = 2, phase_ms = 10.0}]");
     let both = summary("config/scenarios/touch.toml", &sets);
     assert_eq!(both["collisions"], 0, "{both}");
-    assert!(both["ground_truth_min_distance_m"].as_f64().unwrap() > 0.03, "{both}");
-    assert!(both["max_tool_displacement_m"].as_f64().unwrap() > 0.2, "{both}");
-    assert_eq!(both["frames"], 2 * alone["frames"].as_u64().unwrap(), "{both}");
+    assert!(
+        both["ground_truth_min_distance_m"].as_f64().unwrap() > 0.03,
+        "{both}"
+    );
+    assert!(
+        both["max_tool_displacement_m"].as_f64().unwrap() > 0.2,
+        "{both}"
+    );
+    assert_eq!(
+        both["frames"],
+        2 * alone["frames"].as_u64().unwrap(),
+        "{both}"
+    );
 }
 
 /// `render --camera 1` writes camera 1's frame and its pose; a camera the config lacks is
@@ -54,7 +68,12 @@ fn render_takes_the_camera_index() {
     let run = |camera: &str| {
         Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
             .current_dir(workspace())
-            .args(["render", "config/scenarios/touch-two-cameras.toml", "--camera", camera])
+            .args([
+                "render",
+                "config/scenarios/touch-two-cameras.toml",
+                "--camera",
+                camera,
+            ])
             .arg("--out")
             .arg(dir.path().join(format!("cam{camera}.png")))
             .arg("--info-json")
@@ -64,7 +83,11 @@ fn render_takes_the_camera_index() {
     };
     for camera in ["0", "1"] {
         let out = run(camera);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     let info = |c: &str| -> serde_json::Value {
         let text = std::fs::read_to_string(dir.path().join(format!("cam{c}.json"))).unwrap();
@@ -77,7 +100,12 @@ fn render_takes_the_camera_index() {
     assert!((t1[0] - 1.2).abs() < 1e-9 && (t1[1] + 1.6).abs() < 1e-9 && (t1[2] - 1.8).abs() < 1e-9);
     assert!((info("0")["world_from_camera"][0][3].as_f64().unwrap() + 2.0).abs() < 1e-9);
     let bad = run("2");
-    assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert_eq!(
+        bad.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--camera 2"));
 }
 
@@ -85,7 +113,10 @@ fn render_takes_the_camera_index() {
 fn touch_with_two_cameras_sees_past_the_person() {
     let s = summary("config/scenarios/touch-two-cameras.toml", &[]);
     assert_eq!(s["collisions"], 0, "{s}");
-    assert!(s["ground_truth_min_distance_m"].as_f64().unwrap() > 0.03, "{s}");
+    assert!(
+        s["ground_truth_min_distance_m"].as_f64().unwrap() > 0.03,
+        "{s}"
+    );
     assert_eq!(s["frames"], 658, "{s}"); // 329 per camera
     assert_eq!(s["faults"]["total"], 0, "{s}");
 }
@@ -113,14 +144,22 @@ fn distance_takes_several_frames() {
     let mut infos = Vec::new();
     for cam in ["0", "1"] {
         let out = daemon()
-            .args(["render", "config/scenarios/touch-two-cameras.toml", "--no-noise"])
+            .args([
+                "render",
+                "config/scenarios/touch-two-cameras.toml",
+                "--no-noise",
+            ])
             .args(["--time-s", "3", "--camera", cam, "--out"])
             .arg(dir.path().join(format!("c{cam}.png")))
             .arg("--info-json")
             .arg(dir.path().join(format!("c{cam}.json")))
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let text = std::fs::read_to_string(dir.path().join(format!("c{cam}.json"))).unwrap();
         infos.push(serde_json::from_str::<serde_json::Value>(&text).unwrap());
     }
@@ -148,7 +187,9 @@ fn distance_takes_several_frames() {
     let at = |r: usize, c: usize| m[r][c].as_f64().unwrap();
     let in_camera = |p: &[f64; 3]| -> Vec<f64> {
         let d = [p[0] - at(0, 3), p[1] - at(1, 3), p[2] - at(2, 3)];
-        (0..3).map(|c| (0..3).map(|r| at(r, c) * d[r]).sum()).collect()
+        (0..3)
+            .map(|c| (0..3).map(|r| at(r, c) * d[r]).sum())
+            .collect()
     };
     let single = serde_json::json!({
         "camera": {"fx": infos[0]["fx"], "fy": infos[0]["fy"], "cx": infos[0]["cx"],
@@ -163,8 +204,16 @@ fn distance_takes_several_frames() {
         for d in depths {
             c.arg("--depth").arg(dir.path().join(d));
         }
-        let out = c.arg("--query").arg(dir.path().join(query)).output().unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = c
+            .arg("--query")
+            .arg(dir.path().join(query))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         serde_json::from_slice(&out.stdout).unwrap()
     };
     let one = run(&["c0.png"], "single.json");
@@ -174,10 +223,16 @@ fn distance_takes_several_frames() {
     for i in 0..centres.len() {
         let (a, b, c) = (&one["points"][i], &blanked["points"][i], &both["points"][i]);
         let d1 = a["min_distance_m"].as_f64().unwrap();
-        assert!((b["min_distance_m"].as_f64().unwrap() - d1).abs() < 1e-6, "{a} vs {b}");
+        assert!(
+            (b["min_distance_m"].as_f64().unwrap() - d1).abs() < 1e-6,
+            "{a} vs {b}"
+        );
         assert_eq!(a["pixels_in_range"], b["pixels_in_range"]);
         let d2 = c["min_distance_m"].as_f64().unwrap();
-        assert!(d2 >= d1 - 1e-6, "point {i}: two cameras {d2} < one camera {d1}");
+        assert!(
+            d2 >= d1 - 1e-6,
+            "point {i}: two cameras {d2} < one camera {d1}"
+        );
         if c["pixels_in_range"] != b["pixels_in_range"] {
             farther += 1;
         }
@@ -194,4 +249,43 @@ fn distance_takes_several_frames() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// A several-camera recording holds camera 0's frames only: replay says so (exit 2) rather
+/// than replaying a different session.
+#[test]
+fn replay_of_a_two_camera_recording_is_refused_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("two.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .args([
+            "config/scenarios/touch-two-cameras.toml",
+            "-q",
+            "--duration-s",
+            "0.3",
+        ])
+        .arg("--record")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .arg("replay")
+        .arg(&rec)
+        .arg("--check")
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("extra_cameras"));
 }

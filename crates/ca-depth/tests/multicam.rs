@@ -4,9 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ca_depth::{
-    repulsive_magnitude, Camera, CameraInput, CameraIntrinsics, CameraRig, Capsule, ControlSphere,
-    DepthFrame, DistanceKernel, MultiCameraKernel, MultiPointDistance, PointDistance, Primitive,
-    RepulsionParams, Sphere, WorldSphere, REMOVED_M,
+    repulsive_magnitude, Camera, CameraInput, CameraIntrinsics, CameraRig, Capsule,
+    ClearingContext, ClearingFrame, ControlSphere, DepthFrame, DistanceKernel, MultiCameraKernel,
+    MultiPointDistance, PointDistance, Primitive, RepulsionParams, Sphere, WorldSphere, REMOVED_M,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -66,7 +66,11 @@ fn render(cam: &Camera, world_from_camera: &Isometry3<f64>, seed: u64) -> DepthF
         .map(|p| p.transformed(&world_from_camera.inverse()))
         .collect();
     let eye = world_from_camera.translation.vector;
-    let planes = [(Vector3::x(), 3.2), (Vector3::y(), 1.6), (Vector3::z(), 0.0)];
+    let planes = [
+        (Vector3::x(), 3.2),
+        (Vector3::y(), 1.6),
+        (Vector3::z(), 0.0),
+    ];
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut frame = DepthFrame::new(k.width, k.height);
     for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
@@ -178,6 +182,7 @@ fn spheres() -> Vec<WorldSphere> {
         [1.5, 0.05, 0.9],  // inside the torso
         [1.5, 0.45, 1.0],  // beside it
         [1.05, 0.25, 1.1], // at the hand
+        [1.5, -2.7, 1.0],  // behind camera 1: its pass takes the scalar fallback
     ]
     .iter()
     .map(|c| WorldSphere {
@@ -201,7 +206,10 @@ fn spheres() -> Vec<WorldSphere> {
 fn rig_frames() -> (Vec<Camera>, [Isometry3<f64>; 2], Vec<DepthFrame>) {
     let cams = vec![camera(), camera()];
     let poses = poses();
-    let frames = vec![render(&cams[0], &poses[0], 1), render(&cams[1], &poses[1], 2)];
+    let frames = vec![
+        render(&cams[0], &poses[0], 1),
+        render(&cams[1], &poses[1], 2),
+    ];
     (cams, poses, frames)
 }
 
@@ -227,10 +235,9 @@ fn multi(
 
 fn assert_matches(got: &MultiPointDistance, want: &(Option<f64>, Vector3<f64>, u32), what: &str) {
     let (want_d, want_rep, want_n) = want;
-    match (got.min_distance_m, want_d) {
-        (None, None) => {}
-        (Some(g), Some(w)) => assert!((f64::from(g) - w).abs() < 2e-3, "{what}: {g} vs {w}"),
-        (g, w) => panic!("{what}: {g:?} vs {w:?}"),
+    assert_eq!(got.min_distance_m.is_some(), want_d.is_some(), "{what}");
+    if let (Some(g), Some(w)) = (got.min_distance_m, want_d) {
+        assert!((f64::from(g) - w).abs() < 2e-3, "{what}: {g} vs {w}");
     }
     // f32 against f64 may flip the odd pixel on the border of ρ or of a clearing test.
     let slack = (f64::from(*want_n) * 0.01).max(3.0);
@@ -240,7 +247,10 @@ fn assert_matches(got: &MultiPointDistance, want: &(Option<f64>, Vector3<f64>, u
         got.pixels_in_range
     );
     let rep = Vector3::from(got.repulsive_in_world_m_s);
-    assert!((rep - want_rep).norm() < 5e-3, "{what}: {rep:?} vs {want_rep:?}");
+    assert!(
+        (rep - want_rep).norm() < 5e-3,
+        "{what}: {rep:?} vs {want_rep:?}"
+    );
 }
 
 #[test]
@@ -261,12 +271,22 @@ fn two_cameras_match_a_float64_reference_of_the_clearing_rule() {
     // The point hidden behind the torso: camera 1 clears the torso's shadow, the perceived
     // distance grows from the one-camera worst case (negative) towards the true one.
     let hidden = reference(&cams, &poses, &frames, &[true, true], &spheres[1], &params);
-    let shadow = reference(&cams[..1], &poses[..1], &frames[..1], &[true], &spheres[1], &params);
+    let shadow = reference(
+        &cams[..1],
+        &poses[..1],
+        &frames[..1],
+        &[true],
+        &spheres[1],
+        &params,
+    );
     let true_m = 1.9 - 1.5 - 0.18 - 0.08;
     assert!(shadow.0.unwrap() < 0.0, "one camera: {shadow:?}");
     // Not all of it: the shadow's O′ that fall on camera 1's dropped pixels stay.
     let (h, sh) = (hidden.0.unwrap(), shadow.0.unwrap());
-    assert!(h > sh + 0.1 && h > 0.05 && h < true_m + 0.05, "{h} vs {sh}, true {true_m}");
+    assert!(
+        h > sh + 0.1 && h > 0.05 && h < true_m + 0.05,
+        "{h} vs {sh}, true {true_m}"
+    );
     assert!(cleared_something >= 2, "{cleared_something}");
 }
 
@@ -305,7 +325,10 @@ fn one_camera_is_the_single_camera_kernel() {
     let mut want = vec![PointDistance::default(); spheres.len()];
     kernel.compute(&frames[0], &in_camera, &mut want).unwrap();
     for (g, w) in got.iter().zip(&want) {
-        assert_eq!(g.min_distance_m.map(f32::to_bits), w.min_distance_m.map(f32::to_bits));
+        assert_eq!(
+            g.min_distance_m.map(f32::to_bits),
+            w.min_distance_m.map(f32::to_bits)
+        );
         assert_eq!(g.pixels_in_range, w.pixels_in_range);
         assert_eq!(g.window_pixels, w.window_pixels);
         assert_eq!(g.blind_pixels, w.blind_pixels);
@@ -316,4 +339,55 @@ fn one_camera_is_the_single_camera_kernel() {
         let rep = poses[0].rotation * Vector3::from(w.repulsive_in_camera_m_s.map(f64::from));
         assert!((Vector3::from(g.repulsive_in_world_m_s) - rep).norm() < 1e-6);
     }
+}
+
+/// The per-pixel step a caller applies to any subset of pixels: `contribution` of every
+/// valid pixel of camera 0 for the point hidden behind the torso against the rule in f64.
+#[test]
+fn the_per_pixel_contribution_is_the_rule() {
+    let (cams, poses, frames) = rig_frames();
+    let rig = CameraRig::new(&cams, &poses);
+    let views: Vec<ClearingFrame> = frames
+        .iter()
+        .map(|f| ClearingFrame {
+            depth_m: f.depth_m(),
+            clears: true,
+        })
+        .collect();
+    let ctx = ClearingContext {
+        rig: &rig,
+        frames: &views,
+        free_space_margin_m: MARGIN_M,
+    };
+    let p = poses[0].inverse() * Point3::new(1.9, 0.0, 1.0);
+    let p32 = [p.x as f32, p.y as f32, p.z as f32];
+    let k = *cams[0].intrinsics();
+    let (mut cleared, mut mismatches, mut valid) = (0, 0, 0);
+    for (i, &d) in frames[0].depth_m().iter().enumerate() {
+        if !(d.is_finite() && d > 0.0) {
+            continue;
+        }
+        valid += 1;
+        let (u, v) = (i % k.width as usize, i / k.width as usize);
+        let got = ctx.contribution(0, (u, v), d, p32);
+        let ray = Vector3::new((u as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
+        let o = Point3::from(ray * f64::from(d));
+        let want = if f64::from(d) >= p.z {
+            o
+        } else {
+            let assumed = Point3::from(ray * p.z);
+            if free_in(&cams[1], &poses[1], &frames[1], &(poses[0] * assumed)) {
+                cleared += 1;
+                o
+            } else {
+                assumed
+            }
+        };
+        let got = Point3::new(f64::from(got[0]), f64::from(got[1]), f64::from(got[2]));
+        if (got - want).norm() > 1e-4 {
+            mismatches += 1;
+        }
+    }
+    assert!(cleared > 100, "{cleared} cleared");
+    assert!(mismatches * 1000 <= valid, "{mismatches} of {valid} differ");
 }

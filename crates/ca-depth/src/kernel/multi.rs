@@ -12,6 +12,7 @@ use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
 use super::clearing::{CameraRig, ClearingContext, ClearingFrame};
+use super::lanes::FAR_M;
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{
     norm3, repulsive_magnitude, ControlSphere, DistanceKernel, PointDistance, RepulsionParams,
@@ -19,7 +20,6 @@ use super::{
 };
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
-use super::lanes::FAR_M;
 
 /// Pixels per candidate mask of the front pass.
 const CHUNK: usize = 32;
@@ -352,7 +352,10 @@ fn sphere_in_reach(s: &ControlSphere, rho_m: f32) -> bool {
 }
 
 /// Camera k's partial result for sphere `s` (camera k frame) under the clearing rule: every
-/// valid pixel of the sphere's window through [`ClearingContext::contribution`].
+/// valid pixel of the sphere's window, the rule of [`ClearingContext::contribution`] written
+/// out so that the clearing test runs only where O or O′ is within reach. The fallback when
+/// some sphere is at or behind camera k's plane (the vectorised pass refuses those).
+#[allow(clippy::needless_range_loop)] // (u, v) index the frame, the rays and the spans alike
 fn scan_clearing(
     ctx: &ClearingContext<'_>,
     k: usize,
@@ -424,8 +427,8 @@ fn scan_clearing(
             }
             let n = d2.sqrt().max(1e-20);
             let w = weight(n, s.radius_m, params);
-            for a in 0..3 {
-                part.sum[a] -= w * dv[a];
+            for (sum, d) in part.sum.iter_mut().zip(dv) {
+                *sum -= w * d;
             }
         }
     }
