@@ -31,6 +31,8 @@ use crate::summary::Histogram;
 #[derive(Debug)]
 struct Snapshot<W> {
     t_ns: u64,
+    /// Which camera captures (index into the session's sources).
+    camera: usize,
     scene: W,
 }
 
@@ -48,12 +50,13 @@ struct Shared {
 
 /// Runs the session against the wall clock; gives the backend back at the end. `recorder`
 /// takes the perception thread's records, `core_recorder` the control thread's (the daemon
-/// gives it a wait-free ring of its own).
+/// gives it a wait-free ring of its own). `sensors`: one source per camera (issue 17), each
+/// on its own frame clock (`Setup::frame_clock`).
 #[allow(clippy::too_many_arguments)] // the session, its boundaries and the run's flags
 pub fn run<S, B, R>(
     setup: &Setup,
     perception: Perception,
-    sensor: S,
+    sensors: Vec<S>,
     plant: B,
     recorder: R,
     core_recorder: R,
@@ -67,18 +70,26 @@ where
 {
     let (events_tx, events) = bounded::<FaultEvent>(256);
 
-    let (snap_tx, snap_rx) = rtrb::RingBuffer::<Snapshot<S::Scene>>::new(2);
-    let (snap_pool_tx, snap_pool_rx) = bounded::<Snapshot<S::Scene>>(3);
-    for _ in 0..3 {
+    let n = sensors.len().max(1);
+    let (snap_tx, snap_rx) = rtrb::RingBuffer::<Snapshot<S::Scene>>::new(2 * n);
+    let (snap_pool_tx, snap_pool_rx) = bounded::<Snapshot<S::Scene>>(3 * n);
+    for _ in 0..3 * n {
         let _ = snap_pool_tx.try_send(Snapshot {
             t_ns: 0,
+            camera: 0,
             scene: plant.scene().clone(),
         });
     }
-    let (frame_tx, frame_rx) = bounded::<CapturedFrame>(2);
-    let (frame_pool_tx, frame_pool_rx) = bounded::<CapturedFrame>(3);
-    for _ in 0..3 {
-        let _ = frame_pool_tx.try_send(CapturedFrame::new(sensor.camera()));
+    let (frame_tx, frame_rx) = bounded::<(usize, CapturedFrame)>(2 * n);
+    // Per camera, its own buffers (the cameras' sizes may differ).
+    let (mut frame_pool_tx, mut frame_pool_rx) = (Vec::new(), Vec::new());
+    for sensor in &sensors {
+        let (tx, rx) = bounded::<CapturedFrame>(3);
+        for _ in 0..3 {
+            let _ = tx.try_send(CapturedFrame::new(sensor.camera()));
+        }
+        frame_pool_tx.push(tx);
+        frame_pool_rx.push(rx);
     }
     let (joint_tx, joint_rx) = rtrb::RingBuffer::<(u64, [f64; 7])>::new(4096);
     let (result_tx, result_rx) = bounded::<PerceptionResult>(8);
@@ -100,7 +111,7 @@ where
             };
             let granted = crate::sched::apply_to_current_thread(&request);
             let _ = sensor_sched.try_send(("sensor".into(), granted));
-            sensor_loop(sensor, snap_rx, snap_pool_tx, frame_pool_rx, frame_tx)
+            sensor_loop(sensors, snap_rx, snap_pool_tx, frame_pool_rx, frame_tx)
         })
         .context("cannot spawn the sensor thread")?;
     let rec = recorder.clone();
@@ -149,7 +160,8 @@ where
         stop: Arc::clone(stop),
     };
     let period_ns = setup.period_ns;
-    let (frame_period_ns, cycles) = (setup.frame_period_ns, setup.cycles);
+    let clocks: Vec<(u64, u64)> = (0..n).map(|k| setup.frame_clock(k)).collect();
+    let cycles = setup.cycles;
     let (priority, control_cpus) = (session.realtime_priority, session.control_cpus.clone());
     let memory_locked = crate::sched::lock_memory(session.lock_memory);
     ca_testkit::set_counting(session.count_allocations);
@@ -171,7 +183,7 @@ where
             let granted = crate::sched::apply_to_current_thread(&request);
             let _ = granted_tx.try_send(("control".into(), granted));
             let core = core_setup.build()?;
-            Ok(ctl.run(core, period_ns, frame_period_ns, cycles))
+            Ok(ctl.run(core, period_ns, &clocks, cycles))
         })
         .context("cannot spawn the control thread")?;
 
@@ -269,11 +281,11 @@ impl<R: RecordSink> CoreSetup<R> {
 const SNAPSHOT_POLL: std::time::Duration = std::time::Duration::from_micros(500);
 
 fn sensor_loop<S: DepthSource>(
-    mut sensor: S,
+    mut sensors: Vec<S>,
     mut snapshots: rtrb::Consumer<Snapshot<S::Scene>>,
     snapshot_pool: Sender<Snapshot<S::Scene>>,
-    frame_pool: Receiver<CapturedFrame>,
-    frames: Sender<CapturedFrame>,
+    frame_pools: Vec<Receiver<CapturedFrame>>,
+    frames: Sender<(usize, CapturedFrame)>,
 ) -> Result<()> {
     loop {
         let snap = match snapshots.pop() {
@@ -286,9 +298,11 @@ fn sensor_loop<S: DepthSource>(
         };
         // No free frame buffer: perception is behind, the frame is dropped (the control
         // loop's staleness check sees it).
-        if let Ok(mut msg) = frame_pool.try_recv() {
+        let k = snap.camera;
+        let source = sensors.get_mut(k).zip(frame_pools.get(k));
+        if let Some((sensor, Ok(mut msg))) = source.map(|(s, pool)| (s, pool.try_recv())) {
             if sensor.capture(snap.t_ns, &snap.scene, &mut msg)? {
-                let _ = frames.try_send(msg);
+                let _ = frames.try_send((k, msg));
             } else {
                 drop(msg);
             }
@@ -300,8 +314,8 @@ fn sensor_loop<S: DepthSource>(
 
 fn perception_loop<R: RecordSink>(
     mut perception: Perception,
-    frames: Receiver<CapturedFrame>,
-    frame_pool: Sender<CapturedFrame>,
+    frames: Receiver<(usize, CapturedFrame)>,
+    frame_pools: Vec<Sender<CapturedFrame>>,
     mut joints: rtrb::Consumer<(u64, [f64; 7])>,
     results: Sender<PerceptionResult>,
     perf: Sender<u64>,
@@ -310,21 +324,24 @@ fn perception_loop<R: RecordSink>(
     let mut history = JointHistory::new(4096);
     let mut result = PerceptionResult::default();
     let mut count = 0;
-    for msg in frames.iter() {
+    for (k, msg) in frames.iter() {
         while let Ok((t, q)) = joints.pop() {
             history.push(t, &q);
         }
+        let Some(frame_pool) = frame_pools.get(k) else {
+            continue;
+        };
         let Some(q) = history.at(msg.stamp_ns) else {
             let _ = frame_pool.try_send(msg);
             continue;
         };
         let started = Instant::now();
-        perception.process(&msg.depth, msg.stamp_ns, &q, &mut result);
+        perception.process_camera(k, &msg.depth, msg.stamp_ns, &q, &mut result);
         result.processing_ns = started.elapsed().as_nanos() as u64;
         let _ = perf.try_send(result.processing_ns);
         let _ = results.try_send(result);
         count += 1;
-        recorder.frame(&msg, &perception, &result);
+        recorder.camera_frame(k, &msg, &perception, &result);
         let _ = frame_pool.try_send(msg);
     }
     count
@@ -332,10 +349,11 @@ fn perception_loop<R: RecordSink>(
 
 /// Timing of one realtime cycle.
 #[derive(Debug, Clone, Copy)]
-struct CycleClock {
+struct CycleClock<'a> {
     t: u64,
     period_ns: u64,
-    frame_period_ns: u64,
+    /// Per camera: (frame period, first capture), ns.
+    frame_clocks: &'a [(u64, u64)],
 }
 
 /// Session time after which the control thread's allocations are counted
@@ -358,13 +376,14 @@ impl<B: RobotBackend> ControlThread<B> {
         mut self,
         mut core: ControlCore<R>,
         period_ns: u64,
-        frame_period_ns: u64,
+        frame_clocks: &[(u64, u64)],
         cycles: u64,
     ) -> (DriverReport, CoreOutcome, B) {
         let mut report = DriverReport::default();
         let mut pacer = Pacer::new(period_ns);
-        // First capture one period in: no capture time is 0 (see lockstep.rs).
-        let mut next_frame_ns = frame_period_ns;
+        // First capture one period (plus the camera's phase) in: no capture time is 0 (see
+        // lockstep.rs).
+        let mut next_frame_ns: Vec<u64> = frame_clocks.iter().map(|c| c.1).collect();
         let session_start = Instant::now();
         let mut last_start = session_start;
         let end_ns = cycles.saturating_mul(period_ns);
@@ -397,7 +416,7 @@ impl<B: RobotBackend> ControlThread<B> {
             let clock = CycleClock {
                 t,
                 period_ns,
-                frame_period_ns,
+                frame_clocks,
             };
             self.cycle(&mut core, &clock, &mut next_frame_ns, &mut report);
         }
@@ -411,22 +430,24 @@ impl<B: RobotBackend> ControlThread<B> {
     fn cycle<R: RecordSink>(
         &mut self,
         core: &mut ControlCore<R>,
-        clock: &CycleClock,
-        next_frame_ns: &mut u64,
+        clock: &CycleClock<'_>,
+        next_frame_ns: &mut [u64],
         report: &mut DriverReport,
     ) {
-        let CycleClock {
-            t,
-            period_ns,
-            frame_period_ns,
-        } = *clock;
+        let (t, period_ns) = (clock.t, clock.period_ns);
         let q = self.plant.measured_rad(t);
         let _ = self.joint_tx.push((t, q));
-        if t >= *next_frame_ns {
+        for (camera, (next, &(frame_period_ns, _))) in
+            next_frame_ns.iter_mut().zip(clock.frame_clocks).enumerate()
+        {
+            if t < *next {
+                continue;
+            }
             // After a stall, the next capture is one frame period on, not a burst.
-            *next_frame_ns = (*next_frame_ns + frame_period_ns).max(t + frame_period_ns / 2);
+            *next = (*next + frame_period_ns).max(t + frame_period_ns / 2);
             if let Ok(mut snap) = self.snap_pool_rx.try_recv() {
                 snap.t_ns = t;
+                snap.camera = camera;
                 snap.scene.copy_from(self.plant.scene());
                 if let Err(rtrb::PushError::Full(snap)) = self.snap_tx.push(snap) {
                     drop(snap);
@@ -489,7 +510,7 @@ mod tests {
             let result = run(
                 &setup,
                 perception,
-                sensor,
+                vec![sensor],
                 plant,
                 none.clone(),
                 none,

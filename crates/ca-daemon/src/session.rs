@@ -355,16 +355,10 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
             options,
         )?,
         ClockMode::Realtime => {
-            if !extra_sources.is_empty() {
-                anyhow::bail!(
-                    "key `extra_cameras`: several cameras run with `session.clock = \"lockstep\"` \
-                     only (the realtime driver takes one camera so far)"
-                );
-            }
             let (report, outcome, back) = crate::realtime::run(
                 &setup,
                 perception,
-                source,
+                std::iter::once(source).chain(extra_sources).collect(),
                 plant,
                 sender.clone(),
                 control_thread_sink(),

@@ -289,3 +289,23 @@ fn replay_of_a_two_camera_recording_is_refused_clearly() {
     );
     assert!(String::from_utf8_lossy(&out.stderr).contains("extra_cameras"));
 }
+
+/// The realtime driver takes several sources too: in 2 s at 30 Hz one camera delivers at
+/// most 60 frames, two deliver about 118 (more than 70 asserted, so a loaded machine that
+/// drops a few frames still passes, while camera 1 missing fails).
+#[test]
+fn realtime_runs_two_cameras() {
+    let s = summary(
+        "config/scenarios/touch-two-cameras.toml",
+        &[
+            "session.clock=\"realtime\"",
+            "session.duration_s=2",
+            "session.realtime_priority=0",
+            "session.sensor_priority=0",
+            "session.perception_priority=0",
+            "session.lock_memory=false",
+        ],
+    );
+    assert!(s["frames"].as_u64().unwrap() > 70, "{s}");
+    assert_eq!(s["collisions"], 0, "{s}");
+}
