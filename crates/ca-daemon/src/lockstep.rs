@@ -47,7 +47,10 @@ where
     let mut pending: VecDeque<PerceptionResult> = VecDeque::with_capacity(16);
     let mut result = PerceptionResult::default();
     let latency_ns = (config.perception.lockstep_latency_ms * 1e6) as u64;
-    let mut report = DriverReport::default();
+    let mut report = DriverReport {
+        cameras: sources.len() as u64,
+        ..DriverReport::default()
+    };
     let mut progress = Progress::new(options.progress, config.session.duration_s);
     // The first frame is captured one period (plus the camera's phase) in, so no capture
     // time is 0 (0 means "no frame yet" in /ca/control_state, which replay relies on).

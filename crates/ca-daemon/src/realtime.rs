@@ -240,6 +240,7 @@ where
     report.scheduling = Some(scheduling);
     report.frames = frames;
     report.perception_time = perception_time;
+    report.cameras = n as u64;
     Ok((report, outcome, plant))
 }
 

@@ -270,6 +270,8 @@ pub struct DriverReport {
     /// Realtime with `session.count_allocations`: allocations made on the control thread
     /// after its first second.
     pub control_thread_allocations: Option<u64>,
+    /// Depth sources the driver ran (0 = not set: one).
+    pub cameras: u64,
 }
 
 /// What the control core ends a session with (the core itself stays on its thread: the
@@ -422,5 +424,6 @@ pub fn summarise(
         recording: recording.map(|p| p.display().to_string()),
         scheduling: report.scheduling.clone(),
         control_thread_allocations: report.control_thread_allocations,
+        cameras: report.cameras.max(1),
     }
 }

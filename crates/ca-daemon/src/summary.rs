@@ -129,6 +129,9 @@ pub struct Summary {
     /// Realtime with `session.count_allocations = true` (null otherwise): allocations made on
     /// the control thread after its first second; 0 is the contract.
     pub control_thread_allocations: Option<u64>,
+    /// Depth cameras of the session (issue 17); a set of one frame per camera costs about
+    /// `cameras` × the perception time of one frame.
+    pub cameras: u64,
 }
 
 impl Summary {
@@ -188,6 +191,14 @@ impl Summary {
         );
         for (k, v) in rows {
             let _ = writeln!(s, "  {k:<36} {v}");
+        }
+        if self.cameras > 1 {
+            let set_us = self.perception_time_us.p50 * self.cameras as f64;
+            let _ = writeln!(
+                s,
+                "  {:<36} {} (a frame set ≈ {set_us:.0} µs at p50)",
+                "cameras", self.cameras
+            );
         }
         if let Some(n) = self.control_thread_allocations {
             let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");
