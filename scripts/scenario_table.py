@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Runs the touch and sweep scenarios at three obstacle speeds, with and without the
-velocity rotation (paper §IV), and prints a Markdown table of collisions, ground-truth
+"""Runs the touch, touch-two-cameras (issue 17) and sweep scenarios at three obstacle
+speeds, with and without the velocity rotation (paper §IV), and prints a Markdown table of collisions, ground-truth
 minimum distance, maximum tool displacement and the largest control-point speed (from the
 measured joints; bounded by control.max_point_speed_m_s).
 
@@ -17,6 +17,7 @@ from pathlib import Path
 
 CASES = [
     ("touch", "human.hand.max_speed_m_s", [0.3, 0.5, 0.8], "hand"),
+    ("touch-two-cameras", "human.hand.max_speed_m_s", [0.3, 0.5, 0.8], "hand"),
     ("sweep", "ball.path.speed_m_s", [1.2, 1.5, 2.0], "ball"),
 ]
 
