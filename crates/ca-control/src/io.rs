@@ -150,6 +150,20 @@ pub trait RecordSink {
     fn safety(&mut self, record: &crate::ssm::SafetyRecord) {
         let _ = record;
     }
+
+    /// One perceived frame of camera `k` (issue 17; camera 0 is [`RecordSink::frame`], which
+    /// the default calls; a sink that records several cameras overrides this).
+    fn camera_frame(
+        &mut self,
+        k: usize,
+        frame: &CapturedFrame,
+        perception: &Perception,
+        result: &PerceptionResult,
+    ) {
+        if k == 0 {
+            self.frame(frame, perception, result);
+        }
+    }
 }
 
 /// Records nothing.
@@ -181,6 +195,17 @@ impl<R: RecordSink> RecordSink for Option<R> {
             r.safety(record);
         }
     }
+    fn camera_frame(
+        &mut self,
+        k: usize,
+        frame: &CapturedFrame,
+        perception: &Perception,
+        result: &PerceptionResult,
+    ) {
+        if let Some(r) = self {
+            r.camera_frame(k, frame, perception, result);
+        }
+    }
 }
 
 /// Records to both sinks (a tee: the daemon's MCAP recorder and its live view).
@@ -200,5 +225,15 @@ impl<A: RecordSink, B: RecordSink> RecordSink for (A, B) {
     fn safety(&mut self, record: &crate::ssm::SafetyRecord) {
         self.0.safety(record);
         self.1.safety(record);
+    }
+    fn camera_frame(
+        &mut self,
+        k: usize,
+        frame: &CapturedFrame,
+        perception: &Perception,
+        result: &PerceptionResult,
+    ) {
+        self.0.camera_frame(k, frame, perception, result);
+        self.1.camera_frame(k, frame, perception, result);
     }
 }

@@ -17,6 +17,9 @@ use crate::per_cycle::{CameraCandidates, FrameCandidates};
 use crate::settings::PerceptionConfig;
 use crate::support::SupportFilter;
 
+#[path = "cameras.rs"]
+mod cameras;
+
 /// Largest number of control points a session may configure.
 pub const MAX_POINTS: usize = 32;
 
@@ -142,6 +145,8 @@ pub struct Perception {
     max_blind_fraction: f64,
     /// Per-cycle distances (issue 19): the frame's candidates and each point's margin, m.
     candidates: Option<(FrameCandidates, Vec<f64>)>,
+    /// Cameras beyond the first (issue 17); `None` with one camera.
+    multi: Option<Box<cameras::Cameras>>,
 }
 
 impl Perception {
@@ -210,6 +215,7 @@ impl Perception {
             robot_max_speed_m_s: config.robot_max_speed_m_s,
             max_blind_fraction,
             candidates: None,
+            multi: None,
         })
     }
 
@@ -293,6 +299,9 @@ impl Perception {
         q_at_capture_rad: &[f64; 7],
         out: &mut PerceptionResult,
     ) {
+        if self.multi.is_some() {
+            return self.process_camera(0, frame, stamp_ns, q_at_capture_rad, out);
+        }
         out.stamp_ns = stamp_ns;
         out.count = self.points.len();
         out.invalid = false;

@@ -45,6 +45,12 @@ pub struct PerceptionConfig {
     /// frame at the arm's current pose), Hz; at or above the control rate every cycle, 0 =
     /// off (distances per frame, at the capture-time pose).
     pub distance_rate_hz: f64,
+    /// Several cameras (issue 17): another camera clears a pixel's assumed occluded point
+    /// only where its measured depth is farther than that point by more than this, metres.
+    pub free_space_margin_m: f64,
+    /// Several cameras: a camera's latest frame older than this (behind the frame being
+    /// processed) clears nothing, ms.
+    pub clearing_max_age_ms: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -65,6 +71,8 @@ impl Default for PerceptionConfig {
             lockstep_latency_ms: 10.0,
             control_points: Vec::new(),
             distance_rate_hz: 1000.0,
+            free_space_margin_m: 0.05,
+            clearing_max_age_ms: 50.0,
         }
     }
 }

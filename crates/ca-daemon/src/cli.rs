@@ -138,9 +138,10 @@ pub struct ReportArgs {
 /// `ca-daemon distance`.
 #[derive(Debug, Args)]
 pub struct DistanceArgs {
-    /// Depth frame: 16-bit PNG, millimetres, 0 = invalid.
-    #[arg(long)]
-    pub depth: PathBuf,
+    /// Depth frame: 16-bit PNG, millimetres, 0 = invalid. Repeat for several cameras (one
+    /// frame per camera, in the order of the query's `cameras`).
+    #[arg(long, required = true)]
+    pub depth: Vec<PathBuf>,
     /// Query JSON: camera, rho_m, alpha, v_max_m_s and the control points.
     #[arg(long)]
     pub query: PathBuf,
@@ -174,6 +175,9 @@ pub struct RenderArgs {
     /// Turn all sensor noise off.
     #[arg(long)]
     pub no_noise: bool,
+    /// Which camera: 0 = `[camera]`, N = `[[extra_cameras]]` entry N − 1.
+    #[arg(long, default_value_t = 0)]
+    pub camera: usize,
     /// Also write camera intrinsics and world_from_camera (4×4 row-major) as JSON.
     #[arg(long)]
     pub info_json: Option<PathBuf>,

@@ -185,7 +185,7 @@ fn drive(
     let (report, outcome, robot) = crate::realtime::run(
         setup,
         perception,
-        source,
+        vec![source],
         robot,
         (sink(sender.clone()), live_sink()),
         (sink(ring), live_sink()),

@@ -150,6 +150,9 @@ pub struct Summary {
     pub distance_pose_age_us: Percentiles,
     /// Largest joint jerk of the commands (acceleration change over one period), rad/s³.
     pub max_command_jerk_rad_s3: f64,
+    /// Depth cameras of the session (issue 17); a set of one frame per camera costs about
+    /// `cameras` × the perception time of one frame.
+    pub cameras: u64,
 }
 
 impl Summary {
@@ -231,6 +234,14 @@ impl Summary {
             self.distance_updates,
             pct(&self.distance_pose_age_us)
         );
+        if self.cameras > 1 {
+            let set_us = self.perception_time_us.p50 * self.cameras as f64;
+            let _ = writeln!(
+                s,
+                "  {:<36} {} (a frame set ≈ {set_us:.0} µs at p50)",
+                "cameras", self.cameras
+            );
+        }
         if let Some(n) = self.control_thread_allocations {
             let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");
         }
