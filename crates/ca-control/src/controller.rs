@@ -197,6 +197,8 @@ impl Controller {
             .positions_in_world(&self.poses, &mut self.centers[..n]);
         out.control_point_speed_m_s = self.meter.measure(&self.centers[..n], self.period_s);
         self.speed.update(&self.chain, &self.poses, &self.points);
+        self.ssm
+            .update_extent(&self.chain, &self.poses, &self.points);
         let ssm_hold = self.ssm.evaluate(
             input.now_ns,
             &input.obstacles[..n],

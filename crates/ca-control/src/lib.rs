@@ -120,6 +120,7 @@ pub mod perception;
 pub mod settings;
 pub mod speed_bound;
 pub mod ssm;
+pub mod ssm_extent;
 pub mod support;
 
 pub use crate::controller::{joint_limits, ControlInput, ControlOutput, Controller};

@@ -50,10 +50,11 @@
 
 use ca_kin::Matrix3x7;
 use ca_traj::{joint_stop_bound, JointLimits, JointSample, JointStopBound};
-use nalgebra::{Isometry3, Point3, SVector, Vector3};
+use nalgebra::{Isometry3, Point3, RowSVector, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::perception::{PointResult, MAX_POINTS};
+use crate::ssm_extent::SphereExtent;
 
 /// What SSM does when the separation falls below S_p.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
@@ -335,6 +336,8 @@ pub struct Ssm {
     n: usize,
     latch: StopLatch,
     state: SafetyState,
+    extent: SphereExtent,
+    witness: [Matrix3x7<f64>; MAX_POINTS],
 }
 
 impl Ssm {
@@ -364,7 +367,28 @@ impl Ssm {
                 stops: 0,
             },
             state: SafetyState::Off,
+            extent: SphereExtent::default(),
+            witness: [Matrix3x7::zeros(); MAX_POINTS],
         }
+    }
+
+    /// The link surface every control sphere stands for (`ssm_extent.rs`), at the measured
+    /// joints; call before [`Ssm::evaluate`] each cycle. Without it only the centres count.
+    pub fn update_extent(
+        &mut self,
+        chain: &ca_kin::Chain,
+        poses: &ca_kin::LinkPoses,
+        points: &ca_kin::ControlPoints,
+    ) {
+        if self.config.enabled {
+            self.extent.update(chain, poses, points);
+        }
+    }
+
+    /// The Jacobians whose velocity point `i`'s constraint bounds: its centre and its
+    /// witness on the link axis (`ssm_extent.rs`).
+    fn material(&self, i: usize, centre: &Matrix3x7<f64>) -> [Matrix3x7<f64>; 2] {
+        [*centre, self.witness[i]]
     }
 
     /// Whether SSM is on.
@@ -472,18 +496,22 @@ impl Ssm {
             } else {
                 Vector3::zeros()
             };
+            self.witness[i] =
+                self.extent
+                    .witness(i, &centers[i], &jacobians[i], &o.closest_in_world);
             let toward_camera = self.occluded_direction(&centers[i], &o.closest_in_world);
-            let v_point = jacobians[i] * q_dot;
             let rep = o.repulsive_in_world_m_s;
             let against_repulsion = if rep.norm() > 1e-9 {
                 -rep / rep.norm()
             } else {
                 Vector3::zeros()
             };
-            let approach = v_point
-                .dot(&dir)
-                .max(v_point.dot(&toward_camera))
-                .max(v_point.dot(&against_repulsion));
+            let approach = self
+                .material(i, &jacobians[i])
+                .iter()
+                .map(|j| j * q_dot)
+                .flat_map(|v| [v.dot(&dir), v.dot(&toward_camera), v.dot(&against_repulsion)])
+                .fold(f64::NEG_INFINITY, f64::max);
             let toward = -o.obstacle_velocity_in_world_m_s.dot(&dir);
             let terms = self.terms(&jacobians[i], &o.closest_in_world, toward, &stop);
             let s_p = terms.protective_separation_m(approach);
@@ -532,6 +560,14 @@ impl Ssm {
         }
     }
 
+    /// The constraint rows n̂ᵀJ of point `p` (index `i`): each capped direction for each
+    /// material point (centre and link-axis ends).
+    fn rows(&self, i: usize, p: &PointSafety, centre: &Matrix3x7<f64>) -> [RowSVector<f64, 7>; 6] {
+        let dirs = [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion];
+        let material = self.material(i, centre);
+        std::array::from_fn(|k| dirs[k % 3].transpose() * material[k / 3])
+    }
+
     /// Mode avoid: caps every active point's velocity toward its obstacle at its allowed
     /// speed (least-norm corrections, then one common scale factor for what two passes
     /// left over); escape is untouched. Marks the cycle reduced where a cap bit. No-op when
@@ -544,12 +580,11 @@ impl Ssm {
         let mut v = SVector::<f64, 7>::from(q_dot);
         let mut reduced = false;
         for _pass in 0..3 {
-            for (p, j) in self.points[..n].iter().zip(jacobians) {
-                for dir in [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion] {
-                    if !p.active {
-                        continue;
-                    }
-                    let row = dir.transpose() * j;
+            for (i, (p, centre)) in self.points[..n].iter().zip(jacobians).enumerate() {
+                if !p.active {
+                    continue;
+                }
+                for row in self.rows(i, p, centre) {
                     let along = (row * v)[(0, 0)];
                     let gain = row.norm_squared();
                     if along > p.allowed_speed_m_s + 1e-9 && gain > 1e-12 {
@@ -560,11 +595,12 @@ impl Ssm {
             }
         }
         let mut factor: f64 = 1.0;
-        for (p, j) in self.points[..n].iter().zip(jacobians) {
-            for dir in [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion] {
-                let along = ((dir.transpose() * j) * v)[(0, 0)];
-                if p.active && along > p.allowed_speed_m_s + 1e-9 {
-                    factor = factor.min(p.allowed_speed_m_s / along);
+        for (i, (p, centre)) in self.points[..n].iter().zip(jacobians).enumerate() {
+            for row in self.rows(i, p, centre) {
+                let along = (row * v)[(0, 0)];
+                let limit = p.allowed_speed_m_s + 1e-9;
+                if p.active && along > limit {
+                    factor = factor.min(limit / along);
                 }
             }
         }

@@ -404,5 +404,6 @@ pub fn summarise(
         ssm_protective_stops: stats.ssm_protective_stops,
         contact_approach_speed_max_m_s: report.truth.ssm.contact_approach_speed_max_m_s,
         ground_truth_ssm_violations: report.truth.ssm.violations,
+        collisions_arm_not_approaching: report.truth.ssm.collisions_arm_not_approaching,
     }
 }

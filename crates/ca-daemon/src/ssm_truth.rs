@@ -6,6 +6,9 @@
 //! the person there and v_h the person's true speed toward the arm (≥ 0):
 //! - `contact_approach_speed_max_m_s`: the largest v_r in any cycle with d < 0.02 m (0 if
 //!   never);
+//! - `collisions_arm_not_approaching`: rising edges of true arm–person contact (d ≤ 0) where
+//!   the arm was not moving toward the person (v_r ≤ 5 mm/s): the person walked into the
+//!   arm (a subset of the session's `collisions`, counted apart, not hidden);
 //! - `ground_truth_ssm_violations`: cycles with d < S_p(v_h, v_r) while the arm is moving
 //!   toward the person (v_r > 5 mm/s) and not already braking (v_r not lower than in the
 //!   previous cycle). S_p uses the controller's T_r, C, Z_d (at the person's point) and Z_r,
@@ -32,6 +35,8 @@ pub struct SsmTruthStats {
     pub contact_approach_speed_max_m_s: f64,
     /// Cycles that broke the protective separation (module docs).
     pub violations: u64,
+    /// Contacts begun while the arm was not moving toward the person (module docs).
+    pub collisions_arm_not_approaching: u64,
 }
 
 /// The per-cycle evaluator; `new` allocates, `update` does not.
@@ -45,6 +50,7 @@ pub struct SsmGroundTruth {
     robot_uncertainty_m: f64,
     previous: Option<JointSample>,
     previous_toward_m_s: Option<f64>,
+    in_contact: bool,
     stats: SsmTruthStats,
 }
 
@@ -72,6 +78,7 @@ impl SsmGroundTruth {
             robot_uncertainty_m: safety.robot_uncertainty_m,
             previous: None,
             previous_toward_m_s: None,
+            in_contact: false,
             stats: SsmTruthStats::default(),
         }
     }
@@ -95,10 +102,16 @@ impl SsmGroundTruth {
         let joints = self.joint_motion(q_rad, dt_s);
         let Some(m) = self.tracker.update(robot_in_world, world, dt_s) else {
             self.previous_toward_m_s = None;
+            self.in_contact = false;
             return;
         };
         let d = m.pair.distance_m;
         let v_r = m.robot_toward_m_s;
+        let contact = d <= 0.0;
+        if contact && !self.in_contact && v_r <= REST_SPEED_M_S {
+            self.stats.collisions_arm_not_approaching += 1;
+        }
+        self.in_contact = contact;
         if d < CONTACT_DISTANCE_M {
             let s = &mut self.stats;
             s.contact_approach_speed_max_m_s = s.contact_approach_speed_max_m_s.max(v_r);

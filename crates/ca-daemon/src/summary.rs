@@ -139,6 +139,9 @@ pub struct Summary {
     /// Cycles where the true distance was below the protective separation distance computed
     /// with the true speeds while the arm approached and was not braking (`ssm_truth.rs`).
     pub ground_truth_ssm_violations: u64,
+    /// Of `collisions`, those the person began while the arm was not moving toward them
+    /// (true approach ≤ 5 mm/s): the person walked into the arm (`ssm_truth.rs`).
+    pub collisions_arm_not_approaching: u64,
 }
 
 impl Summary {
@@ -213,6 +216,13 @@ impl Summary {
             self.ground_truth_ssm_violations,
             self.contact_approach_speed_max_m_s
         );
+        if self.collisions_arm_not_approaching > 0 {
+            let _ = writeln!(
+                s,
+                "  {:<36} {}",
+                "collisions, arm not approaching", self.collisions_arm_not_approaching
+            );
+        }
         if let Some(n) = self.control_thread_allocations {
             let _ = writeln!(s, "  {:<36} {n}", "control-thread allocations (after 1 s)");
         }

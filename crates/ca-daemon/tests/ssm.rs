@@ -44,6 +44,11 @@ fn assert_ssm_holds(name: &str, s: &serde_json::Value) {
         "{name}: {s}"
     );
     assert_eq!(s["faults"]["total"], 0, "{name}: {s}");
+    // Every contact is the person walking into an arm that was not moving toward them.
+    assert_eq!(
+        s["collisions"], s["collisions_arm_not_approaching"],
+        "{name}: {s}"
+    );
 }
 
 #[test]
@@ -51,7 +56,6 @@ fn touch_ssm_holds_in_both_modes() {
     let avoid = run("touch-ssm", &[]);
     assert_ssm_holds("touch-ssm avoid", &avoid);
     assert!(f(&avoid, "ssm_reduced_s") > 0.1, "never reduced: {avoid}");
-    assert_eq!(avoid["collisions"], 0, "{avoid}");
     let stop = run("touch-ssm", &["--set", "safety.mode=stop"]);
     assert_ssm_holds("touch-ssm stop", &stop);
     assert!(
@@ -101,16 +105,12 @@ fn rush_stop_mode_holds() {
     );
 }
 
-/// Mode avoid in the rush: no collision and no approach at contact. (Ground-truth
-/// violations are not 0 here yet: see the README's SSM section.)
+/// Mode avoid in the rush: no ground-truth violation (the link surface around the shoulder
+/// sphere turning about A1/A2 was the last one, `ssm_extent.rs`), no approach at contact.
 #[test]
-fn rush_avoid_mode_no_collision_no_approach_at_contact() {
+fn rush_avoid_mode_holds() {
     let avoid = run("rush", &[]);
-    assert_eq!(avoid["collisions"], 0, "{avoid}");
-    assert!(
-        f(&avoid, "contact_approach_speed_max_m_s") <= 0.05,
-        "{avoid}"
-    );
+    assert_ssm_holds("rush avoid", &avoid);
     assert!(f(&avoid, "ssm_reduced_s") > 0.1, "never reduced: {avoid}");
 }
 
