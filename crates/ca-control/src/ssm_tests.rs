@@ -230,3 +230,83 @@ fn a_moving_point_needs_more_separation() {
         "{p:?}"
     );
 }
+
+/// World position of the point `t` metres along link 2's z (the shoulder sphere's link
+/// axis) at joints `q`, by forward kinematics: the oracle for the Jacobians below.
+fn link2_axis_point(chain: &ca_kin::Chain, q: &[f64; 7], t: f64) -> Point3<f64> {
+    let mut poses = ca_kin::LinkPoses::new(chain);
+    chain.forward(q, &mut poses);
+    let link = chain.link_index("lwr_link_2").unwrap();
+    poses.world_from_link(link) * Point3::new(0.0, 0.0, t)
+}
+
+/// The shoulder sphere sits on the A1/A2 axes: turning A2 leaves its centre still while
+/// the upper arm it covers tilts toward an obstacle beside it. Centres alone let that
+/// through (the 75 ground-truth violations of the rush); the witness on the link axis
+/// caps it, checked by forward kinematics, and the tilt away stays free.
+#[test]
+fn the_witness_caps_the_link_turning_about_a_still_centre() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
+    let chain = ca_kin::Chain::from_urdf_path(urdf.as_ref()).unwrap();
+    let points =
+        ca_kin::ControlPoints::new(&chain, &ca_kin::default_control_points()).unwrap();
+    let n = points.len();
+    let shoulder = points.names().iter().position(|s| s == "shoulder").unwrap();
+    let q = [0.3, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0];
+    let mut poses = ca_kin::LinkPoses::new(&chain);
+    chain.forward(&q, &mut poses);
+    let mut centres = vec![Point3::origin(); n];
+    points.positions_in_world(&poses, &mut centres);
+    let jacobians: Vec<_> = (0..n).map(|i| points.jacobian(&chain, &poses, i)).collect();
+    let c = centres[shoulder];
+    // The obstacle lies 0.06 m up the link axis and 0.3 m off it, on the side the upper
+    // arm tilts to when A2 turns positive (found by forward kinematics).
+    let eps = 1e-6;
+    let mut q_tilted = q;
+    q_tilted[1] += eps;
+    let axis = (link2_axis_point(&chain, &q, 0.1) - c).normalize();
+    let side = (link2_axis_point(&chain, &q_tilted, 0.06) - link2_axis_point(&chain, &q, 0.06))
+        .normalize();
+    assert!((jacobians[shoulder] * SVector::<f64, 7>::from(unit(1))).norm() < 1e-12);
+    let closest = c + axis * 0.06 + side * 0.3;
+    let mut obstacles = vec![PointResult::default(); n];
+    obstacles[shoulder] = PointResult {
+        min_distance_m: Some(0.2),
+        closest_in_world: closest,
+        ..PointResult::default()
+    };
+    let at_rest = JointSample::at_rest(q);
+    let tilt = unit(1).map(|x| 0.5 * x);
+    let toward = (closest - c).normalize();
+    let approach = |q_dot: &[f64; 7]| {
+        let mut q_next = q;
+        for (x, v) in q_next.iter_mut().zip(q_dot) {
+            *x += v * eps;
+        }
+        (link2_axis_point(&chain, &q_next, 0.06) - link2_axis_point(&chain, &q, 0.06))
+            .dot(&toward)
+            / eps
+    };
+    assert!(approach(&tilt) > 0.02, "the tilt approaches: {}", approach(&tilt));
+
+    // Centres only (no extent): the tilt passes.
+    let mut centres_only = ssm(SafetyMode::Avoid);
+    centres_only.evaluate(0, &obstacles, &centres, &jacobians, &at_rest, &limits());
+    assert_eq!(centres_only.cap_approach(tilt, &jacobians), tilt);
+
+    let mut s = ssm(SafetyMode::Avoid);
+    s.update_extent(&chain, &poses, &points);
+    s.evaluate(0, &obstacles, &centres, &jacobians, &at_rest, &limits());
+    assert_eq!(s.points()[shoulder].allowed_speed_m_s, 0.0);
+    let capped = s.cap_approach(tilt, &jacobians);
+    assert!(approach(&capped) < 1e-6, "{capped:?}: {}", approach(&capped));
+    assert_eq!(s.state(), SafetyState::Reduced);
+    let away = tilt.map(|x| -x);
+    assert_eq!(s.cap_approach(away, &jacobians), away);
+}
+
+fn unit(j: usize) -> [f64; 7] {
+    let mut e = [0.0; 7];
+    e[j] = 1.0;
+    e
+}
