@@ -29,7 +29,8 @@
 //!
 //! 3e. Speed and separation monitoring (ISO/TS 15066, `ssm.rs`), when `safety.enabled`:
 //!    mode avoid caps every control point's velocity toward its obstacle at the largest
-//!    speed whose protective separation distance fits the perceived separation (least-norm
+//!    speed whose protective separation distance fits the perceived separation, at its
+//!    centre and at its witness on the link axis (`ssm_extent.rs`) (least-norm
 //!    corrections, applied after the body constraints and before the speed bound, which only
 //!    scales down); mode stop requests the jerk-limited stop of step 6 while some point is
 //!    within its S_p, and releases it once every point has been clear for

@@ -38,7 +38,11 @@
 //! occlusion rule put the closest point at the point's own depth (the obstacle is in front
 //! and its true depth unknown), toward the camera: the measured point lies on the segment
 //! between that closest point and the camera, so no approach along both bounds no approach to
-//! it. Moving away is never limited, so the repulsion's evasion keeps working.
+//! it. Each direction bounds two material points of the sphere: its centre and its witness,
+//! the point of its link's axis within one radius of the centre closest to the obstacle
+//! point (`ssm_extent.rs`), so the link surface turning about a still centre (the shoulder
+//! sphere on A1/A2) cannot approach either. Moving away is never limited, so the
+//! repulsion's evasion keeps working where nothing else in range forbids it.
 //! Mode `stop`: whenever some point's separation is below its S_p, a jerk-limited protective
 //! stop of the whole arm (the same stop request faults make), resumed once every point has
 //! been clear for `faults.resume_after_ms` (the rule of `FaultMonitor::must_hold`).
@@ -510,7 +514,13 @@ impl Ssm {
                 .material(i, &jacobians[i])
                 .iter()
                 .map(|j| j * q_dot)
-                .flat_map(|v| [v.dot(&dir), v.dot(&toward_camera), v.dot(&against_repulsion)])
+                .flat_map(|v| {
+                    [
+                        v.dot(&dir),
+                        v.dot(&toward_camera),
+                        v.dot(&against_repulsion),
+                    ]
+                })
                 .fold(f64::NEG_INFINITY, f64::max);
             let toward = -o.obstacle_velocity_in_world_m_s.dot(&dir);
             let terms = self.terms(&jacobians[i], &o.closest_in_world, toward, &stop);
@@ -561,7 +571,7 @@ impl Ssm {
     }
 
     /// The constraint rows n̂ᵀJ of point `p` (index `i`): each capped direction for each
-    /// material point (centre and link-axis ends).
+    /// material point (centre and link-axis witness).
     fn rows(&self, i: usize, p: &PointSafety, centre: &Matrix3x7<f64>) -> [RowSVector<f64, 7>; 6] {
         let dirs = [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion];
         let material = self.material(i, centre);
@@ -569,8 +579,8 @@ impl Ssm {
     }
 
     /// Mode avoid: caps every active point's velocity toward its obstacle at its allowed
-    /// speed (least-norm corrections, then one common scale factor for what two passes
-    /// left over); escape is untouched. Marks the cycle reduced where a cap bit. No-op when
+    /// speed, at the centre and at the witness (least-norm corrections, then one common
+    /// scale factor for what three passes left over); escape is untouched. Marks the cycle reduced where a cap bit. No-op when
     /// off or in mode stop.
     pub fn cap_approach(&mut self, q_dot: [f64; 7], jacobians: &[Matrix3x7<f64>]) -> [f64; 7] {
         if !self.config.enabled || self.config.mode != SafetyMode::Avoid {

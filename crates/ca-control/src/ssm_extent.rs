@@ -60,7 +60,7 @@ impl SphereExtent {
         obstacle: &Point3<f64>,
     ) -> Matrix3x7<f64> {
         let r = self.radius_m.get(i).copied().unwrap_or(0.0);
-        if i >= self.n || !(r > 0.0) {
+        if i >= self.n || r.is_nan() || r <= 0.0 {
             return *at_centre;
         }
         let t = (obstacle - centre).dot(&self.axis[i]).clamp(-r, r);

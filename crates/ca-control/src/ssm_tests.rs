@@ -248,8 +248,7 @@ fn link2_axis_point(chain: &ca_kin::Chain, q: &[f64; 7], t: f64) -> Point3<f64> 
 fn the_witness_caps_the_link_turning_about_a_still_centre() {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
     let chain = ca_kin::Chain::from_urdf_path(urdf.as_ref()).unwrap();
-    let points =
-        ca_kin::ControlPoints::new(&chain, &ca_kin::default_control_points()).unwrap();
+    let points = ca_kin::ControlPoints::new(&chain, &ca_kin::default_control_points()).unwrap();
     let n = points.len();
     let shoulder = points.names().iter().position(|s| s == "shoulder").unwrap();
     let q = [0.3, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0];
@@ -283,11 +282,14 @@ fn the_witness_caps_the_link_turning_about_a_still_centre() {
         for (x, v) in q_next.iter_mut().zip(q_dot) {
             *x += v * eps;
         }
-        (link2_axis_point(&chain, &q_next, 0.06) - link2_axis_point(&chain, &q, 0.06))
-            .dot(&toward)
+        (link2_axis_point(&chain, &q_next, 0.06) - link2_axis_point(&chain, &q, 0.06)).dot(&toward)
             / eps
     };
-    assert!(approach(&tilt) > 0.02, "the tilt approaches: {}", approach(&tilt));
+    assert!(
+        approach(&tilt) > 0.02,
+        "the tilt approaches: {}",
+        approach(&tilt)
+    );
 
     // Centres only (no extent): the tilt passes.
     let mut centres_only = ssm(SafetyMode::Avoid);
@@ -299,7 +301,11 @@ fn the_witness_caps_the_link_turning_about_a_still_centre() {
     s.evaluate(0, &obstacles, &centres, &jacobians, &at_rest, &limits());
     assert_eq!(s.points()[shoulder].allowed_speed_m_s, 0.0);
     let capped = s.cap_approach(tilt, &jacobians);
-    assert!(approach(&capped) < 1e-6, "{capped:?}: {}", approach(&capped));
+    assert!(
+        approach(&capped) < 1e-6,
+        "{capped:?}: {}",
+        approach(&capped)
+    );
     assert_eq!(s.state(), SafetyState::Reduced);
     let away = tilt.map(|x| -x);
     assert_eq!(s.cap_approach(away, &jacobians), away);
