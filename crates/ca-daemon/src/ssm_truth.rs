@@ -157,3 +157,7 @@ impl SsmGroundTruth {
         now
     }
 }
+
+#[cfg(test)]
+#[path = "ssm_truth_tests.rs"]
+mod tests;
