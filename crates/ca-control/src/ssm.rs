@@ -38,7 +38,11 @@
 //! occlusion rule put the closest point at the point's own depth (the obstacle is in front
 //! and its true depth unknown), toward the camera: the measured point lies on the segment
 //! between that closest point and the camera, so no approach along both bounds no approach to
-//! it. Moving away is never limited, so the repulsion's evasion keeps working.
+//! it. Each direction bounds two material points of the sphere: its centre and its witness,
+//! the point of its link's axis within one radius of the centre closest to the obstacle
+//! point (`ssm_extent.rs`), so the link surface turning about a still centre (the shoulder
+//! sphere on A1/A2) cannot approach either. Moving away is never limited, so the
+//! repulsion's evasion keeps working where nothing else in range forbids it.
 //! Mode `stop`: whenever some point's separation is below its S_p, a jerk-limited protective
 //! stop of the whole arm (the same stop request faults make), resumed once every point has
 //! been clear for `faults.resume_after_ms` (the rule of `FaultMonitor::must_hold`).
@@ -50,10 +54,11 @@
 
 use ca_kin::Matrix3x7;
 use ca_traj::{joint_stop_bound, JointLimits, JointSample, JointStopBound};
-use nalgebra::{Isometry3, Point3, SVector, Vector3};
+use nalgebra::{Isometry3, Point3, RowSVector, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::perception::{PointResult, MAX_POINTS};
+use crate::ssm_extent::SphereExtent;
 
 /// What SSM does when the separation falls below S_p.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
@@ -335,6 +340,8 @@ pub struct Ssm {
     n: usize,
     latch: StopLatch,
     state: SafetyState,
+    extent: SphereExtent,
+    witness: [Matrix3x7<f64>; MAX_POINTS],
 }
 
 impl Ssm {
@@ -364,7 +371,28 @@ impl Ssm {
                 stops: 0,
             },
             state: SafetyState::Off,
+            extent: SphereExtent::default(),
+            witness: [Matrix3x7::zeros(); MAX_POINTS],
         }
+    }
+
+    /// The link surface every control sphere stands for (`ssm_extent.rs`), at the measured
+    /// joints; call before [`Ssm::evaluate`] each cycle. Without it only the centres count.
+    pub fn update_extent(
+        &mut self,
+        chain: &ca_kin::Chain,
+        poses: &ca_kin::LinkPoses,
+        points: &ca_kin::ControlPoints,
+    ) {
+        if self.config.enabled {
+            self.extent.update(chain, poses, points);
+        }
+    }
+
+    /// The Jacobians whose velocity point `i`'s constraint bounds: its centre and its
+    /// witness on the link axis (`ssm_extent.rs`).
+    fn material(&self, i: usize, centre: &Matrix3x7<f64>) -> [Matrix3x7<f64>; 2] {
+        [*centre, self.witness[i]]
     }
 
     /// Whether SSM is on.
@@ -472,18 +500,28 @@ impl Ssm {
             } else {
                 Vector3::zeros()
             };
+            self.witness[i] =
+                self.extent
+                    .witness(i, &centers[i], &jacobians[i], &o.closest_in_world);
             let toward_camera = self.occluded_direction(&centers[i], &o.closest_in_world);
-            let v_point = jacobians[i] * q_dot;
             let rep = o.repulsive_in_world_m_s;
             let against_repulsion = if rep.norm() > 1e-9 {
                 -rep / rep.norm()
             } else {
                 Vector3::zeros()
             };
-            let approach = v_point
-                .dot(&dir)
-                .max(v_point.dot(&toward_camera))
-                .max(v_point.dot(&against_repulsion));
+            let approach = self
+                .material(i, &jacobians[i])
+                .iter()
+                .map(|j| j * q_dot)
+                .flat_map(|v| {
+                    [
+                        v.dot(&dir),
+                        v.dot(&toward_camera),
+                        v.dot(&against_repulsion),
+                    ]
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
             let toward = -o.obstacle_velocity_in_world_m_s.dot(&dir);
             let terms = self.terms(&jacobians[i], &o.closest_in_world, toward, &stop);
             let s_p = terms.protective_separation_m(approach);
@@ -532,9 +570,17 @@ impl Ssm {
         }
     }
 
+    /// The constraint rows n̂ᵀJ of point `p` (index `i`): each capped direction for each
+    /// material point (centre and link-axis witness).
+    fn rows(&self, i: usize, p: &PointSafety, centre: &Matrix3x7<f64>) -> [RowSVector<f64, 7>; 6] {
+        let dirs = [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion];
+        let material = self.material(i, centre);
+        std::array::from_fn(|k| dirs[k % 3].transpose() * material[k / 3])
+    }
+
     /// Mode avoid: caps every active point's velocity toward its obstacle at its allowed
-    /// speed (least-norm corrections, then one common scale factor for what two passes
-    /// left over); escape is untouched. Marks the cycle reduced where a cap bit. No-op when
+    /// speed, at the centre and at the witness (least-norm corrections, then one common
+    /// scale factor for what three passes left over); escape is untouched. Marks the cycle reduced where a cap bit. No-op when
     /// off or in mode stop.
     pub fn cap_approach(&mut self, q_dot: [f64; 7], jacobians: &[Matrix3x7<f64>]) -> [f64; 7] {
         if !self.config.enabled || self.config.mode != SafetyMode::Avoid {
@@ -544,12 +590,11 @@ impl Ssm {
         let mut v = SVector::<f64, 7>::from(q_dot);
         let mut reduced = false;
         for _pass in 0..3 {
-            for (p, j) in self.points[..n].iter().zip(jacobians) {
-                for dir in [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion] {
-                    if !p.active {
-                        continue;
-                    }
-                    let row = dir.transpose() * j;
+            for (i, (p, centre)) in self.points[..n].iter().zip(jacobians).enumerate() {
+                if !p.active {
+                    continue;
+                }
+                for row in self.rows(i, p, centre) {
                     let along = (row * v)[(0, 0)];
                     let gain = row.norm_squared();
                     if along > p.allowed_speed_m_s + 1e-9 && gain > 1e-12 {
@@ -560,11 +605,12 @@ impl Ssm {
             }
         }
         let mut factor: f64 = 1.0;
-        for (p, j) in self.points[..n].iter().zip(jacobians) {
-            for dir in [&p.toward_obstacle, &p.toward_camera, &p.against_repulsion] {
-                let along = ((dir.transpose() * j) * v)[(0, 0)];
-                if p.active && along > p.allowed_speed_m_s + 1e-9 {
-                    factor = factor.min(p.allowed_speed_m_s / along);
+        for (i, (p, centre)) in self.points[..n].iter().zip(jacobians).enumerate() {
+            for row in self.rows(i, p, centre) {
+                let along = (row * v)[(0, 0)];
+                let limit = p.allowed_speed_m_s + 1e-9;
+                if p.active && along > limit {
+                    factor = factor.min(limit / along);
                 }
             }
         }

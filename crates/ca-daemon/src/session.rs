@@ -515,5 +515,6 @@ pub fn summarise(
         distance_pose_age_us: report.distance_pose_age.stats(),
         max_command_jerk_rad_s3: stats.max_command_jerk_rad_s3,
         cameras: report.cameras.max(1),
+        collisions_arm_not_approaching: report.truth.ssm.collisions_arm_not_approaching,
     }
 }

@@ -153,6 +153,9 @@ pub struct Summary {
     /// Depth cameras of the session (issue 17); a set of one frame per camera costs about
     /// `cameras` × the perception time of one frame.
     pub cameras: u64,
+    /// Of `collisions`, those the person began while the arm was not moving toward them
+    /// (true approach ≤ 5 mm/s): the person walked into the arm (`ssm_truth.rs`).
+    pub collisions_arm_not_approaching: u64,
 }
 
 impl Summary {
@@ -240,6 +243,13 @@ impl Summary {
                 s,
                 "  {:<36} {} (a frame set ≈ {set_us:.0} µs at p50)",
                 "cameras", self.cameras
+            );
+        }
+        if self.collisions_arm_not_approaching > 0 {
+            let _ = writeln!(
+                s,
+                "  {:<36} {}",
+                "collisions, arm not approaching", self.collisions_arm_not_approaching
             );
         }
         if let Some(n) = self.control_thread_allocations {
