@@ -9,6 +9,15 @@ use std::path::PathBuf;
 #[path = "../../crates/ca-daemon/src/config.rs"]
 mod config;
 
+/// The live view's config section, which the daemon's config holds (`crate::live`).
+#[allow(dead_code, unreachable_pub, missing_docs)]
+#[path = "../../crates/ca-daemon/src/live/config.rs"]
+mod live_config;
+
+mod live {
+    pub use super::live_config::LiveConfig;
+}
+
 /// A per-process scratch file under the system temp dir holding `data` (the loaders under
 /// test read paths).
 fn scratch(name: &str, data: &[u8]) -> PathBuf {
