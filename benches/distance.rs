@@ -256,6 +256,15 @@ fn bench(c: &mut Criterion) {
             black_box(&per_cycle);
         })
     });
+    g.bench_function("per_cycle_at_capture", |b| {
+        b.iter(|| {
+            for (i, s) in fx.spheres.iter().enumerate() {
+                let c = set.evaluate(i, black_box(s), &mut per_cycle[i]);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&per_cycle);
+        })
+    });
     g.bench_function("per_cycle_extract", |b| {
         b.iter(|| {
             set.extract(

@@ -1,28 +1,38 @@
 //! Per-cycle distances against the latest frame (issue 19): once per frame, the obstacle
 //! pixels a control point can come within ρ of while it moves at most a margin δ from where
 //! it was at capture time; then, every control cycle, the kernel's own per-pixel evaluation
-//! ([`scan_block`] and the kernel's reduction) over those pixels only, for the point where it is now.
+//! ([`scan_slots`], the kernel's distance and weight passes) over those pixels only, for the
+//! point where it is now.
 //!
 //! Why the extraction keeps every pixel that matters: the kernel evaluates a pixel O at
 //! O′ = a·max(d_O, z_P′) (a = (x_u, y_v, 1) its ray factors), a point of the pixel's
 //! *shadow ray* {a·t : t ≥ d_O}. If the current centre P′ is within δ of the capture centre
 //! P, then ‖O′ − P′‖ ≥ dist(P′, shadow ray) ≥ dist(P, shadow ray) − δ, so a pixel whose
 //! shadow ray stays r + ρ + δ away from P is out of range at every such P′. The extraction
-//! keeps the kernel's lane blocks (8 aligned pixels of a row) holding any pixel whose shadow
-//! ray comes nearer (plus a pad against rounding), in scan order.
+//! keeps, pixel by pixel, those whose shadow ray comes nearer (plus a pad against rounding).
 //!
-//! Why the result is the kernel's, bit for bit: the evaluation runs the kernel's distance
-//! and weight passes on the same lane blocks (same lanes, same pixel indices) and sums them
-//! per band of [`BAND_ROWS`] rows, bands in order, as the kernel does; the extra blocks
-//! outside the current window hold only out-of-range pixels, which add exactly nothing. The
-//! window and blind counts come from per-row prefix counts of blind pixels. The result
-//! equals [`DistanceKernel::compute`](super::DistanceKernel::compute) at the current centre
+//! Layout: per band of [`BAND_ROWS`] rows, the kept pixels of each lane (column mod 8) in
+//! scan order, packed into blocks of 8 slots (slot l: lane l's j-th pixel), struct of
+//! arrays: depth, x and y ray factors per slot (what the per-pixel pass reads, 96 bytes a
+//! block), the pixel indices apart (read once per evaluation).
+//!
+//! Why the result is the kernel's, bit for bit: each lane accumulator sees the same pixels
+//! with the same arithmetic in the same order as in the kernel's scan (the kernel's pixel u
+//! is in lane u mod 8; its out-of-reach pixels add exactly nothing), band sums are merged
+//! in band order as the kernel does, and the minimum keeps the first pixel in scan order
+//! per lane (block ordinals grow with each lane's pixel indices, mapped back before the
+//! reduction's tie-break by index). The window and blind counts come from the kernel's
+//! per-segment blind masks. The result equals
+//! [`DistanceKernel::compute`](super::DistanceKernel::compute) at the current centre
 //! (tested on random poses against the kernel, and shown to differ with a cut margin).
 //!
 //! Several cameras: one `CandidateSet` per camera (a perception stage keeps a `Vec` of
 //! them); each is extracted from its own filtered frame.
 
-use super::lanes::{scan_block, Held, LaneAcc, FAR_M, LANES};
+use super::lanes::{
+    blind_in_span, blind_masks, scan_slots, BlindSegment, Held, LaneAcc, Slots, CULL_PX, FAR_M,
+    LANES,
+};
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{ControlSphere, DistanceKernel, PointDistance};
 use super::{RepulsionParams, SpherePlan, BAND_ROWS, SPAN_PAD_M};
@@ -54,16 +64,28 @@ pub enum Coverage {
     Invalid,
 }
 
-/// One lane block of a row: the kernel's 8 aligned pixels (padded with invalid pixels past
-/// the row's end).
+/// Eight candidate pixels of one band of [`BAND_ROWS`] rows, packed by lane: slot l holds
+/// the j-th candidate (in scan order) of the band's pixels whose column is ≡ l (mod 8), for
+/// the block's j. Lane l's sums then see the same pixels in the same order as in the
+/// kernel's scan (bit for bit), without the kernel's out-of-reach pixels.
+/// The pixels themselves are in `CandidateSet::slots` (what the per-pixel pass reads), their
+/// indices in `CandidateSet::pixel_idx` (read once per evaluation).
 #[derive(Debug, Clone, Copy)]
 struct Block {
-    u: u16,
-    v: u16,
     /// How far, metres, the centre must move from its capture position before a pixel of
     /// the block can be in range: min over its pixels of dist(P, shadow ray) − (r + ρ).
     needs_move_m: f32,
-    depth_m: [f32; LANES],
+    band: u32,
+}
+
+/// Per-lane candidate lists of the band being extracted (scratch, sized once).
+#[derive(Debug, Clone)]
+struct LaneLists {
+    /// Lane l's entries at `l·cap..`: pixel index and the move its pixel needs.
+    idx: Vec<u32>,
+    needs_m: Vec<f32>,
+    len: [usize; LANES],
+    cap: usize,
 }
 
 /// One control point's extraction.
@@ -88,20 +110,22 @@ pub struct CandidateSet {
     stamp_ns: u64,
     points: Vec<Extracted>,
     count: usize,
-    blocks: Vec<Block>,
+    blocks: Blocks,
     max_blocks: usize,
-    /// Per row v in `prefix_rows`: (w + 1) running counts of blind pixels (no depth reading:
-    /// 0, negative, NaN), `blind_prefix[v·(w+1) + u]` = blind pixels of columns < u.
-    blind_prefix: Vec<u32>,
+    /// Per row v in `prefix_rows`: the kernel's blind-pixel masks and running counts of its
+    /// culling segments (no depth reading: 0, negative, NaN), `segments_per_row` a row, so
+    /// a span's blind count is O(1) from a table that stays in cache (8 bytes per 32 pixels).
+    blind: Vec<BlindSegment>,
+    segments_per_row: usize,
     prefix_rows: (usize, usize),
+    lanes: LaneLists,
 }
 
 impl Clone for CandidateSet {
     /// A copy with room for `max_blocks` blocks, like the original (a derived clone would
     /// size the block buffer to the blocks held, and the next extraction would allocate).
     fn clone(&self) -> Self {
-        let mut blocks = Vec::with_capacity(self.max_blocks);
-        blocks.extend_from_slice(&self.blocks);
+        let blocks = self.blocks.clone_with_capacity(self.max_blocks);
         CandidateSet {
             kernel: self.kernel.clone(),
             camera: self.camera.clone(),
@@ -111,15 +135,17 @@ impl Clone for CandidateSet {
             count: self.count,
             blocks,
             max_blocks: self.max_blocks,
-            blind_prefix: self.blind_prefix.clone(),
+            blind: self.blind.clone(),
+            segments_per_row: self.segments_per_row,
             prefix_rows: self.prefix_rows,
+            lanes: self.lanes.clone(),
         }
     }
 }
 
 impl CandidateSet {
-    /// A set for `camera`, up to `max_points` control points and `max_blocks` lane blocks
-    /// over all points (8 pixels each, 36 bytes).
+    /// A set for `camera`, up to `max_points` control points and `max_blocks` packed blocks
+    /// over all points (8 pixels each, 136 bytes).
     pub fn new(
         camera: &Camera,
         params: RepulsionParams,
@@ -142,10 +168,17 @@ impl CandidateSet {
             stamp_ns: 0,
             points: vec![Extracted::default(); max_points],
             count: 0,
-            blocks: Vec::with_capacity(max_blocks),
+            blocks: Blocks::with_capacity(max_blocks),
             max_blocks,
-            blind_prefix: vec![0; (w + 1) * h],
+            blind: vec![BlindSegment::default(); w.div_ceil(CULL_PX) * h],
+            segments_per_row: w.div_ceil(CULL_PX),
             prefix_rows: (1, 0),
+            lanes: LaneLists {
+                idx: vec![0; BAND_ROWS * w.div_ceil(LANES) * LANES],
+                needs_m: vec![0.0; BAND_ROWS * w.div_ceil(LANES) * LANES],
+                len: [0; LANES],
+                cap: BAND_ROWS * w.div_ceil(LANES),
+            },
         })
     }
 
@@ -164,7 +197,7 @@ impl CandidateSet {
         self.count == 0
     }
 
-    /// Lane blocks kept over all points (8 pixels each).
+    /// Packed blocks kept over all points (8 pixel slots each).
     pub fn blocks(&self) -> usize {
         self.blocks.len()
     }
@@ -246,7 +279,7 @@ impl CandidateSet {
         f64::from(s.radius_m) + f64::from(self.params.rho_m) + margin_m + EXTRACT_PAD_M
     }
 
-    /// One point's blocks, in scan order. False if the blocks did not fit.
+    /// One point's blocks, band by band in scan order. False if the blocks did not fit.
     fn extract_point(&mut self, frame: &DepthFrame, s: &ControlSphere, reach_m: f64) -> bool {
         let p = s.center_in_camera_m.map(f64::from);
         let Some((v0, v1)) = ball_extent(&self.camera, p, reach_m + SPAN_PAD_M)
@@ -264,7 +297,22 @@ impl CandidateSet {
         let in_range_m = s.radius_m + self.params.rho_m;
         // A pixel deeper than the ball's far side has its whole shadow ray beyond it.
         let far = pf[2] + reach;
+        self.lanes.len = [0; LANES];
+        let mut band = v0 / BAND_ROWS;
         for v in v0..=v1 {
+            if v / BAND_ROWS != band {
+                if !emit_band(
+                    &mut self.blocks,
+                    self.max_blocks,
+                    &mut self.lanes,
+                    &self.camera,
+                    band,
+                    depth,
+                ) {
+                    return false;
+                }
+                band = v / BAND_ROWS;
+            }
             let (u0, u1) = spans.bounds(v as f64);
             if u0 > u1 {
                 continue;
@@ -280,21 +328,26 @@ impl CandidateSet {
                 let mut xs = [0.0f32; LANES];
                 block[..hi - lo].copy_from_slice(&row[lo..hi]);
                 xs[..hi - lo].copy_from_slice(&ray_x[lo..hi]);
-                let nearest2 = block_distance2(pf, &xs, y, &block, far);
-                if nearest2 < reach2 {
-                    if self.blocks.len() == self.max_blocks {
-                        return false;
+                let q2 = lane_distance2(pf, &xs, y, &block, far);
+                if q2.iter().all(|&q| !(q < reach2)) {
+                    continue;
+                }
+                for (l, &q) in q2.iter().enumerate() {
+                    if q < reach2 {
+                        self.lanes
+                            .push(l, (v * width + lo + l) as u32, q.sqrt() - in_range_m);
                     }
-                    self.blocks.push(Block {
-                        u: lo as u16,
-                        v: v as u16,
-                        needs_move_m: nearest2.sqrt() - in_range_m,
-                        depth_m: block,
-                    });
                 }
             }
         }
-        true
+        emit_band(
+            &mut self.blocks,
+            self.max_blocks,
+            &mut self.lanes,
+            &self.camera,
+            band,
+            depth,
+        )
     }
 
     /// Blind-pixel prefix counts of rows `rows.0..=rows.1`.
@@ -304,18 +357,11 @@ impl CandidateSet {
             return;
         }
         let width = self.camera.width() as usize;
+        let n = self.segments_per_row;
         let depth = frame.depth_m();
         for v in rows.0..=rows.1 {
-            let prefix = &mut self.blind_prefix[v * (width + 1)..(v + 1) * (width + 1)];
-            let mut n = 0u32;
-            prefix[0] = 0;
-            for (slot, &d) in prefix[1..]
-                .iter_mut()
-                .zip(&depth[v * width..(v + 1) * width])
-            {
-                n += u32::from(!(d > 0.0));
-                *slot = n;
-            }
+            let row = &depth[v * width..(v + 1) * width];
+            blind_masks(row, &mut self.blind[v * n..(v + 1) * n], 0..n);
         }
     }
 
@@ -354,63 +400,34 @@ impl CandidateSet {
         let Some((window, blind)) = self.window_counts(&plan) else {
             return Coverage::OutsideMargin;
         };
-        let blocks = &self.blocks[e.blocks.0..e.blocks.1];
-        let mut acc = self.scan(blocks, &plan, (moved2.sqrt() + SKIP_SLACK_M) as f32);
+        let range = e.blocks.0..e.blocks.1;
+        let (slots, meta) = (
+            &self.blocks.slots[range.clone()],
+            &self.blocks.meta[range.clone()],
+        );
+        let pixel_idx = &self.blocks.pixel_idx[range];
+        let mut acc = scan(slots, meta, &plan, (moved2.sqrt() + SKIP_SLACK_M) as f32);
+        // Block ordinals back to pixel indices (before the reduction's tie-break by index).
+        for l in 0..LANES {
+            if let Some(ix) = pixel_idx.get(acc.min_idx[l] as usize) {
+                acc.min_idx[l] = ix[l];
+            }
+        }
         acc.window = window;
         acc.blind = blind;
         let width = self.camera.width() as usize;
         let depth_at = |idx: usize| {
-            let (u, v) = ((idx % width) as u16, (idx / width) as u16);
-            let at = blocks.partition_point(|b| (b.v, b.u) <= (v, u));
-            at.checked_sub(1)
-                .and_then(|i| blocks.get(i))
-                .and_then(|b| b.depth_m.get(usize::from(u - b.u)).copied())
-                .unwrap_or(0.0)
+            // Lane l's indices never decrease over the point's blocks (see `emit_band`).
+            let l = idx % width % LANES;
+            let at = pixel_idx.partition_point(|ix| (ix[l] as usize) < idx);
+            pixel_idx
+                .get(at)
+                .filter(|ix| ix[l] as usize == idx)
+                .and(slots.get(at))
+                .map_or(0.0, |b| b.depth[l])
         };
         *out = self.kernel.finish(depth_at, current, &acc);
         Coverage::Exact
-    }
-
-    /// The kernel's distance and weight passes over `blocks`, per band of rows, bands merged
-    /// in order (see the module doc).
-    /// Blocks that need a larger move than `moved_m` are skipped: all their pixels are out
-    /// of range, they would add exactly nothing.
-    fn scan(&self, blocks: &[Block], plan: &SpherePlan, moved_m: f32) -> LaneAcc {
-        let (ray_x, ray_y) = self.camera.ray_factors();
-        let width = self.camera.width() as usize;
-        let k = &plan.k;
-        let mut total = LaneAcc::new();
-        let mut band_acc = LaneAcc::new();
-        let mut held = Held::new();
-        let mut band = usize::MAX;
-        for b in blocks.iter().filter(|b| b.needs_move_m < moved_m) {
-            let (u, v) = (usize::from(b.u), usize::from(b.v));
-            if v / BAND_ROWS != band {
-                held.flush(&mut band_acc, k);
-                total.merge(&band_acc);
-                band_acc = LaneAcc::new();
-                band = v / BAND_ROWS;
-            }
-            let idx = (v * width + u) as u32;
-            let y = ray_y.get(v).copied().unwrap_or(0.0);
-            match ray_x
-                .get(u..u + LANES)
-                .and_then(|x| <&[f32; LANES]>::try_from(x).ok())
-            {
-                Some(x) => scan_block(&mut band_acc, &mut held, (&b.depth_m, x, y), idx, k),
-                None => {
-                    // The row's last block, past its end: padded as in the kernel.
-                    let mut x = [0.0f32; LANES];
-                    let xs = ray_x.get(u..).unwrap_or(&[]);
-                    let n = xs.len().min(LANES);
-                    x[..n].copy_from_slice(&xs[..n]);
-                    scan_block(&mut band_acc, &mut held, (&b.depth_m, &x, y), idx, k);
-                }
-            }
-        }
-        held.flush(&mut band_acc, k);
-        total.merge(&band_acc);
-        total
     }
 
     /// The kernel's window and blind counts for `plan`; `None` if a row of its window has
@@ -422,7 +439,7 @@ impl CandidateSet {
         if v0 < self.prefix_rows.0 || v1 > self.prefix_rows.1 {
             return None;
         }
-        let width = self.camera.width() as usize;
+        let n = self.segments_per_row;
         let (mut window, mut blind) = (0u32, 0u32);
         for v in v0..=v1 {
             let (u0, u1) = plan.spans.bounds(v as f64);
@@ -430,21 +447,158 @@ impl CandidateSet {
                 continue;
             }
             let (u0, u1) = (u0 as usize, u1 as usize);
-            let prefix = &self.blind_prefix[v * (width + 1)..(v + 1) * (width + 1)];
+            let segments = &self.blind[v * n..(v + 1) * n];
             window = window.wrapping_add((u1 - u0 + 1) as u32);
-            blind = blind.wrapping_add(prefix[u1 + 1] - prefix[u0]);
+            blind = blind.wrapping_add(blind_in_span(segments, u0, u1));
         }
         Some((window, blind))
     }
 }
 
-/// The least squared distance from `p` (camera frame, metres) to the shadow rays
-/// {a·t : t ≥ d} of a lane block's pixels (x ray factors `xs`, the row's y factor `y`,
+/// The kernel's distance and weight passes over a point's blocks, per band of rows, bands
+/// merged in order (see the module doc); minima indexed by block ordinal.
+/// Blocks that need a larger move than `moved_m` are skipped: all their pixels are out
+/// of range, they would add exactly nothing.
+fn scan(slots: &[Slots], meta: &[Block], plan: &SpherePlan, moved_m: f32) -> LaneAcc {
+    let k = &plan.k;
+    let mut total = LaneAcc::new();
+    let mut band_acc = LaneAcc::new();
+    let mut held = Held::new();
+    let mut band = u32::MAX;
+    for (j, (s, b)) in slots.iter().zip(meta).enumerate() {
+        if !(b.needs_move_m < moved_m) {
+            continue;
+        }
+        if b.band != band {
+            held.flush(&mut band_acc, k);
+            total.merge(&band_acc);
+            band_acc = LaneAcc::new();
+            band = b.band;
+        }
+        scan_slots(&mut band_acc, &mut held, s, j as u32, k);
+    }
+    held.flush(&mut band_acc, k);
+    total.merge(&band_acc);
+    total
+}
+
+/// A set's packed blocks, struct of arrays: the pixels the per-pixel pass reads, the
+/// per-block skip data, and the pixel indices (read once per evaluation).
+#[derive(Debug)]
+struct Blocks {
+    slots: Vec<Slots>,
+    meta: Vec<Block>,
+    pixel_idx: Vec<[u32; LANES]>,
+}
+
+impl Blocks {
+    fn with_capacity(n: usize) -> Blocks {
+        Blocks {
+            slots: Vec::with_capacity(n),
+            meta: Vec::with_capacity(n),
+            pixel_idx: Vec::with_capacity(n),
+        }
+    }
+
+    /// A copy with room for `n` blocks.
+    fn clone_with_capacity(&self, n: usize) -> Blocks {
+        let mut copy = Blocks::with_capacity(n.max(self.len()));
+        copy.slots.extend_from_slice(&self.slots);
+        copy.meta.extend_from_slice(&self.meta);
+        copy.pixel_idx.extend_from_slice(&self.pixel_idx);
+        copy
+    }
+
+    fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    fn clear(&mut self) {
+        self.slots.clear();
+        self.meta.clear();
+        self.pixel_idx.clear();
+    }
+}
+
+/// Packs the lane lists of `band` into blocks (emptying the lists). False if they did
+/// not fit.
+fn emit_band(
+    blocks: &mut Blocks,
+    max_blocks: usize,
+    lanes: &mut LaneLists,
+    camera: &Camera,
+    band: usize,
+    depth: &[f32],
+) -> bool {
+    let n = lanes.len.iter().copied().max().unwrap_or(0);
+    if blocks.len() + n > max_blocks {
+        return false;
+    }
+    let (ray_x, ray_y) = camera.ray_factors();
+    let width = camera.width() as usize;
+    // Empty slots: an index at least every candidate's of the band (and below the next
+    // band's), so each lane's indices never decrease over a point's blocks.
+    let band_last = ((band + 1) * BAND_ROWS * width - 1) as u32;
+    for j in 0..n {
+        let mut slots = Slots {
+            depth: [0.0; LANES],
+            x: [0.0; LANES],
+            y: [0.0; LANES],
+        };
+        let mut pixel_idx = [band_last; LANES];
+        let mut needs = f32::INFINITY;
+        // Lane l of four arrays at once.
+        #[allow(clippy::needless_range_loop)]
+        for l in 0..LANES {
+            if j >= lanes.len[l] {
+                continue;
+            }
+            let at = l * lanes.cap + j;
+            let idx = lanes.idx[at];
+            let i = idx as usize;
+            slots.depth[l] = depth[i];
+            slots.x[l] = ray_x[i % width];
+            slots.y[l] = ray_y[i / width];
+            pixel_idx[l] = idx;
+            needs = needs.min(lanes.needs_m[at]);
+        }
+        blocks.slots.push(slots);
+        blocks.pixel_idx.push(pixel_idx);
+        blocks.meta.push(Block {
+            needs_move_m: needs,
+            band: band as u32,
+        });
+    }
+    lanes.len = [0; LANES];
+    true
+}
+
+impl LaneLists {
+    /// Appends a candidate to lane `l`'s list (the list has room for every pixel of a band's
+    /// lane, so it never overflows).
+    fn push(&mut self, l: usize, idx: u32, needs_m: f32) {
+        let n = self.len[l];
+        if n < self.cap {
+            self.idx[l * self.cap + n] = idx;
+            self.needs_m[l * self.cap + n] = needs_m;
+            self.len[l] = n + 1;
+        }
+    }
+}
+
+/// Per lane, the squared distance from `p` (camera frame, metres) to the shadow ray
+/// {a·t : t ≥ d} of a lane block's pixel (x ray factors `xs`, the row's y factor `y`,
 /// depths `depth`), `f32` (the extraction pad and the evaluation's slack cover its
-/// rounding); +∞ if no pixel is valid and nearer than `far` (a shadow ray starting beyond
-/// the ball's far side misses it; the kernel puts invalid and removed pixels at 10⁶ m).
-/// Branch-free over the lanes, so it vectorises.
-fn block_distance2(p: [f32; 3], xs: &[f32; LANES], y: f32, depth: &[f32; LANES], far: f32) -> f32 {
+/// rounding); +∞ if the pixel is not valid or not nearer than `far` (a shadow ray starting
+/// beyond the ball's far side misses it; the kernel puts invalid and removed pixels at
+/// 10⁶ m). Branch-free over the lanes, so it vectorises.
+fn lane_distance2(
+    p: [f32; 3],
+    xs: &[f32; LANES],
+    y: f32,
+    depth: &[f32; LANES],
+    far: f32,
+) -> [f32; LANES] {
     let mut q2 = [f32::INFINITY; LANES];
     for l in 0..LANES {
         let (x, d) = (xs[l], depth[l]);
@@ -456,6 +610,5 @@ fn block_distance2(p: [f32; 3], xs: &[f32; LANES], y: f32, depth: &[f32; LANES],
         let valid = d > 0.0 && d <= far && d < FAR_M;
         q2[l] = if valid { dist2 } else { f32::INFINITY };
     }
-    q2.iter()
-        .fold(f32::INFINITY, |m, &v| if v < m { v } else { m })
+    q2
 }

@@ -375,6 +375,51 @@ pub(super) fn scan_block(
     held.push(InRange { dx, dy, dz, d2m }, keep, acc, k);
 }
 
+/// Eight pixels gathered from anywhere in the image, one per lane, for the per-cycle
+/// evaluation (`super::candidates`): slot l holds a pixel whose column is ≡ l (mod
+/// [`LANES`]), so it meets the same lane accumulator as in the kernel's scan.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Slots {
+    /// Depths (0 in an empty slot: invalid, out of range for every sphere).
+    pub(super) depth: [f32; LANES],
+    /// x and y ray factors of each slot's pixel.
+    pub(super) x: [f32; LANES],
+    pub(super) y: [f32; LANES],
+}
+
+/// The per-pixel evaluation of the per-cycle path: [`scan_block`]'s distance pass, with the
+/// same arithmetic, on [`Slots`] (a y factor per lane instead of per block). Bit for bit
+/// the kernel's per-pixel values, so lane sums built in the kernel's order equal the
+/// kernel's. The minimum's index is the block's `ordinal` (the caller maps it back to the
+/// pixel: ordinals grow with each lane's pixel indices). The one place a per-pixel rule
+/// (e.g. a clearing rule) would go.
+#[inline(always)]
+pub(super) fn scan_slots(acc: &mut LaneAcc, held: &mut Held, s: &Slots, ordinal: u32, k: &Consts) {
+    let mut dx = [0.0f32; LANES];
+    let mut dy = [0.0f32; LANES];
+    let mut dz = [0.0f32; LANES];
+    let mut d2m = [f32::INFINITY; LANES];
+    let mut inside = [false; LANES];
+    for l in 0..LANES {
+        let d = fmin(if s.depth[l] > 0.0 { s.depth[l] } else { FAR_M }, FAR_M);
+        let de = fmax(d, k.pz);
+        dx[l] = s.x[l] * de - k.px;
+        dy[l] = s.y[l] * de - k.py;
+        dz[l] = de - k.pz;
+        let d2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
+        inside[l] = d2 < k.reach2;
+        d2m[l] = if inside[l] { d2 } else { f32::INFINITY };
+    }
+    for (l, &d2) in d2m.iter().enumerate() {
+        acc.count[l] = acc.count[l].wrapping_add(u32::from(inside[l]));
+        let better = d2 < acc.min_d2[l];
+        acc.min_d2[l] = fmin(d2, acc.min_d2[l]);
+        acc.min_idx[l] = if better { ordinal } else { acc.min_idx[l] };
+    }
+    let keep = inside.iter().fold(false, |any, &i| any | i);
+    held.push(InRange { dx, dy, dz, d2m }, keep, acc, k);
+}
+
 /// Up to `LANES` values padded with zeros to `LANES`.
 fn padded(values: &[f32]) -> [f32; LANES] {
     let mut out = [0.0; LANES];
