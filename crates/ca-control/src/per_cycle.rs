@@ -102,6 +102,10 @@ pub struct PerCycle {
     robot_max_speed_m_s: f64,
     pose_ns: [u64; MAX_POINTS],
     updates: u64,
+    /// Per point, the sphere (camera frame) whose result `latest` holds from this package
+    /// (`None` after a new package or frame result): a point that has not moved since is
+    /// not evaluated again (exact reuse: the same input gives the same result).
+    evaluated: [Option<ControlSphere>; MAX_POINTS],
 }
 
 impl PerCycle {
@@ -119,6 +123,7 @@ impl PerCycle {
             robot_max_speed_m_s: settings.perception.robot_max_speed_m_s,
             pose_ns: [0; MAX_POINTS],
             updates: 0,
+            evaluated: [None; MAX_POINTS],
         }
     }
 
@@ -138,6 +143,7 @@ impl PerCycle {
     pub fn accept(&mut self, candidates: &mut FrameCandidates, latest: &PerceptionResult) {
         if candidates.valid && candidates.stamp_ns == latest.stamp_ns {
             std::mem::swap(&mut self.current, candidates);
+            self.evaluated = [None; MAX_POINTS];
             // A new frame: the next cycle evaluates it, whatever the rate's phase.
             self.counter = 0;
         }
@@ -146,6 +152,7 @@ impl PerCycle {
     /// A new frame result was applied: its distances are for the capture-time pose.
     pub fn frame_applied(&mut self, result: &PerceptionResult) {
         self.pose_ns = [result.stamp_ns; MAX_POINTS];
+        self.evaluated = [None; MAX_POINTS];
     }
 
     /// How old the pose behind the oldest of `latest`'s point results is at `now_ns`, ns.
@@ -182,10 +189,16 @@ impl PerCycle {
                 center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
                 radius_m: self.points.radius_m(i) as f32,
             };
+            if self.evaluated[i].is_some_and(|e| same_sphere(&e, &sphere)) {
+                self.pose_ns[i] = now_ns;
+                continue;
+            }
+            self.evaluated[i] = None;
             let mut d = PointDistance::default();
             let exact = camera.set.evaluate(i, &sphere, &mut d) == Coverage::Exact;
             if exact && self.apply(i, &d, camera, latest) {
                 self.pose_ns[i] = now_ns;
+                self.evaluated[i] = Some(sphere);
             } else {
                 all = false;
             }
@@ -232,6 +245,15 @@ impl PerCycle {
         point.pixels_in_range = d.pixels_in_range;
         true
     }
+}
+
+/// Whether two spheres are the same bit for bit (so their results are).
+fn same_sphere(a: &ControlSphere, b: &ControlSphere) -> bool {
+    a.radius_m.to_bits() == b.radius_m.to_bits()
+        && a.center_in_camera_m
+            .iter()
+            .zip(&b.center_in_camera_m)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 /// The packages of frames whose results wait for their latency (lockstep and replay

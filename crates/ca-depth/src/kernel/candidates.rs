@@ -30,8 +30,8 @@
 //! them); each is extracted from its own filtered frame.
 
 use super::lanes::{
-    blind_in_span, blind_masks, scan_slots, BlindSegment, Held, LaneAcc, Slots, CULL_PX, FAR_M,
-    LANES,
+    blind_in_span, blind_masks, block_mins, depth_key, scan_slots, BlindSegment, Held, LaneAcc,
+    Slots, CULL_PX, FAR_M, LANES,
 };
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{ControlSphere, DistanceKernel, PointDistance};
@@ -117,6 +117,9 @@ pub struct CandidateSet {
     /// a span's blind count is O(1) from a table that stays in cache (8 bytes per 32 pixels).
     blind: Vec<BlindSegment>,
     segments_per_row: usize,
+    /// Per row in `prefix_rows`: the kernel's culling keys ([`block_mins`]), the row's
+    /// nearest valid depth then each segment's, `segments_per_row + 1` a row.
+    keys: Vec<u32>,
     prefix_rows: (usize, usize),
     lanes: LaneLists,
 }
@@ -137,6 +140,7 @@ impl Clone for CandidateSet {
             max_blocks: self.max_blocks,
             blind: self.blind.clone(),
             segments_per_row: self.segments_per_row,
+            keys: self.keys.clone(),
             prefix_rows: self.prefix_rows,
             lanes: self.lanes.clone(),
         }
@@ -172,6 +176,7 @@ impl CandidateSet {
             max_blocks,
             blind: vec![BlindSegment::default(); w.div_ceil(CULL_PX) * h],
             segments_per_row: w.div_ceil(CULL_PX),
+            keys: vec![0; (w.div_ceil(CULL_PX) + 1) * h],
             prefix_rows: (1, 0),
             lanes: LaneLists {
                 idx: vec![0; BAND_ROWS * w.div_ceil(LANES) * LANES],
@@ -250,16 +255,19 @@ impl CandidateSet {
         }
         self.stamp_ns = stamp_ns;
         let mut rows = (usize::MAX, 0usize);
-        for (i, (s, &margin_m)) in spheres.iter().zip(margins_m).enumerate() {
-            let start = self.blocks.len();
+        for (s, &margin_m) in spheres.iter().zip(margins_m) {
             // The blind counts cover the full margin's window, whatever the cut.
             let p = s.center_in_camera_m.map(f64::from);
-            let full = self.reach_m(s, margin_m) + SPAN_PAD_M;
+            let full = self.reach_m(s, margin_m * cut.max(1.0)) + SPAN_PAD_M;
             if let Some((v0, v1)) =
                 ball_extent(&self.camera, p, full).and_then(|e| extent_rows(&self.camera, &e))
             {
                 rows = (rows.0.min(v0), rows.1.max(v1));
             }
+        }
+        self.fill_blind_prefix(frame, rows);
+        for (i, (s, &margin_m)) in spheres.iter().zip(margins_m).enumerate() {
+            let start = self.blocks.len();
             let reach = self.reach_m(s, margin_m * cut);
             let complete = self.extract_point(frame, s, reach);
             self.points[i] = Extracted {
@@ -270,7 +278,6 @@ impl CandidateSet {
             };
         }
         self.count = spheres.len();
-        self.fill_blind_prefix(frame, rows);
         Ok(())
     }
 
@@ -297,6 +304,8 @@ impl CandidateSet {
         let in_range_m = s.radius_m + self.params.rho_m;
         // A pixel deeper than the ball's far side has its whole shadow ray beyond it.
         let far = pf[2] + reach;
+        let far_key = depth_key(far);
+        let n = self.segments_per_row;
         self.lanes.len = [0; LANES];
         let mut band = v0 / BAND_ROWS;
         for v in v0..=v1 {
@@ -317,10 +326,21 @@ impl CandidateSet {
             if u0 > u1 {
                 continue;
             }
+            // Rows and segments with no valid depth nearer than `far` hold no candidate.
+            let keys = &self.keys[v * (n + 1)..(v + 1) * (n + 1)];
+            if keys[0] > far_key {
+                continue;
+            }
             let (b0, b1) = (u0 as usize / LANES, u1 as usize / LANES);
             let row = &depth[v * width..(v + 1) * width];
             let y = ray_y[v];
             for b in b0..=b1 {
+                if keys
+                    .get(1 + b * LANES / CULL_PX)
+                    .is_some_and(|&k| k > far_key)
+                {
+                    continue;
+                }
                 let lo = (b * LANES).min(width);
                 let hi = (lo + LANES).min(width);
                 // Padded past the row's end with invalid pixels, as in the kernel.
@@ -362,6 +382,7 @@ impl CandidateSet {
         for v in rows.0..=rows.1 {
             let row = &depth[v * width..(v + 1) * width];
             blind_masks(row, &mut self.blind[v * n..(v + 1) * n], 0..n);
+            block_mins(row, &mut self.keys[v * (n + 1)..(v + 1) * (n + 1)], 0..n);
         }
     }
 
@@ -441,15 +462,25 @@ impl CandidateSet {
         }
         let n = self.segments_per_row;
         let (mut window, mut blind) = (0u32, 0u32);
-        for v in v0..=v1 {
-            let (u0, u1) = plan.spans.bounds(v as f64);
-            if u0 > u1 {
-                continue;
+        // Rows' spans in batches (branch-free, so a batch vectorises), then their counts.
+        const BATCH: usize = 8;
+        let mut v = v0;
+        while v <= v1 {
+            let rows = (v1 + 1 - v).min(BATCH);
+            let mut spans = [(1.0f64, 0.0f64); BATCH];
+            for (i, span) in spans.iter_mut().enumerate() {
+                *span = plan.spans.bounds((v + i) as f64);
             }
-            let (u0, u1) = (u0 as usize, u1 as usize);
-            let segments = &self.blind[v * n..(v + 1) * n];
-            window = window.wrapping_add((u1 - u0 + 1) as u32);
-            blind = blind.wrapping_add(blind_in_span(segments, u0, u1));
+            for (i, &(u0, u1)) in spans[..rows].iter().enumerate() {
+                if u0 > u1 {
+                    continue;
+                }
+                let (u0, u1) = (u0 as usize, u1 as usize);
+                let segments = &self.blind[(v + i) * n..(v + i + 1) * n];
+                window = window.wrapping_add((u1 - u0 + 1) as u32);
+                blind = blind.wrapping_add(blind_in_span(segments, u0, u1));
+            }
+            v += rows;
         }
         Some((window, blind))
     }

@@ -388,11 +388,13 @@ pub(super) struct Slots {
 }
 
 /// The per-pixel evaluation of the per-cycle path: [`scan_block`]'s distance pass, with the
-/// same arithmetic, on [`Slots`] (a y factor per lane instead of per block). Bit for bit
-/// the kernel's per-pixel values, so lane sums built in the kernel's order equal the
-/// kernel's. The minimum's index is the block's `ordinal` (the caller maps it back to the
-/// pixel: ordinals grow with each lane's pixel indices). The one place a per-pixel rule
-/// (e.g. a clearing rule) would go.
+/// same arithmetic, on [`Slots`] (a y factor per lane instead of per block): minimum, count,
+/// then the block joins the held ones if any pixel is in range. Bit for bit the kernel's
+/// per-pixel values, so lane sums built in the kernel's order equal the kernel's. The
+/// minimum's index is the block's `ordinal` (the caller maps it back to the pixel:
+/// ordinals grow with each lane's pixel indices). The one place a per-pixel rule (e.g. a
+/// clearing rule) would go. (Kept in one body: returning the per-lane values from a
+/// helper instead made the per-cycle bench 2× slower.)
 #[inline(always)]
 pub(super) fn scan_slots(acc: &mut LaneAcc, held: &mut Held, s: &Slots, ordinal: u32, k: &Consts) {
     let mut dx = [0.0f32; LANES];
