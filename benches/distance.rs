@@ -242,8 +242,12 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     let mut per_cycle = vec![PointDistance::default(); fx.spheres.len()];
+    let mut moved_kernel = vec![PointDistance::default(); fx.spheres.len()];
+    kernel.compute(&filtered, &now, &mut moved_kernel).unwrap();
+    let in_range: u32 = moved_kernel.iter().map(|d| d.pixels_in_range).sum();
     eprintln!(
-        "per-cycle: margin {margin_m} m, {} lane blocks ({} pixels) kept of {pixels}",
+        "per-cycle: margin {margin_m} m, {} packed blocks ({} pixel slots) kept of {pixels}; \
+         {in_range} pixel-sphere pairs in range at the moved centres",
         set.blocks(),
         set.blocks() * 8
     );
@@ -256,6 +260,9 @@ fn bench(c: &mut Criterion) {
             black_box(&per_cycle);
         })
     });
+    // The same at the capture-time centres: only blocks with a pixel in range there are
+    // evaluated (the others need a move first), so the gap to `per_cycle` is the cost of
+    // the margin's extra pixels.
     g.bench_function("per_cycle_at_capture", |b| {
         b.iter(|| {
             for (i, s) in fx.spheres.iter().enumerate() {

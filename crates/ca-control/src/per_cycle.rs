@@ -27,7 +27,7 @@ use ca_depth::{rotate_repulsive, CandidateSet, ControlSphere, Coverage, PointDis
 use ca_kin::{Chain, ControlPoints, LinkPoses};
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use crate::perception::{PerceptionResult, MAX_POINTS};
+use crate::perception::{PerceptionResult, PointResult, MAX_POINTS};
 use crate::settings::Settings;
 
 /// Frame periods a frame's candidates are meant to serve (the next frame is due after one).
@@ -102,10 +102,11 @@ pub struct PerCycle {
     robot_max_speed_m_s: f64,
     pose_ns: [u64; MAX_POINTS],
     updates: u64,
-    /// Per point, the sphere (camera frame) whose result `latest` holds from this package
-    /// (`None` after a new package or frame result): a point that has not moved since is
-    /// not evaluated again (exact reuse: the same input gives the same result).
-    evaluated: [Option<ControlSphere>; MAX_POINTS],
+    /// Per point, the last sphere (camera frame) evaluated against this package and the
+    /// result written for it (`None` after a new package or frame result): a point that has
+    /// not moved since is not evaluated again, its result is written again (exact reuse:
+    /// the same input gives the same result).
+    evaluated: [Option<(ControlSphere, PointResult)>; MAX_POINTS],
 }
 
 impl PerCycle {
@@ -189,7 +190,8 @@ impl PerCycle {
                 center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
                 radius_m: self.points.radius_m(i) as f32,
             };
-            if self.evaluated[i].is_some_and(|e| same_sphere(&e, &sphere)) {
+            if let Some((_, result)) = self.evaluated[i].filter(|e| same_sphere(&e.0, &sphere)) {
+                latest.points[i] = result;
                 self.pose_ns[i] = now_ns;
                 continue;
             }
@@ -198,7 +200,7 @@ impl PerCycle {
             let exact = camera.set.evaluate(i, &sphere, &mut d) == Coverage::Exact;
             if exact && self.apply(i, &d, camera, latest) {
                 self.pose_ns[i] = now_ns;
-                self.evaluated[i] = Some(sphere);
+                self.evaluated[i] = Some((sphere, latest.points[i]));
             } else {
                 all = false;
             }

@@ -16,8 +16,20 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-#[test]
-fn per_cycle_results_equal_a_full_perception_at_the_measured_pose() {
+/// The frame perceived at q₁ and the per-cycle stage holding its candidates.
+struct Fixture {
+    chain: Chain,
+    q1: [f64; 7],
+    camera: Camera,
+    world_from_camera: Isometry3<f64>,
+    settings: Settings,
+    at_capture: Perception,
+    frame_result: PerceptionResult,
+    points: ca_kin::ControlPoints,
+    per_cycle: PerCycle,
+}
+
+fn fixture() -> Fixture {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
     let chain = Chain::from_urdf_path(urdf.as_ref()).unwrap();
     let q1 = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0];
@@ -67,7 +79,33 @@ fn per_cycle_results_equal_a_full_perception_at_the_measured_pose() {
     let points = ca_control::perception::control_points(&settings.perception, &chain).unwrap();
     let mut per_cycle = PerCycle::new(&settings, &chain, &points);
     per_cycle.accept(&mut package, &frame_result);
+    Fixture {
+        chain,
+        q1,
+        camera,
+        world_from_camera,
+        settings,
+        at_capture,
+        frame_result,
+        points,
+        per_cycle,
+    }
+}
 
+#[test]
+fn per_cycle_results_equal_a_full_perception_at_the_measured_pose() {
+    let Fixture {
+        chain,
+        q1,
+        camera,
+        world_from_camera,
+        settings,
+        at_capture,
+        frame_result,
+        points,
+        mut per_cycle,
+    } = fixture();
+    let mut poses = LinkPoses::new(&chain);
     let params = RepulsionParams {
         rho_m: settings.perception.rho_m as f32,
         alpha: settings.perception.alpha as f32,
@@ -134,4 +172,34 @@ fn per_cycle_results_equal_a_full_perception_at_the_measured_pose() {
         "{exact} exact, {refused} refused"
     );
     assert!(in_range >= exact, "{in_range} points saw something");
+}
+
+/// A pose evaluated again (the point has not moved: its result is reused, not recomputed)
+/// gives the same results as the first time, also when the caller's result was reset to
+/// the frame's in between, and after another pose.
+#[test]
+fn an_unmoved_pose_gives_the_same_results_again() {
+    let Fixture {
+        q1,
+        frame_result,
+        mut per_cycle,
+        ..
+    } = fixture();
+    let mut q2 = q1;
+    q2[3] += 0.01;
+    q2[5] -= 0.01;
+    let mut first = frame_result;
+    assert!(per_cycle.update(10, &q2, &mut first));
+    assert_ne!(
+        first.points, frame_result.points,
+        "the move changes the results"
+    );
+    for q in [q2, q1, q2] {
+        let mut again = frame_result;
+        assert!(per_cycle.update(11, &q, &mut again));
+        if q == q2 {
+            assert_eq!(again.points, first.points);
+        }
+    }
+    assert_eq!(per_cycle.updates(), 4);
 }
