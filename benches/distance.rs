@@ -26,6 +26,13 @@
 //! - `distance/self_filter`: the self-filter above, on the raw fixture; in the pool like the
 //!   kernel.
 //!
+//! - `distance/per_cycle`: per-cycle distances (issue 19) on the same frame, one thread:
+//!   `CandidateSet::evaluate_distance` for every control point at centres moved 5.2 cm from
+//!   capture (the control thread's call each cycle); `per_cycle_with_counts` the same with
+//!   the kernel's window and blind counts (`evaluate`); `per_cycle_at_capture` at the
+//!   capture-time centres; `per_cycle_extract` the per-frame extraction (perception thread).
+//!   Target: per_cycle ≤ 100 µs and ≤ 5× memory_floor.
+//!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
@@ -251,7 +258,18 @@ fn bench(c: &mut Criterion) {
         set.blocks(),
         set.blocks() * 8
     );
+    // What the control thread calls each cycle: `evaluate_distance` (no window counts).
     g.bench_function("per_cycle", |b| {
+        b.iter(|| {
+            for (i, s) in now.iter().enumerate() {
+                let c = set.evaluate_distance(i, black_box(s), &mut per_cycle[i]);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&per_cycle);
+        })
+    });
+    // The same with the kernel's window and blind counts too (`evaluate`).
+    g.bench_function("per_cycle_with_counts", |b| {
         b.iter(|| {
             for (i, s) in now.iter().enumerate() {
                 let c = set.evaluate(i, black_box(s), &mut per_cycle[i]);
@@ -266,7 +284,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function("per_cycle_at_capture", |b| {
         b.iter(|| {
             for (i, s) in fx.spheres.iter().enumerate() {
-                let c = set.evaluate(i, black_box(s), &mut per_cycle[i]);
+                let c = set.evaluate_distance(i, black_box(s), &mut per_cycle[i]);
                 assert_eq!(c, Coverage::Exact);
             }
             black_box(&per_cycle);

@@ -197,7 +197,7 @@ impl PerCycle {
             }
             self.evaluated[i] = None;
             let mut d = PointDistance::default();
-            let exact = camera.set.evaluate(i, &sphere, &mut d) == Coverage::Exact;
+            let exact = camera.set.evaluate_distance(i, &sphere, &mut d) == Coverage::Exact;
             if exact && self.apply(i, &d, camera, latest) {
                 self.pose_ns[i] = now_ns;
                 self.evaluated[i] = Some((sphere, latest.points[i]));

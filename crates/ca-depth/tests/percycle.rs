@@ -100,6 +100,15 @@ fn compare(
         for (i, s) in now.iter().enumerate() {
             let mut got = PointDistance::default();
             assert_eq!(set.evaluate(i, s, &mut got), Coverage::Exact, "{s:?}");
+            // The control loop's call: the same without the window counts.
+            let mut lean = PointDistance::default();
+            assert_eq!(set.evaluate_distance(i, s, &mut lean), Coverage::Exact);
+            let counted = PointDistance {
+                window_pixels: 0,
+                blind_pixels: 0,
+                ..got
+            };
+            assert_eq!(lean, counted, "point {i} at {s:?}");
             if got == want[i] {
                 equal += 1;
             } else {

@@ -395,6 +395,28 @@ impl CandidateSet {
         current: &ControlSphere,
         out: &mut PointDistance,
     ) -> Coverage {
+        self.evaluate_with(index, current, out, true)
+    }
+
+    /// [`CandidateSet::evaluate`] without the window and blind pixel counts (left 0): what
+    /// the control loop needs each cycle (its blind-window fault stays per frame); every
+    /// other field is the kernel's, bit for bit. Skips a pass over the window's rows.
+    pub fn evaluate_distance(
+        &self,
+        index: usize,
+        current: &ControlSphere,
+        out: &mut PointDistance,
+    ) -> Coverage {
+        self.evaluate_with(index, current, out, false)
+    }
+
+    fn evaluate_with(
+        &self,
+        index: usize,
+        current: &ControlSphere,
+        out: &mut PointDistance,
+        counts: bool,
+    ) -> Coverage {
         let Some(e) = self.points[..self.count].get(index) else {
             return Coverage::Incomplete;
         };
@@ -418,7 +440,12 @@ impl CandidateSet {
             return Coverage::OutsideMargin;
         }
         let plan = SpherePlan::new(&self.camera, &self.params, current);
-        let Some((window, blind)) = self.window_counts(&plan) else {
+        let counted = if counts {
+            self.window_counts(&plan)
+        } else {
+            Some((0, 0))
+        };
+        let Some((window, blind)) = counted else {
             return Coverage::OutsideMargin;
         };
         let range = e.blocks.0..e.blocks.1;
