@@ -26,6 +26,13 @@
 //! - `distance/self_filter`: the self-filter above, on the raw fixture; in the pool like the
 //!   kernel.
 //!
+//! - `distance/per_cycle`: per-cycle distances (issue 19) on the same frame, one thread:
+//!   `CandidateSet::evaluate_distance` for every control point at centres moved 5.2 cm from
+//!   capture (the control thread's call each cycle); `per_cycle_with_counts` the same with
+//!   the kernel's window and blind counts (`evaluate`); `per_cycle_at_capture` at the
+//!   capture-time centres; `per_cycle_extract` the per-frame extraction (perception thread).
+//!   Target: per_cycle ≤ 100 µs and ≤ 5× memory_floor.
+//!
 //! - `frame_set/one_camera`, `frame_set/two_cameras` (issue 17): perception of one frame
 //!   per camera (`ca_control::Perception`: self-filter, support filter, kernel, velocity
 //!   estimate) on frames the simulated Kinect renders of the lab scene at 6 s (the person's
@@ -249,15 +256,42 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     let mut per_cycle = vec![PointDistance::default(); fx.spheres.len()];
+    let mut moved_kernel = vec![PointDistance::default(); fx.spheres.len()];
+    kernel.compute(&filtered, &now, &mut moved_kernel).unwrap();
+    let in_range: u32 = moved_kernel.iter().map(|d| d.pixels_in_range).sum();
     eprintln!(
-        "per-cycle: margin {margin_m} m, {} lane blocks ({} pixels) kept of {pixels}",
+        "per-cycle: margin {margin_m} m, {} packed blocks ({} pixel slots) kept of {pixels}; \
+         {in_range} pixel-sphere pairs in range at the moved centres",
         set.blocks(),
         set.blocks() * 8
     );
+    // What the control thread calls each cycle: `evaluate_distance` (no window counts).
     g.bench_function("per_cycle", |b| {
         b.iter(|| {
             for (i, s) in now.iter().enumerate() {
+                let c = set.evaluate_distance(i, black_box(s), &mut per_cycle[i]);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&per_cycle);
+        })
+    });
+    // The same with the kernel's window and blind counts too (`evaluate`).
+    g.bench_function("per_cycle_with_counts", |b| {
+        b.iter(|| {
+            for (i, s) in now.iter().enumerate() {
                 let c = set.evaluate(i, black_box(s), &mut per_cycle[i]);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&per_cycle);
+        })
+    });
+    // The same at the capture-time centres: only blocks with a pixel in range there are
+    // evaluated (the others need a move first), so the gap to `per_cycle` is the cost of
+    // the margin's extra pixels.
+    g.bench_function("per_cycle_at_capture", |b| {
+        b.iter(|| {
+            for (i, s) in fx.spheres.iter().enumerate() {
+                let c = set.evaluate_distance(i, black_box(s), &mut per_cycle[i]);
                 assert_eq!(c, Coverage::Exact);
             }
             black_box(&per_cycle);
