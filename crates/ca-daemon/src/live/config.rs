@@ -85,6 +85,22 @@ pub fn period_ns(rate_hz: f64) -> u64 {
     }
 }
 
+impl LiveConfig {
+    /// Applies the `--live [HOST:PORT]` flag: `Some("")` turns the view on at
+    /// `live.address`, `Some(address)` at that address, `None` leaves the config as it is.
+    pub fn apply_flag(&mut self, flag: Option<&str>) -> anyhow::Result<()> {
+        use anyhow::Context as _;
+        if let Some(address) = flag {
+            self.enabled = true;
+            if !address.is_empty() {
+                self.address = address.to_string();
+            }
+            self.validate().context("--live")?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -120,21 +136,5 @@ mod tests {
             let err = c.validate().unwrap_err().to_string();
             assert!(err.contains(key), "{key}: {err}");
         }
-    }
-}
-
-impl LiveConfig {
-    /// Applies the `--live [HOST:PORT]` flag: `Some("")` turns the view on at
-    /// `live.address`, `Some(address)` at that address, `None` leaves the config as it is.
-    pub fn apply_flag(&mut self, flag: Option<&str>) -> anyhow::Result<()> {
-        use anyhow::Context as _;
-        if let Some(address) = flag {
-            self.enabled = true;
-            if !address.is_empty() {
-                self.address = address.to_string();
-            }
-            self.validate().context("--live")?;
-        }
-        Ok(())
     }
 }

@@ -11,13 +11,17 @@ use crossbeam_channel::Sender;
 
 /// What a producer hands to the live thread.
 #[derive(Debug)]
+// `Cycle` is pushed by the control thread, which must not allocate: it stays inline (the
+// ring's slots are its size) and only the perception thread's records are boxed.
+#[allow(clippy::large_enum_variant)]
 pub(super) enum Item {
     /// One control cycle (fixed size; the live thread builds its three messages).
     Cycle(CycleRecord),
     /// A fault edge.
     Fault(FaultEvent),
-    /// A frame-rate record, built on the perception thread.
-    Record(Record),
+    /// A frame-rate record, built on the perception thread (boxed there: the ring's slots
+    /// stay the size of a cycle).
+    Record(Box<Record>),
 }
 
 /// State shared by the producers, the live thread and the server's callbacks (atomics only).
@@ -135,7 +139,7 @@ impl RecordSink for LiveSink {
                 _ => true,
             };
             if wanted {
-                self.push(Item::Record(r));
+                self.push(Item::Record(Box::new(r)));
             }
         });
     }
