@@ -10,7 +10,7 @@ use ca_control::{CapturedFrame, CycleRecord, FaultEvent, RecordSink};
 use ca_control::{Perception, PerceptionResult};
 use ca_depth::CameraIntrinsics;
 use ca_record::{
-    CameraInfoRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
+    CameraInfoRecord, CameraRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
     FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
     MarkersRecord, MaskRecord, Record, RecordSender, RingSender, TfRecord, TransformRecord,
 };
@@ -28,6 +28,8 @@ pub struct Sink {
     sender: RecordSender,
     mode: Mode,
     intrinsics: CameraIntrinsics,
+    /// Intrinsics of cameras 1, 2, … (issue 17): their frames go to `/camera_N/...`.
+    extra: Vec<CameraIntrinsics>,
 }
 
 #[derive(Debug)]
@@ -47,6 +49,7 @@ impl Clone for Sink {
             Mode::Blocking | Mode::Dropping => Self {
                 sender: self.sender.clone(),
                 intrinsics: self.intrinsics,
+                extra: self.extra.clone(),
                 mode: if matches!(self.mode, Mode::Blocking) {
                     Mode::Blocking
                 } else {
@@ -69,7 +72,15 @@ impl Sink {
             sender,
             mode,
             intrinsics,
+            extra: Vec::new(),
         }
+    }
+
+    /// This sink recording the frames of cameras 1, 2, … with `extra` intrinsics too
+    /// (their channels must be registered: `RecorderConfig::extra_cameras`).
+    pub fn with_extra_cameras(mut self, extra: Vec<CameraIntrinsics>) -> Self {
+        self.extra = extra;
+        self
     }
 
     /// A sink with its own wait-free ring of `capacity` records to the same recorder, for
@@ -78,6 +89,7 @@ impl Sink {
         Self {
             sender: self.sender.clone(),
             intrinsics: self.intrinsics,
+            extra: self.extra.clone(),
             mode: Mode::Ring(
                 RefCell::new(self.sender.ring_sender(capacity)),
                 capacity,
@@ -129,6 +141,26 @@ impl RecordSink for Sink {
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
         let intrinsics = self.intrinsics;
         frame_records(&intrinsics, &frame.mm, perception, result, |r| self.send(r));
+    }
+
+    /// Camera 0: [`RecordSink::frame`]; camera `k` ≥ 1: its depth image, camera info and
+    /// mask on `/camera_k/...`, and the result's distances, markers and `/tf`.
+    fn camera_frame(
+        &mut self,
+        k: usize,
+        frame: &CapturedFrame,
+        perception: &Perception,
+        result: &PerceptionResult,
+    ) {
+        if k == 0 {
+            return self.frame(frame, perception, result);
+        }
+        let Some(intrinsics) = self.extra.get(k - 1).copied() else {
+            return;
+        };
+        camera_frame_records(k, &intrinsics, &frame.mm, perception, result, |r| {
+            self.send(r);
+        });
     }
 
     /// `/ca/safety`.
@@ -230,6 +262,95 @@ pub fn static_records(
         }],
     });
     [tf, camera_info(0, intrinsics)]
+}
+
+/// `/tf_static` world → camera `k` (frame [`ca_record::camera_frame_id`]) for the cameras
+/// 1, 2, … of `extra` (their poses and intrinsics), and each one's camera info, once at
+/// the start.
+pub fn send_extra_static(
+    rec: &Sink,
+    extra: &[(Isometry3<f64>, CameraIntrinsics)],
+    camera_frame: &'static str,
+) {
+    if extra.is_empty() {
+        return;
+    }
+    let transforms = extra
+        .iter()
+        .enumerate()
+        .map(|(i, (pose, _))| {
+            let (t, q) = (pose.translation.vector, pose.rotation);
+            TransformRecord {
+                parent_frame: Cow::Borrowed("world"),
+                child_frame: Cow::Owned(ca_record::camera_frame_id(camera_frame, i + 1).into()),
+                translation_m: [t.x, t.y, t.z],
+                rotation_xyzw: [q.i, q.j, q.k, q.w],
+            }
+        })
+        .collect();
+    rec.send(Record::Tf(TfRecord {
+        stamp_ns: 0,
+        is_static: true,
+        transforms,
+    }));
+    for (i, (_, k)) in extra.iter().enumerate() {
+        rec.send(camera_record(i + 1, CameraRecord::Info(camera_info_of(0, k))));
+    }
+}
+
+fn camera_record(k: usize, r: CameraRecord) -> Record {
+    Record::Camera(k, r)
+}
+
+fn camera_info_of(stamp_ns: u64, k: &CameraIntrinsics) -> CameraInfoRecord {
+    CameraInfoRecord {
+        stamp_ns,
+        width: k.width,
+        height: k.height,
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+    }
+}
+
+/// The frame-rate records of camera `k` ≥ 1's processed frame: its depth image, camera
+/// info and self-filter mask on `/camera_k/...`, and, as for camera 0, the (fused) result's
+/// distances, markers and `/tf`.
+pub fn camera_frame_records(
+    k: usize,
+    intrinsics: &CameraIntrinsics,
+    mm: &[u16],
+    perception: &Perception,
+    result: &PerceptionResult,
+    mut out: impl FnMut(Record),
+) {
+    let (width, height, stamp_ns) = (intrinsics.width, intrinsics.height, result.stamp_ns);
+    let depth = DepthImageRecord {
+        stamp_ns,
+        width,
+        height,
+        mm: mm.to_vec(),
+    };
+    out(camera_record(k, CameraRecord::Depth(depth)));
+    out(camera_record(k, CameraRecord::Info(camera_info_of(stamp_ns, intrinsics))));
+    let mask = MaskRecord {
+        stamp_ns,
+        width,
+        height,
+        data: perception
+            .camera_mask(k)
+            .iter()
+            .map(|m| u8::from(*m == 1))
+            .collect(),
+    };
+    out(camera_record(k, CameraRecord::Mask(mask)));
+    out(Record::Distances(distances(result)));
+    out(Record::Markers(markers(
+        result,
+        perception.spheres_in_world(),
+    )));
+    out(link_tf(perception, stamp_ns));
 }
 
 /// A camera-info record.

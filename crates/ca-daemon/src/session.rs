@@ -126,6 +126,14 @@ impl Setup {
         Ok(perception)
     }
 
+    /// Poses and intrinsics of the cameras 1, 2, … (what the recording needs of them).
+    pub fn extra_camera_models(&self) -> Vec<(Isometry3<f64>, ca_depth::CameraIntrinsics)> {
+        self.extra_cameras
+            .iter()
+            .map(|c| (c.world_from_camera, *c.camera.intrinsics()))
+            .collect()
+    }
+
     /// Frame clock of camera `k`: (period, first capture time), ns.
     pub fn frame_clock(&self, k: usize) -> (u64, u64) {
         match k.checked_sub(1).and_then(|i| self.extra_cameras.get(i)) {
@@ -189,6 +197,7 @@ impl Setup {
         rc.joint_names = self.chain.joint_names().clone();
         rc.control_point_names = point_names;
         rc.safety_channel = self.config.safety.enabled;
+        rc.extra_cameras = self.extra_cameras.len();
         let toml = toml::to_string(&self.config).context("cannot serialise the config")?;
         rc.metadata = vec![(
             "ca_config".to_string(),
@@ -385,9 +394,10 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
     };
     let blocking = setup.config.session.clock == ClockMode::Lockstep;
     let intrinsics = *setup.camera.intrinsics();
+    let extra_intrinsics = setup.extra_camera_models().iter().map(|c| c.1).collect();
     let sender = recorder
         .as_ref()
-        .map(|r| Sink::new(r.sender(), blocking, intrinsics));
+        .map(|r| Sink::new(r.sender(), blocking, intrinsics).with_extra_cameras(extra_intrinsics));
     if let Some(rec) = &sender {
         crate::records::send_static(
             rec,
@@ -395,6 +405,7 @@ pub fn run(config: Config, options: &RunOptions) -> Result<Summary> {
             CAMERA_FRAME,
             setup.camera.intrinsics(),
         );
+        crate::records::send_extra_static(rec, &setup.extra_camera_models(), CAMERA_FRAME);
     }
     let stop = stop_flag()?;
     let wall = Instant::now();

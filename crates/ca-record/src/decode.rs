@@ -236,6 +236,19 @@ pub enum InputMessage {
     Mask(MaskInput),
     /// Speed and separation monitoring of one control cycle (boxed: the largest by far).
     Safety(Box<SafetyInput>),
+    /// A message of camera `N` ≥ 1's channels `/camera_N/...` (issue 17).
+    Camera(usize, CameraInput),
+}
+
+/// What camera `N` ≥ 1 records ([`crate::camera_channels`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum CameraInput {
+    /// `/camera_N/depth/image_raw`.
+    Depth(DepthInput),
+    /// `/camera_N/depth/camera_info`.
+    Info(CameraInfoInput),
+    /// `/camera_N/self_filter/mask`.
+    Mask(MaskInput),
 }
 
 /// A decoded `ca_msgs/SafetyState` (`/ca/safety`): the record as written (values as f32;
@@ -263,6 +276,9 @@ impl InputMessage {
             InputMessage::ControlState(m) => m.log_time_ns,
             InputMessage::Mask(m) => m.log_time_ns,
             InputMessage::Safety(m) => m.log_time_ns,
+            InputMessage::Camera(_, CameraInput::Depth(m)) => m.log_time_ns,
+            InputMessage::Camera(_, CameraInput::Info(m)) => m.log_time_ns,
+            InputMessage::Camera(_, CameraInput::Mask(m)) => m.log_time_ns,
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The session's channels and the one CDR encoder of its messages: the MCAP writer and any
 //! other consumer (the daemon's live view) publish the same topics, schemas and bytes.
 
-use crate::msgs::{encode, JointTopic, Names, Record};
+use crate::msgs::{encode, CameraRecord, JointTopic, Names, Record};
 use crate::schema::{self, definition};
 use crate::RecorderConfig;
 
@@ -43,9 +43,32 @@ pub const CHANNELS: [Channel; 13] = [
     channel(schema::TOPIC_SAFETY, schema::SAFETY, false),
 ];
 
-/// Position of `record`'s channel in [`CHANNELS`].
+/// The channels of camera `k` ≥ 1 (issue 17), in slot order: depth image, camera info,
+/// self-filter mask (`/camera_k/depth/image_raw`, `/camera_k/depth/camera_info`,
+/// `/camera_k/self_filter/mask`). Camera 0 keeps [`CHANNELS`]' topics.
+pub fn camera_channels(k: usize) -> [(String, &'static str); CAMERA_CHANNELS] {
+    [
+        (format!("/camera_{k}/depth/image_raw"), schema::IMAGE),
+        (format!("/camera_{k}/depth/camera_info"), schema::CAMERA_INFO),
+        (format!("/camera_{k}/self_filter/mask"), schema::IMAGE),
+    ]
+}
+
+/// Channels per camera beyond the first ([`camera_channels`]).
+pub const CAMERA_CHANNELS: usize = 3;
+
+/// Position of `record`'s channel: in [`CHANNELS`], or for camera `k` ≥ 1's records
+/// `CHANNELS.len() + CAMERA_CHANNELS·(k − 1)` + its position in [`camera_channels`].
 pub fn channel_index(record: &Record) -> usize {
     match record {
+        Record::Camera(k, c) => {
+            let kind = match c {
+                CameraRecord::Depth(_) => 0,
+                CameraRecord::Info(_) => 1,
+                CameraRecord::Mask(_) => 2,
+            };
+            CHANNELS.len() + CAMERA_CHANNELS * k.saturating_sub(1) + kind
+        }
         Record::DepthImage(_) => 0,
         Record::CameraInfo(_) => 1,
         Record::JointState(j) if j.topic == JointTopic::Measured => 2,

@@ -150,14 +150,16 @@ pub mod wire;
 mod writer;
 
 pub use decode::{
-    CameraInfoInput, ControlStateInput, DepthEncoding, DepthInput, DistancesInput, FaultInput,
+    CameraInfoInput, CameraInput, ControlStateInput, DepthEncoding, DepthInput, DistancesInput, FaultInput,
     GroundTruthInput, InputMessage, JointStateInput, MaskInput, SafetyInput,
 };
-pub use encoder::{channel_index, schema_text, Channel, Encoder, CHANNELS};
+pub use encoder::{
+    camera_channels, channel_index, schema_text, Channel, Encoder, CAMERA_CHANNELS, CHANNELS,
+};
 pub use error::RecordError;
 pub use metadata::{read_metadata, SessionMetadata};
 pub use msgs::{
-    CameraInfoRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
+    camera_frame_id, CameraInfoRecord, CameraRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
     FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
     MarkersRecord, MaskRecord, PointSafetyRecord, Record, SafetyStateRecord, TfRecord,
     TransformRecord, SAFETY_MAX_POINTS,

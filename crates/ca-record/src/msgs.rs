@@ -302,6 +302,42 @@ pub enum Record {
     ControlState(ControlStateRecord),
     /// `/ca/safety`.
     Safety(SafetyStateRecord),
+    /// A frame-rate record of camera `N` ≥ 1 (issue 17) on its own channels
+    /// `/camera_N/...` (camera 0's records are the variants above).
+    Camera(usize, CameraRecord),
+}
+
+/// What camera `N` ≥ 1 records per frame: its depth image, camera info and self-filter
+/// mask, in frame id [`camera_frame_id`]`(base, N)`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CameraRecord {
+    /// `/camera_N/depth/image_raw`.
+    Depth(DepthImageRecord),
+    /// `/camera_N/depth/camera_info`.
+    Info(CameraInfoRecord),
+    /// `/camera_N/self_filter/mask`.
+    Mask(MaskRecord),
+}
+
+impl CameraRecord {
+    /// The record's time stamp, ns.
+    pub fn stamp_ns(&self) -> u64 {
+        match self {
+            CameraRecord::Depth(r) => r.stamp_ns,
+            CameraRecord::Info(r) => r.stamp_ns,
+            CameraRecord::Mask(r) => r.stamp_ns,
+        }
+    }
+}
+
+/// The frame id of camera `k`'s images: `base` for camera 0, `base` + `_k` for the others
+/// (`camera_depth_optical_frame_1`).
+pub fn camera_frame_id(base: &str, k: usize) -> Cow<'_, str> {
+    if k == 0 {
+        Cow::Borrowed(base)
+    } else {
+        Cow::Owned(format!("{base}_{k}"))
+    }
 }
 
 impl Record {
@@ -319,6 +355,7 @@ impl Record {
             Record::Mask(r) => r.stamp_ns,
             Record::ControlState(r) => r.stamp_ns,
             Record::Safety(r) => r.stamp_ns,
+            Record::Camera(_, r) => r.stamp_ns(),
         }
     }
 }
@@ -354,29 +391,17 @@ fn nan_if_none(v: Option<f64>) -> f64 {
 pub(crate) fn encode(record: &Record, names: &Names<'_>, buf: &mut Vec<u8>) {
     let mut w = CdrWriter::new(buf);
     match record {
-        Record::DepthImage(r) => {
-            image(
-                &mut w,
-                r.stamp_ns,
-                names.camera_frame,
-                r.width,
-                r.height,
-                false,
-            );
-            w.u16_le_as_bytes_seq(&r.mm);
-        }
-        Record::Mask(r) => {
-            image(
-                &mut w,
-                r.stamp_ns,
-                names.camera_frame,
-                r.width,
-                r.height,
-                true,
-            );
-            w.binary_mask_seq(&r.data);
-        }
+        Record::DepthImage(r) => depth_image(&mut w, r, names.camera_frame),
+        Record::Mask(r) => mask(&mut w, r, names.camera_frame),
         Record::CameraInfo(r) => camera_info(&mut w, r, names.camera_frame),
+        Record::Camera(k, c) => {
+            let frame = camera_frame_id(names.camera_frame, *k);
+            match c {
+                CameraRecord::Depth(r) => depth_image(&mut w, r, &frame),
+                CameraRecord::Info(r) => camera_info(&mut w, r, &frame),
+                CameraRecord::Mask(r) => mask(&mut w, r, &frame),
+            }
+        }
         Record::JointState(r) => {
             w.header(r.stamp_ns, "");
             w.seq_len(7);
@@ -460,6 +485,16 @@ pub(crate) fn encode(record: &Record, names: &Names<'_>, buf: &mut Vec<u8>) {
             }
         }
     }
+}
+
+fn depth_image(w: &mut CdrWriter<'_>, r: &DepthImageRecord, frame: &str) {
+    image(w, r.stamp_ns, frame, r.width, r.height, false);
+    w.u16_le_as_bytes_seq(&r.mm);
+}
+
+fn mask(w: &mut CdrWriter<'_>, r: &MaskRecord, frame: &str) {
+    image(w, r.stamp_ns, frame, r.width, r.height, true);
+    w.binary_mask_seq(&r.data);
 }
 
 fn camera_info(w: &mut CdrWriter<'_>, r: &CameraInfoRecord, frame: &str) {

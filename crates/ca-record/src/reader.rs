@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::{LinearReaderOptions, MessageReadEvent, MessageReader};
 use mcap::{McapError, Message};
 
-use crate::decode::{self, DecodeFault, InputMessage};
+use crate::decode::{self, CameraInput, DecodeFault, InputMessage};
 use crate::error::RecordError;
 use crate::msgs::JointTopic;
 use crate::schema::{self, normalise_type};
@@ -63,6 +63,8 @@ enum Role {
     ControlState,
     Mask,
     Safety,
+    /// Camera `k` ≥ 1's channel number `j` of [`crate::camera_channels`] (depth, info, mask).
+    Camera(usize, usize),
 }
 
 #[derive(Debug)]
@@ -290,6 +292,7 @@ impl SessionReader {
             Role::Safety => decode::safety(&m.data, t)
                 .map(|s| InputMessage::Safety(Box::new(s)))
                 .map_err(DecodeFault::Cdr),
+            Role::Camera(k, j) => decode_camera(j, &m.data, t).map(|c| InputMessage::Camera(k, c)),
         };
         result.map_err(|fault| match fault {
             DecodeFault::Cdr(f) => RecordError::Decode {
@@ -349,6 +352,39 @@ impl Iterator for SessionReader {
                     return self.tail_error.take().map(Err);
                 }
             }
+        }
+    }
+}
+
+/// Decodes channel `j` of a camera ≥ 1 ([`crate::camera_channels`] order).
+fn decode_camera(j: usize, data: &[u8], t: u64) -> Result<CameraInput, DecodeFault> {
+    match j {
+        0 => decode::depth(data, t).map(CameraInput::Depth),
+        1 => decode::camera_info(data, t)
+            .map(CameraInput::Info)
+            .map_err(DecodeFault::Cdr),
+        _ => decode::mask(data, t).map(CameraInput::Mask),
+    }
+}
+
+/// Camera `k` ≥ 1's channels among `channels` (by topic and type), as roles, skipping ids
+/// already given a role.
+fn camera_roles(channels: &Channels, roles: &mut BTreeMap<u16, Role>) {
+    for (&id, c) in channels {
+        let Some(k) = c
+            .topic
+            .strip_prefix("/camera_")
+            .and_then(|rest| rest.split_once('/'))
+            .and_then(|(k, _)| k.parse::<usize>().ok())
+            .filter(|&k| k >= 1 && k < 1 << 16)
+        else {
+            continue;
+        };
+        let slot = crate::encoder::camera_channels(k)
+            .iter()
+            .position(|(topic, type_name)| *topic == c.topic && *type_name == c.type_name);
+        if let Some(j) = slot {
+            roles.entry(id).or_insert(Role::Camera(k, j));
         }
     }
 }
@@ -560,6 +596,7 @@ fn resolve(
             roles.insert(id, role);
         }
     }
+    camera_roles(channels, &mut roles);
     let topic = |id: Option<u16>| id.and_then(|id| channels.get(&id)).map(|c| c.topic.clone());
     let topics = TopicSelection {
         depth: topic(depth),

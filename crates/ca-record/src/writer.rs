@@ -12,7 +12,7 @@ use std::thread::JoinHandle;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
 use mcap::records::MessageHeader;
 
-use crate::encoder::{channel_index, schema_text, Encoder, CHANNELS};
+use crate::encoder::{camera_channels, channel_index, schema_text, Encoder, CHANNELS};
 use crate::error::RecordError;
 use crate::msgs::{ControlStateRecord, Record};
 use crate::schema::qos_yaml;
@@ -47,6 +47,11 @@ pub struct RecorderConfig {
     /// default, so recordings without it keep their bytes; a [`Record::Safety`] sent to a
     /// recorder without the channel is counted as dropped.
     pub safety_channel: bool,
+    /// Cameras beyond the first (issue 17): camera `k` ≥ 1 gets the channels of
+    /// [`crate::camera_channels`]`(k)`, registered after the others. Default 0 (a one-camera
+    /// recording keeps its bytes); a [`Record::Camera`] of a camera not registered is
+    /// counted as dropped.
+    pub extra_cameras: usize,
 }
 
 impl RecorderConfig {
@@ -64,6 +69,7 @@ impl RecorderConfig {
             control_point_names: Vec::new(),
             metadata: Vec::new(),
             safety_channel: false,
+            extra_cameras: 0,
         }
     }
 }
@@ -258,7 +264,7 @@ impl Recorder {
             })
             .map_err(write_err)?;
         }
-        let channel_ids = register_channels(&mut mcap, config.safety_channel).map_err(write_err)?;
+        let channel_ids = register_channels(&mut mcap, config.safety_channel, config.extra_cameras).map_err(write_err)?;
         let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity);
         let dropped = Arc::new(AtomicU64::new(0));
         let thread_dropped = Arc::clone(&dropped);
@@ -315,17 +321,17 @@ impl Drop for Recorder {
     }
 }
 
-/// Channel ids by slot; `None` for an optional channel left out (`/ca/safety`).
-type ChannelIds = [Option<u16>; CHANNELS.len()];
+/// Channel ids by slot ([`channel_index`]); `None` for an optional channel left out
+/// (`/ca/safety`).
+type ChannelIds = Vec<Option<u16>>;
 
-fn register_channels(mcap: &mut McapWriter, safety: bool) -> Result<ChannelIds, mcap::McapError> {
+fn register_channels(
+    mcap: &mut McapWriter,
+    safety: bool,
+    extra_cameras: usize,
+) -> Result<ChannelIds, mcap::McapError> {
     let mut schema_ids: BTreeMap<&str, u16> = BTreeMap::new();
-    let mut ids = [None; CHANNELS.len()];
-    for (id, channel) in ids.iter_mut().zip(CHANNELS) {
-        let (topic, type_name) = (channel.topic, channel.schema_name);
-        if topic == crate::schema::TOPIC_SAFETY && !safety {
-            continue;
-        }
+    let mut add = |topic: &str, type_name: &'static str, latched: bool| {
         let schema_id = match schema_ids.get(type_name) {
             Some(&s) => s,
             None => {
@@ -335,11 +341,22 @@ fn register_channels(mcap: &mut McapWriter, safety: bool) -> Result<ChannelIds, 
                 s
             }
         };
-        let metadata = BTreeMap::from([(
-            "offered_qos_profiles".to_string(),
-            qos_yaml(channel.transient_local),
-        )]);
-        *id = Some(mcap.add_channel(schema_id, topic, "cdr", &metadata)?);
+        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml(latched))]);
+        mcap.add_channel(schema_id, topic, "cdr", &metadata)
+    };
+    let mut ids = Vec::with_capacity(CHANNELS.len() + 3 * extra_cameras);
+    for channel in CHANNELS {
+        let (topic, type_name) = (channel.topic, channel.schema_name);
+        if topic == crate::schema::TOPIC_SAFETY && !safety {
+            ids.push(None);
+            continue;
+        }
+        ids.push(Some(add(topic, type_name, channel.transient_local)?));
+    }
+    for k in 1..=extra_cameras {
+        for (topic, type_name) in camera_channels(k) {
+            ids.push(Some(add(&topic, type_name, false)?));
+        }
     }
     Ok(ids)
 }
@@ -366,7 +383,7 @@ fn writer_loop(
         source,
     };
     let mut buf = Vec::with_capacity(1 << 20);
-    let mut sequences = [0u32; CHANNELS.len()];
+    let mut sequences = vec![0u32; channel_ids.len()];
     let mut chunk_start_ns: Option<u64> = None;
     let mut written = 0u64;
     let mut failure: Option<RecordError> = None;
@@ -375,7 +392,7 @@ fn writer_loop(
             dropped.fetch_add(1, Ordering::Relaxed);
             return;
         }
-        let Some(channel_id) = channel_ids[channel_index(&record)] else {
+        let Some(&Some(channel_id)) = channel_ids.get(channel_index(&record)) else {
             dropped.fetch_add(1, Ordering::Relaxed);
             return;
         };

@@ -249,7 +249,9 @@ impl Worker {
     /// Encodes and logs `record` if its channel has a subscriber (to `sink` only if given).
     fn publish(&mut self, record: &Record, sink: Option<SinkId>) {
         let i = channel_index(record);
-        if self.shared.subscriptions[i].load(Ordering::Relaxed) == 0 {
+        // Cameras beyond the first have no live channels (yet): their records are skipped.
+        let subscribed = self.shared.subscriptions.get(i);
+        if subscribed.is_none_or(|s| s.load(Ordering::Relaxed) == 0) {
             return;
         }
         self.encoder.encode(record, &mut self.buf);
