@@ -10,9 +10,10 @@ use ca_control::{CapturedFrame, CycleRecord, FaultEvent, RecordSink};
 use ca_control::{Perception, PerceptionResult};
 use ca_depth::CameraIntrinsics;
 use ca_record::{
-    CameraInfoRecord, CameraRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
-    FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
-    MarkersRecord, MaskRecord, Record, RecordSender, RingSender, TfRecord, TransformRecord,
+    CameraInfoRecord, CameraRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord,
+    DistancesRecord, FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind,
+    MarkerRecord, MarkersRecord, MaskRecord, Record, RecordSender, RingSender, TfRecord,
+    TransformRecord,
 };
 use ca_sim::GroundTruthSample;
 use nalgebra::{Isometry3, Point3};
@@ -294,7 +295,10 @@ pub fn send_extra_static(
         transforms,
     }));
     for (i, (_, k)) in extra.iter().enumerate() {
-        rec.send(camera_record(i + 1, CameraRecord::Info(camera_info_of(0, k))));
+        rec.send(camera_record(
+            i + 1,
+            CameraRecord::Info(camera_info_of(0, k)),
+        ));
     }
 }
 
@@ -333,7 +337,10 @@ pub fn camera_frame_records(
         mm: mm.to_vec(),
     };
     out(camera_record(k, CameraRecord::Depth(depth)));
-    out(camera_record(k, CameraRecord::Info(camera_info_of(stamp_ns, intrinsics))));
+    out(camera_record(
+        k,
+        CameraRecord::Info(camera_info_of(stamp_ns, intrinsics)),
+    ));
     let mask = MaskRecord {
         stamp_ns,
         width,

@@ -25,8 +25,8 @@ use ca_control::{CapturedFrame, DepthSource, RecordSink, RobotBackend};
 use ca_control::{ControlCore, FaultEvent, JointHistory, Perception, PerceptionResult};
 use ca_depth::DepthFrame;
 use ca_record::{
-    DistancesInput, InputMessage, JointStateInput, JointTopic, Recorder, SessionReader,
-    TopicSelection,
+    CameraInput, DistancesInput, InputMessage, JointStateInput, JointTopic, Recorder,
+    SessionReader, TopicSelection,
 };
 
 use crate::cli::ReplayArgs;
@@ -144,8 +144,8 @@ struct Replay {
     recorder: Option<Recorder>,
     sender: Option<Sink>,
     arm: ReplayArm,
-    source: Option<RecordingSource>,
-    frame: Option<CapturedFrame>,
+    /// Every camera's recorded frames (index = camera) and its capture buffer.
+    sources: Vec<(RecordingSource, CapturedFrame)>,
     results: VecDeque<PerceptionResult>,
     /// Per-cycle candidates of the queued results, in the same order.
     candidates: ca_control::CandidateQueue,
@@ -171,8 +171,7 @@ impl Replay {
             recorder: None,
             sender: None,
             arm,
-            source: None,
-            frame: None,
+            sources: Vec::new(),
             results: VecDeque::new(),
             candidates: ca_control::CandidateQueue::default(),
             recorded_distances: VecDeque::new(),
@@ -193,21 +192,13 @@ impl Replay {
         if (w, h) != (width, height) {
             bail!("depth frames are {width}×{height} but the camera is {w}×{h}: pass --config");
         }
-        if !self.config.extra_cameras.is_empty() {
-            // Recordings hold camera 0's frames only so far (issue 17): replaying them with
-            // the other cameras missing would not be the session that was recorded.
-            bail!(
-                "the config has {} extra camera(s) (key `extra_cameras`); recordings hold \
-                 camera 0's frames only, so a several-camera session cannot be replayed yet: \
-                 pass --config without `extra_cameras` to replay camera 0 alone",
-                self.config.extra_cameras.len()
-            );
-        }
         let setup = Setup::new(self.config.clone())?;
         let perception = setup.perception()?;
         if let Some(path) = &self.record_path {
             let rec = setup.recorder(path, perception.point_names())?;
-            self.sender = Some(Sink::new(rec.sender(), true, *setup.camera.intrinsics()));
+            let extra = setup.extra_camera_models().iter().map(|c| c.1).collect();
+            let sink = Sink::new(rec.sender(), true, *setup.camera.intrinsics());
+            self.sender = Some(sink.with_extra_cameras(extra));
             self.recorder = Some(rec);
         }
         let (events_tx, events) = crossbeam_channel::bounded(1024);
@@ -218,29 +209,45 @@ impl Replay {
             self.arm
                 .simulate(crate::plant::backend(&setup.config, &setup.chain)?);
         }
-        let source = RecordingSource::new(setup.camera.clone(), setup.world_from_camera);
-        self.frame = Some(CapturedFrame::new(source.camera()));
-        self.source = Some(source);
+        let first = (setup.camera.clone(), setup.world_from_camera);
+        let others = setup
+            .extra_cameras
+            .iter()
+            .map(|c| (c.camera.clone(), c.world_from_camera));
+        self.sources = std::iter::once(first)
+            .chain(others)
+            .map(|(camera, pose)| {
+                let source = RecordingSource::new(camera, pose);
+                let frame = CapturedFrame::new(source.camera());
+                (source, frame)
+            })
+            .collect();
         self.perception = Some(perception);
         self.setup = Some(setup);
         Ok(())
     }
 
-    /// A depth frame must have the size of the camera the stages were built for (from the
-    /// first camera info or the config).
-    fn check_frame_size(&self, d: &ca_record::DepthInput) -> Result<()> {
-        let Some(setup) = &self.setup else {
-            return Ok(());
+    /// Queues camera `k`'s depth frame `d`, which must have the size of the camera the
+    /// stages were built for (from the first camera info or the config).
+    fn push_frame(&mut self, k: usize, d: &ca_record::DepthInput) -> Result<()> {
+        let n = self.sources.len();
+        let Some((source, _)) = self.sources.get_mut(k) else {
+            bail!(
+                "the recording has frames of camera {k} but the config has {n} camera(s) \
+                 (key `extra_cameras`): pass --config"
+            );
         };
-        let (w, h) = (setup.camera.width(), setup.camera.height());
+        let (w, h) = (source.camera().width(), source.camera().height());
         if (d.width, d.height) != (w, h) {
             bail!(
-                "depth frame at t = {:.3} s is {}×{} but the camera (camera info or config) is {w}×{h}",
+                "depth frame of camera {k} at t = {:.3} s is {}×{} but the camera (camera info or config) is {w}×{h}",
                 d.stamp_ns as f64 * 1e-9,
                 d.width,
                 d.height
             );
         }
+        let frame = DepthFrame::from_m_f32(d.width, d.height, &d.depth_m)?;
+        source.push(d.stamp_ns, frame);
         Ok(())
     }
 
@@ -262,12 +269,14 @@ impl Replay {
                 }
                 InputMessage::Depth(d) => {
                     self.ensure_setup(d.width, d.height).map_err(Stop::Error)?;
-                    self.check_frame_size(&d).map_err(Stop::Error)?;
-                    let frame = DepthFrame::from_m_f32(d.width, d.height, &d.depth_m)
-                        .map_err(|e| Stop::Error(e.into()))?;
-                    if let Some(source) = self.source.as_mut() {
-                        source.push(d.stamp_ns, frame);
-                    }
+                    self.push_frame(0, &d).map_err(Stop::Error)?;
+                }
+                InputMessage::Camera(k, CameraInput::Depth(d)) => {
+                    // Camera 0's size decides the set-up (as in a one-camera recording).
+                    let c = &self.config.camera;
+                    let (w, h) = (c.width, c.height);
+                    self.ensure_setup(w, h).map_err(Stop::Error)?;
+                    self.push_frame(k, &d).map_err(Stop::Error)?;
                 }
                 InputMessage::JointState(j) => match j.role {
                     JointTopic::Measured => {
@@ -308,11 +317,12 @@ impl Replay {
         if let Some((t, q)) = measured {
             self.arm.history.push(t, &q);
         }
-        let Some(newest) = self
-            .source
-            .as_ref()
-            .and_then(RecordingSource::newest_stamp_ns)
-        else {
+        let newest = self
+            .sources
+            .iter()
+            .filter_map(|(s, _)| s.newest_stamp_ns())
+            .max();
+        let Some(newest) = newest else {
             return Ok(());
         };
         let period = self.setup.as_ref().map_or(1_000_000, |s| s.period_ns);
@@ -344,36 +354,35 @@ impl Replay {
         frame_stamp: Option<u64>,
         command: Option<&JointStateInput>,
     ) -> Result<(), String> {
-        let (Some(setup), Some(perception), Some(core), Some(source), Some(frame)) = (
-            &self.setup,
-            self.perception.as_mut(),
-            self.core.as_mut(),
-            self.source.as_mut(),
-            self.frame.as_mut(),
-        ) else {
+        let (Some(setup), Some(perception), Some(core)) =
+            (&self.setup, self.perception.as_mut(), self.core.as_mut())
+        else {
             return Ok(());
         };
         self.arm.history.push(t, &q);
-        while source.capture(t, &(), frame).unwrap_or(false) {
-            let stamp = frame.stamp_ns;
-            let q_capture = self.arm.history.at(stamp).unwrap_or(q);
-            let mut result = PerceptionResult::default();
-            let started = Instant::now();
-            perception.process(&frame.depth, stamp, &q_capture, &mut result);
-            self.report
-                .perception_time
-                .record_us(started.elapsed().as_secs_f64() * 1e6);
-            self.report.frames += 1;
-            self.sender.frame(frame, perception, &result);
-            if self.check {
-                check_distances(
-                    &mut self.recorded_distances,
-                    &result,
-                    &perception.point_names(),
-                )?;
+        // Cameras in index order, as the live drivers take them.
+        for (k, (source, frame)) in self.sources.iter_mut().enumerate() {
+            while source.capture(t, &(), frame).unwrap_or(false) {
+                let stamp = frame.stamp_ns;
+                let q_capture = self.arm.history.at(stamp).unwrap_or(q);
+                let mut result = PerceptionResult::default();
+                let started = Instant::now();
+                perception.process_camera(k, &frame.depth, stamp, &q_capture, &mut result);
+                self.report
+                    .perception_time
+                    .record_us(started.elapsed().as_secs_f64() * 1e6);
+                self.report.frames += 1;
+                self.sender.camera_frame(k, frame, perception, &result);
+                if self.check {
+                    check_distances(
+                        &mut self.recorded_distances,
+                        &result,
+                        &perception.point_names(),
+                    )?;
+                }
+                self.results.push_back(result);
+                self.candidates.push_from(perception);
             }
-            self.results.push_back(result);
-            self.candidates.push_from(perception);
         }
         let latency_ns = (setup.config.perception.lockstep_latency_ms * 1e6) as u64;
         while let Some(r) = self.results.front() {
