@@ -1,10 +1,13 @@
 //! Several cameras (issue 17) through the daemon: an obstacle only the second camera sees is
-//! still avoided; `render --camera N` renders that camera.
+//! still avoided; `render --camera N` renders that camera; a two-camera recording holds
+//! both cameras' channels and replays with `--check`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use serde_json::Value;
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -251,10 +254,13 @@ fn distance_takes_several_frames() {
     assert_eq!(out.status.code(), Some(2));
 }
 
-/// A several-camera recording holds camera 0's frames only: replay says so (exit 2) rather
-/// than replaying a different session.
+/// A two-camera lockstep recording: camera 1 on its own channels, read by a third-party
+/// reader (`mcap` + `mcap-ros2-support`) with camera 1's size, frame id and clock (30 Hz,
+/// phase 16.7 ms: the first capture at the first 1 kHz cycle at or after 50.03 ms, then
+/// every 33.33 ms, rounded up to a cycle), camera 0 keeping today's topics; and
+/// `replay --check` recomputes every frame of both cameras and every command.
 #[test]
-fn replay_of_a_two_camera_recording_is_refused_clearly() {
+fn a_two_camera_recording_holds_both_cameras_and_replays_with_check() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("two.mcap");
     let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
@@ -274,6 +280,55 @@ fn replay_of_a_two_camera_recording_is_refused_clearly() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let topics = camera_topics(&rec);
+    let depth1 = topics["/camera_1/depth/image_raw"].as_array().unwrap();
+    let (period, first) = (33_333_333u64, 33_333_333 + 16_700_000);
+    // Cycles at 0, 1, …, 299 ms in a 0.3 s session.
+    let want: Vec<u64> = (0..)
+        .map(|i| (first + i * period).div_ceil(1_000_000) * 1_000_000)
+        .take_while(|&t| t < 300_000_000)
+        .collect();
+    assert_eq!(want.len(), 8);
+    let got: Vec<u64> = depth1
+        .iter()
+        .map(|m| m["stamp"].as_u64().unwrap())
+        .collect();
+    assert_eq!(got, want, "camera 1's capture times");
+    for m in depth1 {
+        assert_eq!(m["log_time"], m["stamp"]);
+        assert_eq!(
+            (m["width"].as_u64(), m["height"].as_u64()),
+            (Some(640), Some(480))
+        );
+        assert_eq!(m["encoding"], "16UC1");
+        assert_eq!(m["bytes"].as_u64(), Some(640 * 480 * 2));
+        assert_eq!(m["frame_id"], "camera_depth_optical_frame_1");
+    }
+    let mask1 = topics["/camera_1/self_filter/mask"].as_array().unwrap();
+    let mask_stamps: Vec<u64> = mask1.iter().map(|m| m["stamp"].as_u64().unwrap()).collect();
+    assert_eq!(mask_stamps, want, "camera 1's masks");
+    // Camera info: once at the start, then with every frame.
+    let infos = topics["/camera_1/depth/camera_info"].as_array().unwrap();
+    assert_eq!(infos.len(), 1 + want.len());
+    assert_eq!(infos[0]["stamp"].as_u64(), Some(0));
+    let depth0 = topics["/camera/depth/image_raw"].as_array().unwrap();
+    assert_eq!(
+        depth0[0]["stamp"].as_u64(),
+        Some(34_000_000),
+        "camera 0's clock"
+    );
+    assert_eq!(depth0[0]["frame_id"], "camera_depth_optical_frame");
+    let children: Vec<&Value> = topics["/tf_static"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|m| m["children"].as_array().unwrap())
+        .collect();
+    assert_eq!(
+        children,
+        ["camera_depth_optical_frame", "camera_depth_optical_frame_1"]
+    );
+
     let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
         .current_dir(workspace())
         .arg("replay")
@@ -281,13 +336,42 @@ fn replay_of_a_two_camera_recording_is_refused_clearly() {
         .arg("--check")
         .output()
         .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(2),
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let frames = depth0.len() + depth1.len();
+    assert!(
+        stdout.contains(&format!(
+            "replay --check: {frames} frames and 300 commands match"
+        )),
+        "{stdout}"
+    );
+}
+
+/// What `tests/python/camera_topics.py` (the Python `mcap` reader) decodes of `rec`'s
+/// camera topics.
+fn camera_topics(rec: &Path) -> Value {
+    let out = Command::new(ca_testkit::python())
+        .arg(workspace().join("tests/python/camera_topics.py"))
+        .arg(rec)
+        .args([
+            "/camera/depth/image_raw",
+            "/camera_1/depth/image_raw",
+            "/camera_1/depth/camera_info",
+            "/camera_1/self_filter/mask",
+            "/tf_static",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("extra_cameras"));
+    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 /// The realtime driver takes several sources too: in 2 s at 30 Hz one camera delivers at

@@ -49,7 +49,10 @@ pub const CHANNELS: [Channel; 13] = [
 pub fn camera_channels(k: usize) -> [(String, &'static str); CAMERA_CHANNELS] {
     [
         (format!("/camera_{k}/depth/image_raw"), schema::IMAGE),
-        (format!("/camera_{k}/depth/camera_info"), schema::CAMERA_INFO),
+        (
+            format!("/camera_{k}/depth/camera_info"),
+            schema::CAMERA_INFO,
+        ),
         (format!("/camera_{k}/self_filter/mask"), schema::IMAGE),
     ]
 }

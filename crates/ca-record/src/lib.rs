@@ -150,8 +150,8 @@ pub mod wire;
 mod writer;
 
 pub use decode::{
-    CameraInfoInput, CameraInput, ControlStateInput, DepthEncoding, DepthInput, DistancesInput, FaultInput,
-    GroundTruthInput, InputMessage, JointStateInput, MaskInput, SafetyInput,
+    CameraInfoInput, CameraInput, ControlStateInput, DepthEncoding, DepthInput, DistancesInput,
+    FaultInput, GroundTruthInput, InputMessage, JointStateInput, MaskInput, SafetyInput,
 };
 pub use encoder::{
     camera_channels, channel_index, schema_text, Channel, Encoder, CAMERA_CHANNELS, CHANNELS,
@@ -159,10 +159,10 @@ pub use encoder::{
 pub use error::RecordError;
 pub use metadata::{read_metadata, SessionMetadata};
 pub use msgs::{
-    camera_frame_id, CameraInfoRecord, CameraRecord, ControlPointDistance, ControlStateRecord, DepthImageRecord, DistancesRecord,
-    FaultRecord, GroundTruthRecord, JointStateRecord, JointTopic, MarkerKind, MarkerRecord,
-    MarkersRecord, MaskRecord, PointSafetyRecord, Record, SafetyStateRecord, TfRecord,
-    TransformRecord, SAFETY_MAX_POINTS,
+    camera_frame_id, CameraInfoRecord, CameraRecord, ControlPointDistance, ControlStateRecord,
+    DepthImageRecord, DistancesRecord, FaultRecord, GroundTruthRecord, JointStateRecord,
+    JointTopic, MarkerKind, MarkerRecord, MarkersRecord, MaskRecord, PointSafetyRecord, Record,
+    SafetyStateRecord, TfRecord, TransformRecord, SAFETY_MAX_POINTS,
 };
 pub use reader::{ResolvedTopics, SessionReader, TopicSelection, REORDER_LIMIT_BYTES};
 pub use schema::{

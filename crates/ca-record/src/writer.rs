@@ -264,7 +264,8 @@ impl Recorder {
             })
             .map_err(write_err)?;
         }
-        let channel_ids = register_channels(&mut mcap, config.safety_channel, config.extra_cameras).map_err(write_err)?;
+        let channel_ids = register_channels(&mut mcap, config.safety_channel, config.extra_cameras)
+            .map_err(write_err)?;
         let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity);
         let dropped = Arc::new(AtomicU64::new(0));
         let thread_dropped = Arc::clone(&dropped);
