@@ -186,7 +186,9 @@ impl SessionReader {
     /// else the first; joint states = `/joint_states` or the first other `JointState`
     /// channel; joint command = `/ca/joint_command`; distances, ground truth, faults and
     /// control state = the first channel of their `ca_msgs` type; mask = `/ca/self_filter/mask`
-    /// (else a `mono8` Image topic containing `mask`). Topics absent from the file are
+    /// (else a `mono8` Image topic containing `mask`); the channels of cameras N ≥ 1
+    /// ([`crate::camera_channels`], by topic and type) are delivered as
+    /// [`InputMessage::Camera`]. Topics absent from the file are
     /// `None` in [`SessionReader::topics`] and simply not delivered.
     ///
     /// Errors: empty file, not MCAP, a named topic missing or of the wrong type, or a
@@ -376,7 +378,7 @@ fn camera_roles(channels: &Channels, roles: &mut BTreeMap<u16, Role>) {
             .strip_prefix("/camera_")
             .and_then(|rest| rest.split_once('/'))
             .and_then(|(k, _)| k.parse::<usize>().ok())
-            .filter(|&k| k >= 1 && k < 1 << 16)
+            .filter(|k| (1..1 << 16).contains(k))
         else {
             continue;
         };
