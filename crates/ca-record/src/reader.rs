@@ -72,6 +72,8 @@ struct ChannelInfo {
     topic: String,
     type_name: String,
     first_image_encoding: Option<String>,
+    /// Camera `k` ≥ 1's channel `j` of [`crate::camera_channels`], by topic and type.
+    camera: Option<(usize, usize)>,
 }
 
 /// A byte source feeding mcap's sans-io reader, counting the bytes consumed.
@@ -369,23 +371,24 @@ fn decode_camera(j: usize, data: &[u8], t: u64) -> Result<CameraInput, DecodeFau
     }
 }
 
-/// Camera `k` ≥ 1's channels among `channels` (by topic and type), as roles, skipping ids
-/// already given a role.
+/// Which camera `k` ≥ 1 and which of its channels `j` ([`crate::camera_channels`]) a
+/// channel with `topic` and `type_name` is, if any.
+fn camera_slot(topic: &str, type_name: &str) -> Option<(usize, usize)> {
+    let k = topic
+        .strip_prefix("/camera_")
+        .and_then(|rest| rest.split_once('/'))
+        .and_then(|(k, _)| k.parse::<usize>().ok())
+        .filter(|k| (1..1 << 16).contains(k))?;
+    let j = crate::encoder::camera_channels(k)
+        .iter()
+        .position(|(t, ty)| t == topic && *ty == type_name)?;
+    Some((k, j))
+}
+
+/// Camera `k` ≥ 1's channels as roles, skipping ids already given a role.
 fn camera_roles(channels: &Channels, roles: &mut BTreeMap<u16, Role>) {
     for (&id, c) in channels {
-        let Some(k) = c
-            .topic
-            .strip_prefix("/camera_")
-            .and_then(|rest| rest.split_once('/'))
-            .and_then(|(k, _)| k.parse::<usize>().ok())
-            .filter(|k| (1..1 << 16).contains(k))
-        else {
-            continue;
-        };
-        let slot = crate::encoder::camera_channels(k)
-            .iter()
-            .position(|(topic, type_name)| *topic == c.topic && *type_name == c.type_name);
-        if let Some(j) = slot {
+        if let Some((k, j)) = c.camera {
             roles.entry(id).or_insert(Role::Camera(k, j));
         }
     }
@@ -470,7 +473,11 @@ fn scan(path: &Path) -> Result<Scan, RecordError> {
                 .map(|s| normalise_type(&s.name))
                 .unwrap_or_default(),
             first_image_encoding: None,
+            camera: None,
         });
+        if info.camera.is_none() {
+            info.camera = camera_slot(&info.topic, &info.type_name);
+        }
         if !interesting.contains(&info.type_name.as_str()) || m.channel.message_encoding != "cdr" {
             continue;
         }
@@ -491,6 +498,15 @@ fn of_type<'a>(
     channels
         .iter()
         .filter(move |(_, c)| c.type_name == type_name)
+}
+
+/// Channels of `type_name` that are not another camera's ([`camera_slot`]): what the
+/// guesses of camera 0's topics choose from.
+fn of_type_camera0<'a>(
+    channels: &'a Channels,
+    type_name: &'static str,
+) -> impl Iterator<Item = (&'a u16, &'a ChannelInfo)> {
+    of_type(channels, type_name).filter(|(_, c)| c.camera.is_none())
 }
 
 /// The first channel for which `prefer` holds, else the first channel.
@@ -514,7 +530,7 @@ fn guess_depth(channels: &Channels) -> Option<u16> {
                 .is_some()
     };
     first_preferring(
-        of_type(channels, schema::IMAGE).filter(|(_, c)| depth_encoded(c)),
+        of_type_camera0(channels, schema::IMAGE).filter(|(_, c)| depth_encoded(c)),
         |c| c.topic.contains("depth"),
     )
 }
@@ -525,7 +541,7 @@ fn guess_mask(channels: &Channels) -> Option<u16> {
             || (c.topic.contains("mask") && c.first_image_encoding.as_deref() == Some("mono8"))
     };
     first_preferring(
-        of_type(channels, schema::IMAGE).filter(|(_, c)| mono8(c)),
+        of_type_camera0(channels, schema::IMAGE).filter(|(_, c)| mono8(c)),
         |c| c.topic == schema::TOPIC_MASK,
     )
 }
@@ -534,7 +550,7 @@ fn guess_camera_info(channels: &Channels, depth: Option<u16>) -> Option<u16> {
     let depth_ns = depth
         .and_then(|id| channels.get(&id))
         .map(|c| parent(&c.topic));
-    let all = || of_type(channels, schema::CAMERA_INFO);
+    let all = || of_type_camera0(channels, schema::CAMERA_INFO);
     all()
         .find(|(_, c)| Some(parent(&c.topic)) == depth_ns)
         .map(|(&id, _)| id)

@@ -389,3 +389,91 @@ fn a_named_new_topic_that_is_missing_is_an_error_and_absent_ones_are_none() {
     );
     assert_eq!(reader.count(), 2);
 }
+
+/// Camera 2's depth, camera info and mask (issue 17): on `/camera_2/...` in frame
+/// `camera_depth_optical_frame_2`, read back as [`InputMessage::Camera`] with the values
+/// written (depth mm → m, mask nonzero → 255), camera 0's topics untouched; a recorder
+/// without the channels drops and counts a camera record.
+#[test]
+fn cameras_beyond_the_first_have_their_own_channels_and_read_back() {
+    use ca_record::{CameraInfoRecord, CameraInput, CameraRecord, MaskRecord};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cams.mcap");
+    let mm = depth_mm(3);
+    let mask: Vec<u8> = (0..W * H).map(|i| u8::from(i % 5 == 0) * 3).collect();
+    let info = CameraInfoRecord {
+        stamp_ns: 7,
+        width: W,
+        height: H,
+        fx: 50.0,
+        fy: 51.0,
+        cx: 31.5,
+        cy: 23.5,
+    };
+    let records = vec![
+        Record::Camera(2, CameraRecord::Info(info)),
+        Record::DepthImage(DepthImageRecord {
+            stamp_ns: 8,
+            width: W,
+            height: H,
+            mm: depth_mm(1),
+        }),
+        Record::Camera(
+            2,
+            CameraRecord::Depth(DepthImageRecord {
+                stamp_ns: 9,
+                width: W,
+                height: H,
+                mm: mm.clone(),
+            }),
+        ),
+        Record::Camera(
+            2,
+            CameraRecord::Mask(MaskRecord {
+                stamp_ns: 9,
+                width: W,
+                height: H,
+                data: mask.clone(),
+            }),
+        ),
+    ];
+    let mut c = config(&path);
+    c.extra_cameras = 2;
+    record(&path, &records, c);
+    let reader = SessionReader::open(&path, &TopicSelection::default()).unwrap();
+    assert_eq!(
+        reader.topics().depth.as_deref(),
+        Some(ca_record::TOPIC_DEPTH)
+    );
+    let got: Vec<InputMessage> = reader.map(Result::unwrap).collect();
+    assert_eq!(got.len(), 4);
+    let InputMessage::Camera(2, CameraInput::Info(i)) = &got[0] else {
+        panic!("{:?}", got[0]);
+    };
+    assert_eq!(
+        (i.width, i.fx, i.fy, i.cx, i.cy),
+        (W, 50.0, 51.0, 31.5, 23.5)
+    );
+    assert!(matches!(&got[1], InputMessage::Depth(d) if d.stamp_ns == 8));
+    let InputMessage::Camera(2, CameraInput::Depth(d)) = &got[2] else {
+        panic!("{:?}", got[2]);
+    };
+    assert_eq!(
+        (d.stamp_ns, d.frame_id.as_str()),
+        (9, "camera_depth_optical_frame_2")
+    );
+    let want: Vec<f32> = mm.iter().map(|&v| f32::from(v) * 1e-3).collect();
+    assert_eq!(d.depth_m, want);
+    let InputMessage::Camera(2, CameraInput::Mask(m)) = &got[3] else {
+        panic!("{:?}", got[3]);
+    };
+    let want: Vec<u8> = mask.iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
+    assert_eq!(m.data, want);
+
+    // Without the channels: counted as dropped, the file still fine.
+    let none = dir.path().join("none.mcap");
+    let recorder = Recorder::start(config(&none)).unwrap();
+    recorder.sender().try_send(records[0].clone());
+    let stats = recorder.finish().unwrap();
+    assert_eq!((stats.dropped, stats.messages_written), (1, 0));
+}
