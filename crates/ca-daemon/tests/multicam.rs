@@ -258,28 +258,17 @@ fn distance_takes_several_frames() {
 /// reader (`mcap` + `mcap-ros2-support`) with camera 1's size, frame id and clock (30 Hz,
 /// phase 16.7 ms: the first capture at the first 1 kHz cycle at or after 50.03 ms, then
 /// every 33.33 ms, rounded up to a cycle), camera 0 keeping today's topics; and
-/// `replay --check` recomputes every frame of both cameras and every command.
+/// `replay --check` recomputes every frame of both cameras and every command. Two runs
+/// record the same bytes.
 #[test]
 fn a_two_camera_recording_holds_both_cameras_and_replays_with_check() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("two.mcap");
-    let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
-        .current_dir(workspace())
-        .args([
-            "config/scenarios/touch-two-cameras.toml",
-            "-q",
-            "--duration-s",
-            "0.3",
-        ])
-        .arg("--record")
-        .arg(&rec)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    record_two_cameras(&rec);
+    // Deterministic like one camera's: a second run records the same bytes.
+    let again = dir.path().join("again.mcap");
+    record_two_cameras(&again);
+    assert!(std::fs::read(&rec).unwrap() == std::fs::read(&again).unwrap());
     let topics = camera_topics(&rec);
     let depth1 = topics["/camera_1/depth/image_raw"].as_array().unwrap();
     let (period, first) = (33_333_333u64, 33_333_333 + 16_700_000);
@@ -348,6 +337,27 @@ fn a_two_camera_recording_holds_both_cameras_and_replays_with_check() {
             "replay --check: {frames} frames and 300 commands match"
         )),
         "{stdout}"
+    );
+}
+
+/// Records 0.3 s of the two-camera touch scenario (lockstep) to `rec`.
+fn record_two_cameras(rec: &Path) {
+    let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .args([
+            "config/scenarios/touch-two-cameras.toml",
+            "-q",
+            "--duration-s",
+            "0.3",
+        ])
+        .arg("--record")
+        .arg(rec)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
 }
 

@@ -502,3 +502,80 @@ fn safety_channel_decodes_in_mcap_and_rosbags() {
     let stats = recorder.finish().unwrap();
     assert_eq!((stats.messages_written, stats.dropped), (0, 1));
 }
+
+/// Camera 1's channels (issue 17) in both third-party readers: `mcap` + `mcap-ros2-support`
+/// and `rosbags` decode `/camera_1/depth/image_raw`, its camera info and its mask with the
+/// size, stamps and frame id written, and rosbags re-serialises each message to the same
+/// bytes; camera 0's depth keeps its topic and frame id.
+#[test]
+fn camera_1_channels_decode_in_mcap_and_rosbags() {
+    use ca_record::{CameraInfoRecord, CameraRecord, DepthImageRecord, MaskRecord};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cams.mcap");
+    let image = |stamp_ns, k| DepthImageRecord {
+        stamp_ns,
+        width: 64,
+        height: 48,
+        mm: common::depth_mm(k),
+    };
+    let info = CameraInfoRecord {
+        stamp_ns: 0,
+        width: 64,
+        height: 48,
+        fx: 50.0,
+        fy: 51.0,
+        cx: 31.5,
+        cy: 23.5,
+    };
+    let mask = MaskRecord {
+        stamp_ns: 20,
+        width: 64,
+        height: 48,
+        data: (0..64 * 48).map(|i| u8::from(i % 3 == 0)).collect(),
+    };
+    let records = vec![
+        Record::Camera(1, CameraRecord::Info(info)),
+        Record::DepthImage(image(10, 0)),
+        Record::Camera(1, CameraRecord::Depth(image(20, 1))),
+        Record::Camera(1, CameraRecord::Mask(mask)),
+        Record::Camera(1, CameraRecord::Depth(image(53, 2))),
+    ];
+    let mut c = config(&path);
+    c.extra_cameras = 1;
+    record(&path, &records, c);
+    let v = python("check_ca_recording.py", &[&path]);
+    for reader in ["mcap", "rosbags"] {
+        let topics = &v[reader]["topics"];
+        let depth = topics["/camera_1/depth/image_raw"].as_array().unwrap();
+        let stamps: Vec<u64> = depth
+            .iter()
+            .map(|m| stamp_ns(&m["msg"]["header"]))
+            .collect();
+        assert_eq!(stamps, [20, 53], "{reader}");
+        for (m, k) in depth.iter().zip([1, 2]) {
+            let m = &m["msg"];
+            assert_eq!(m["header"]["frame_id"], "camera_depth_optical_frame_1");
+            assert_eq!(
+                (m["width"].as_u64(), m["height"].as_u64()),
+                (Some(64), Some(48))
+            );
+            let bytes: Vec<u8> = common::depth_mm(k)
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect();
+            let got: Vec<u8> = serde_json::from_value(m["data"].clone()).unwrap();
+            assert_eq!(got, bytes, "{reader}");
+        }
+        let info = &topics["/camera_1/depth/camera_info"][0]["msg"];
+        assert_eq!(f64s(&info["k"])[..3], [50.0, 0.0, 31.5], "{reader}");
+        let mask = &topics["/camera_1/self_filter/mask"][0]["msg"];
+        assert_eq!(mask["encoding"], "mono8", "{reader}");
+        let d0 = &topics["/camera/depth/image_raw"][0]["msg"]["header"];
+        assert_eq!(d0["frame_id"], "camera_depth_optical_frame", "{reader}");
+    }
+    assert_eq!(v["rosbags"]["cdr_different"], serde_json::json!({}));
+    assert_eq!(
+        v["rosbags"]["cdr_identical"]["/camera_1/depth/image_raw"],
+        2
+    );
+}
