@@ -61,16 +61,24 @@ pub fn camera_channels(k: usize) -> [(String, &'static str); CAMERA_CHANNELS] {
 pub const CAMERA_CHANNELS: usize = 3;
 
 /// Position of `record`'s channel: in [`CHANNELS`], or for camera `k` ≥ 1's records
-/// `CHANNELS.len() + CAMERA_CHANNELS·(k − 1)` + its position in [`camera_channels`].
+/// `CHANNELS.len() + CAMERA_CHANNELS·(k − 1)` + its position in [`camera_channels`]
+/// (`Record::Camera(0, …)` is camera 0's channel).
 pub fn channel_index(record: &Record) -> usize {
     match record {
+        // Camera 0 as a camera record: its usual channels.
+        Record::Camera(0, CameraRecord::Depth(_)) => 0,
+        Record::Camera(0, CameraRecord::Info(_)) => 1,
+        Record::Camera(0, CameraRecord::Mask(_)) => 10,
         Record::Camera(k, c) => {
             let kind = match c {
                 CameraRecord::Depth(_) => 0,
                 CameraRecord::Info(_) => 1,
                 CameraRecord::Mask(_) => 2,
             };
-            CHANNELS.len() + CAMERA_CHANNELS * k.saturating_sub(1) + kind
+            CHANNELS
+                .len()
+                .saturating_add(CAMERA_CHANNELS.saturating_mul(k - 1))
+                + kind
         }
         Record::DepthImage(_) => 0,
         Record::CameraInfo(_) => 1,
@@ -125,5 +133,86 @@ impl Encoder {
         };
         encode(record, &names, buf);
         channel_index(record)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::msgs::{CameraInfoRecord, DepthImageRecord, MaskRecord};
+
+    fn camera_records(k: usize) -> [Record; 3] {
+        let depth = DepthImageRecord {
+            stamp_ns: 5,
+            width: 2,
+            height: 1,
+            mm: vec![1, 2],
+        };
+        let info = CameraInfoRecord {
+            stamp_ns: 5,
+            width: 2,
+            height: 1,
+            fx: 1.0,
+            fy: 1.0,
+            cx: 0.5,
+            cy: 0.5,
+        };
+        let mask = MaskRecord {
+            stamp_ns: 5,
+            width: 2,
+            height: 1,
+            data: vec![0, 1],
+        };
+        [
+            Record::Camera(k, CameraRecord::Depth(depth)),
+            Record::Camera(k, CameraRecord::Info(info)),
+            Record::Camera(k, CameraRecord::Mask(mask)),
+        ]
+    }
+
+    /// Camera k ≥ 1's records land on [`camera_channels`]`(k)` in the slots the writer
+    /// registers them in (after [`CHANNELS`], three per camera); camera 0's on its own
+    /// topics, encoded as the plain records are.
+    #[test]
+    fn camera_records_map_to_their_channels() {
+        for k in 1..4 {
+            for (r, (topic, _)) in camera_records(k).iter().zip(camera_channels(k)) {
+                let slot = channel_index(r) - CHANNELS.len();
+                assert_eq!(
+                    (slot / CAMERA_CHANNELS + 1, slot % CAMERA_CHANNELS),
+                    (
+                        k,
+                        camera_channels(k)
+                            .iter()
+                            .position(|c| c.0 == topic)
+                            .unwrap()
+                    )
+                );
+            }
+        }
+        let topics: Vec<&str> = camera_records(0)
+            .iter()
+            .map(|r| CHANNELS[channel_index(r)].topic)
+            .collect();
+        assert_eq!(
+            topics,
+            [
+                schema::TOPIC_DEPTH,
+                schema::TOPIC_CAMERA_INFO,
+                schema::TOPIC_MASK
+            ]
+        );
+        let encoder = Encoder::new(&RecorderConfig::new("unused.mcap"));
+        let [Record::Camera(_, CameraRecord::Depth(d)), ..] = camera_records(0) else {
+            unreachable!()
+        };
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        encoder.encode(&camera_records(0)[0], &mut a);
+        encoder.encode(&Record::DepthImage(d), &mut b);
+        assert_eq!(a, b);
+        let mut c = Vec::new();
+        encoder.encode(&camera_records(1)[0], &mut c);
+        assert_ne!(a, c, "camera 1's frame id differs");
     }
 }
