@@ -331,6 +331,17 @@ fn a_two_camera_recording_holds_both_cameras_and_replays_with_check() {
         "{stdout}{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // A config with camera 0 only cannot replay camera 1's frames: a clear error, exit 2.
+    let out = Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .arg("replay")
+        .arg(&rec)
+        .args(["--config", "config/scenarios/touch.toml"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("frames of camera 1"), "{stderr}");
     let frames = depth0.len() + depth1.len();
     assert!(
         stdout.contains(&format!(
