@@ -332,6 +332,13 @@ impl DistanceKernel {
         result
     }
 
+    /// The culling keys of the last call (see `block_key`): row v's at
+    /// `v · (width.div_ceil(CULL_PX) + 1)`, the least first, then its segments'. Valid for
+    /// the rows and segments any of that call's spheres' windows reads.
+    pub(crate) fn culling_keys(&self) -> &[u32] {
+        &self.block_key
+    }
+
     /// The rows and culling segments any sphere's scan can read: the union of the balls'
     /// projected extents (radius r + ρ plus the span pad, one pixel of slack), clipped to
     /// the image. The culling keys elsewhere are left stale: no scan reads them.

@@ -12,7 +12,7 @@ use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
 use super::clearing::{CameraRig, ClearingContext, ClearingFrame};
-use super::lanes::FAR_M;
+use super::lanes::{depth_key, CULL_PX, FAR_M};
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{
     norm3, repulsive_magnitude, ControlSphere, DistanceKernel, PointDistance, RepulsionParams,
@@ -21,8 +21,9 @@ use super::{
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
 
-/// Pixels per candidate mask of the front pass.
-const CHUNK: usize = 32;
+/// Pixels per candidate mask of the front pass: one aligned culling segment of the behind
+/// pass's keys.
+const CHUNK: usize = CULL_PX;
 
 /// Largest number of cameras of a [`MultiCameraKernel`].
 pub const MAX_CAMERAS: usize = 8;
@@ -239,11 +240,12 @@ impl MultiCameraKernel {
                 *p = Partial { d: *d, sum: *sum };
             }
             let params = self.params;
+            let keys = self.kernels[k].culling_keys();
             partial
                 .par_iter_mut()
                 .zip(spheres_k)
                 .with_max_len(1)
-                .for_each(|(p, s)| scan_front(&ctx, k, s, &params, p));
+                .for_each(|(p, s)| scan_front(&ctx, k, s, &params, keys, p));
         } else {
             let params = self.params;
             partial
@@ -456,12 +458,15 @@ fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
 
 /// Adds to `part` (camera k's result over the pixels behind sphere `s`) the valid pixels in
 /// front of it (d_O < d_P) under the clearing rule: their O′, or O where another camera
-/// clears O′. Window and blind counts stay `part`'s.
+/// clears O′. Window and blind counts stay `part`'s. `keys`: the culling keys of camera k's
+/// behind pass on the same frame and spheres, which skip the rows and segments with no
+/// pixel in front of P.
 fn scan_front(
     ctx: &ClearingContext<'_>,
     k: usize,
     s: &ControlSphere,
     params: &RepulsionParams,
+    keys: &[u32],
     part: &mut Partial,
 ) {
     let camera = ctx.rig.camera(k);
@@ -479,6 +484,8 @@ fn scan_front(
     let reach2 = reach * reach;
     let (rx, ry) = camera.ray_factors();
     let mut best = (f32::INFINITY, [0.0f32; 3]);
+    let per_row = width.div_ceil(CULL_PX) + 1;
+    let front_key = depth_key(p[2]);
     for v in rows.0..=rows.1 {
         let (u0, u1) = spans.bounds(v as f64);
         if u0 > u1 {
@@ -486,17 +493,25 @@ fn scan_front(
         }
         let row = &depth[v * width..(v + 1) * width];
         let y = ry[v];
-        let (u0, u1) = (u0 as usize, u1 as usize + 1);
-        let mut c0 = u0;
-        while c0 < u1 {
-            let c1 = (c0 + CHUNK).min(u1);
+        // The behind pass's culling keys: a row or aligned segment without a valid depth
+        // below d_P has no pixel in front of P (exact: the keys order positive depths).
+        let row_keys: &[u32] = keys.get(v * per_row..(v + 1) * per_row).unwrap_or(&[]);
+        if row_keys.first().is_some_and(|&m| m >= front_key) {
+            continue;
+        }
+        let (u0, u1) = (u0 as usize, u1 as usize);
+        for seg in u0 / CHUNK..=u1 / CHUNK {
+            if row_keys.get(1 + seg).is_some_and(|&m| m >= front_key) {
+                continue;
+            }
+            let (c0, c1) = ((seg * CHUNK).max(u0), ((seg + 1) * CHUNK).min(u1 + 1));
+            let off = c0 - seg * CHUNK;
             let (mut ds, mut xs) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
-            ds[..c1 - c0].copy_from_slice(&row[c0..c1]);
-            xs[..c1 - c0].copy_from_slice(&rx[c0..c1]);
-            c0 = c1;
+            ds[off..off + (c1 - c0)].copy_from_slice(&row[c0..c1]);
+            xs[off..off + (c1 - c0)].copy_from_slice(&rx[c0..c1]);
             // Branch-free candidates (valid, in front of P, O or O′ within reach) over a
             // fixed-size chunk, so it vectorises and the pixels that cannot count cost one
-            // vector pass (padding reads 0: invalid).
+            // vector pass (lanes outside the span read 0: invalid).
             let mut keep = [false; CHUNK];
             for l in 0..CHUNK {
                 let (d, x) = (ds[l], xs[l]);
