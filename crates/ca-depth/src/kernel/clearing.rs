@@ -142,6 +142,49 @@ impl ClearingContext<'_> {
         (0..n).any(|j| j != k && self.frames[j].clears)
     }
 
+    /// Into `cleared[l]`, for every lane l with `keep[l]`, whether the point
+    /// [xs[l]·z, y·z, z] (camera k frame, metres; computed in `f32`) is cleared, exactly as
+    /// [`ClearingContext::is_cleared`] decides it; other lanes are left false. The
+    /// projections into each other camera run over all lanes branch-free (so they
+    /// vectorise), only the depth look-ups lane by lane.
+    pub fn clear_lanes<const N: usize>(
+        &self,
+        k: usize,
+        (xs, y, z): (&[f32; N], f32, f32),
+        keep: &[bool; N],
+        cleared: &mut [bool; N],
+    ) {
+        *cleared = [false; N];
+        let n = self.rig.len().min(self.frames.len());
+        for j in (0..n).filter(|&j| j != k && self.frames[j].clears) {
+            let m = &self.rig.j_from_k[j * self.rig.len() + k];
+            let i = self.rig.camera(j).intrinsics();
+            let (w, h) = (f64::from(i.width), f64::from(i.height));
+            let (mut idx, mut zj) = ([0u32; N], [0.0f64; N]);
+            let mut inside = [false; N];
+            for l in 0..N {
+                let p = [xs[l] * z, y * z, z].map(f64::from);
+                let q0 = m[0] * p[0] + m[1] * p[1] + m[2] * p[2] + m[3];
+                let q1 = m[4] * p[0] + m[5] * p[1] + m[6] * p[2] + m[7];
+                let q2 = m[8] * p[0] + m[9] * p[1] + m[10] * p[2] + m[11];
+                let inv_z = 1.0 / q2;
+                let u = (q0 * inv_z).round();
+                let v = (q1 * inv_z).round();
+                inside[l] = (q2 > 0.0) & (u >= 0.0) & (v >= 0.0) & (u < w) & (v < h);
+                idx[l] = if inside[l] { (v * w + u) as u32 } else { 0 };
+                zj[l] = q2;
+            }
+            let depth = self.frames[j].depth_m;
+            for l in 0..N {
+                if keep[l] && inside[l] && !cleared[l] {
+                    let d = f64::from(depth.get(idx[l] as usize).copied().unwrap_or(0.0));
+                    cleared[l] =
+                        d.is_finite() && d > 0.0 && d > zj[l] + self.free_space_margin_m;
+                }
+            }
+        }
+    }
+
     /// Whether camera j sees `p` (camera k frame) as free.
     #[inline(always)]
     fn free_in(&self, j: usize, k: usize, p: [f64; 3]) -> bool {
@@ -186,5 +229,69 @@ impl ClearingContext<'_> {
         } else {
             o_assumed
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    use super::*;
+    use crate::camera::CameraIntrinsics;
+
+    /// The lane-wise clearing agrees with the scalar one on every pixel of camera 0's rows,
+    /// at several depths, against a second camera's frame with valid, invalid, removed and
+    /// near depths (so every branch of the rule is taken).
+    #[test]
+    fn clear_lanes_matches_is_cleared() {
+        let cam = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
+        // Camera 1 beside camera 0, turned a little (optical frames, z forward).
+        let eye0 = Isometry3::identity();
+        let eye1 = Isometry3::new(Vector3::new(0.2, -0.1, 0.05), Vector3::new(0.02, -0.1, 0.03));
+        let rig = CameraRig::new(&[cam.clone(), cam.clone()], &[eye0, eye1]);
+        let depth1: Vec<f32> = (0..640 * 480)
+            .map(|i| match i % 11 {
+                0 => 0.0,
+                1 => f32::NAN,
+                2 => f32::INFINITY,
+                n => 0.5 + 0.3 * n as f32,
+            })
+            .collect();
+        let depth0 = vec![1.0f32; 640 * 480];
+        let frames = [
+            ClearingFrame {
+                depth_m: &depth0,
+                clears: true,
+            },
+            ClearingFrame {
+                depth_m: &depth1,
+                clears: true,
+            },
+        ];
+        let ctx = ClearingContext {
+            rig: &rig,
+            frames: &frames,
+            free_space_margin_m: 0.05,
+        };
+        let (rx, ry) = cam.ray_factors();
+        let (mut seen, mut cleared_count) = (0, 0);
+        for v in (0..480).step_by(7) {
+            for z in [0.3f32, 1.7, 2.41, 3.9] {
+                for chunk in 0..640 / 32 {
+                    let mut xs = [0.0f32; 32];
+                    xs.copy_from_slice(&rx[chunk * 32..chunk * 32 + 32]);
+                    let keep: [bool; 32] = std::array::from_fn(|l| (l + v) % 5 != 0);
+                    let mut got = [true; 32];
+                    ctx.clear_lanes(0, (&xs, ry[v], z), &keep, &mut got);
+                    for l in 0..32 {
+                        let want = keep[l] && ctx.is_cleared(0, [xs[l] * z, ry[v] * z, z]);
+                        assert_eq!(got[l], want, "row {v} chunk {chunk} lane {l} z {z}");
+                        seen += 1;
+                        cleared_count += usize::from(want);
+                    }
+                }
+            }
+        }
+        assert!(cleared_count > 1000 && cleared_count + 1000 < seen, "{cleared_count}/{seen}");
     }
 }

@@ -523,11 +523,13 @@ fn scan_front(
             if !keep.iter().fold(false, |a, &b| a | b) {
                 continue;
             }
+            let mut cleared = [false; CHUNK];
+            ctx.clear_lanes(k, (&xs, y, p[2]), &keep, &mut cleared);
             for l in (0..CHUNK).filter(|&l| keep[l]) {
                 let (d, x) = (ds[l], xs[l]);
                 let o = [x * d, y * d, d];
                 let o_assumed = [x * p[2], y * p[2], p[2]];
-                let (c, d2) = if ctx.is_cleared(k, o_assumed) {
+                let (c, d2) = if cleared[l] {
                     (o, dist2(o, p))
                 } else {
                     (o_assumed, dist2(o_assumed, p))
