@@ -160,7 +160,7 @@ impl ClearingContext<'_> {
             let m = &self.rig.j_from_k[j * self.rig.len() + k];
             let i = self.rig.camera(j).intrinsics();
             let (w, h) = (f64::from(i.width), f64::from(i.height));
-            let (mut idx, mut zj) = ([0u32; N], [0.0f64; N]);
+            let (mut idx, mut zj) = ([0.0f64; N], [0.0f64; N]);
             let mut inside = [false; N];
             for l in 0..N {
                 let p = [xs[l] * z, y * z, z].map(f64::from);
@@ -171,15 +171,15 @@ impl ClearingContext<'_> {
                 let u = (q0 * inv_z).round();
                 let v = (q1 * inv_z).round();
                 inside[l] = (q2 > 0.0) & (u >= 0.0) & (v >= 0.0) & (u < w) & (v < h);
-                idx[l] = if inside[l] { (v * w + u) as u32 } else { 0 };
+                // Kept as f64 (exact below 2⁵³): the integer cast is left to the look-ups.
+                idx[l] = if inside[l] { v * w + u } else { 0.0 };
                 zj[l] = q2;
             }
             let depth = self.frames[j].depth_m;
             for l in 0..N {
                 if keep[l] && inside[l] && !cleared[l] {
                     let d = f64::from(depth.get(idx[l] as usize).copied().unwrap_or(0.0));
-                    cleared[l] =
-                        d.is_finite() && d > 0.0 && d > zj[l] + self.free_space_margin_m;
+                    cleared[l] = d.is_finite() && d > 0.0 && d > zj[l] + self.free_space_margin_m;
                 }
             }
         }
@@ -233,6 +233,7 @@ impl ClearingContext<'_> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use nalgebra::Vector3;
 
@@ -247,7 +248,10 @@ mod tests {
         let cam = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
         // Camera 1 beside camera 0, turned a little (optical frames, z forward).
         let eye0 = Isometry3::identity();
-        let eye1 = Isometry3::new(Vector3::new(0.2, -0.1, 0.05), Vector3::new(0.02, -0.1, 0.03));
+        let eye1 = Isometry3::new(
+            Vector3::new(0.2, -0.1, 0.05),
+            Vector3::new(0.02, -0.1, 0.03),
+        );
         let rig = CameraRig::new(&[cam.clone(), cam.clone()], &[eye0, eye1]);
         let depth1: Vec<f32> = (0..640 * 480)
             .map(|i| match i % 11 {
@@ -292,6 +296,9 @@ mod tests {
                 }
             }
         }
-        assert!(cleared_count > 1000 && cleared_count + 1000 < seen, "{cleared_count}/{seen}");
+        assert!(
+            cleared_count > 1000 && cleared_count + 1000 < seen,
+            "{cleared_count}/{seen}"
+        );
     }
 }
