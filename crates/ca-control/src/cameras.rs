@@ -15,8 +15,8 @@
 
 use anyhow::{bail, Context, Result};
 use ca_depth::{
-    rotate_repulsive, Camera, CameraInput, CameraRig, DepthFrame, MultiCameraKernel,
-    MultiPointDistance, RepulsionParams, SelfFilter, WorldSphere, MAX_CAMERAS, REMOVED_M,
+    Camera, CameraInput, CameraRig, DepthFrame, MultiCameraKernel, MultiPointDistance,
+    RepulsionParams, SelfFilter, WorldSphere, MAX_CAMERAS, REMOVED_M,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 
@@ -305,25 +305,8 @@ impl Perception {
             return PointResult::default();
         };
         let closest_in_world = Point3::from(d.closest_point_in_world_m);
-        let mut repulsive = Vector3::from(d.repulsive_in_world_m_s);
-        let velocity = self.estimators[i]
-            .update(stamp_ns, Some(&closest_in_world))
-            .unwrap_or_else(Vector3::zeros);
-        if self.velocity_rotation {
-            repulsive = rotate_repulsive(
-                &repulsive,
-                &velocity,
-                self.robot_max_speed_m_s,
-                own_velocity,
-            );
-        }
-        PointResult {
-            min_distance_m: Some(f64::from(min_distance)),
-            closest_in_world,
-            repulsive_in_world_m_s: repulsive,
-            obstacle_velocity_in_world_m_s: velocity,
-            pixels_in_range: d.pixels_in_range,
-            blind: false,
-        }
+        let repulsive = Vector3::from(d.repulsive_in_world_m_s);
+        let seen = (min_distance, closest_in_world, repulsive, d.pixels_in_range);
+        self.point_result_seen(i, stamp_ns, seen, own_velocity)
     }
 }

@@ -418,8 +418,29 @@ impl Perception {
         let closest_in_world =
             self.world_from_camera * Point3::new(f64::from(x), f64::from(y), f64::from(z));
         let [rx, ry, rz] = d.repulsive_in_camera_m_s;
-        let mut repulsive = self.world_from_camera.rotation
+        let repulsive = self.world_from_camera.rotation
             * Vector3::new(f64::from(rx), f64::from(ry), f64::from(rz));
+        let pixels_in_range = d.pixels_in_range;
+        let seen = (min_distance, closest_in_world, repulsive, pixels_in_range);
+        self.point_result_seen(i, stamp_ns, seen, own_velocity)
+    }
+
+    /// Point `i`'s result from what the kernel saw of it (minimum distance, closest point
+    /// and repulsion in the world frame, pixels in range): the obstacle-velocity estimate
+    /// updated, the repulsion rotated by it when configured. One camera or several.
+    pub(crate) fn point_result_seen(
+        &mut self,
+        i: usize,
+        stamp_ns: u64,
+        (min_distance, closest_in_world, repulsive, pixels_in_range): (
+            f32,
+            Point3<f64>,
+            Vector3<f64>,
+            u32,
+        ),
+        own_velocity: &Vector3<f64>,
+    ) -> PointResult {
+        let mut repulsive = repulsive;
         let velocity = self.estimators[i]
             .update(stamp_ns, Some(&closest_in_world))
             .unwrap_or_else(Vector3::zeros);
@@ -436,7 +457,7 @@ impl Perception {
             closest_in_world,
             repulsive_in_world_m_s: repulsive,
             obstacle_velocity_in_world_m_s: velocity,
-            pixels_in_range: d.pixels_in_range,
+            pixels_in_range,
             blind: false,
         }
     }
