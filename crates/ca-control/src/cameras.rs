@@ -277,16 +277,9 @@ impl Perception {
                 (self.centers_in_world[i] - self.previous_centers[i]) / dt
             });
             let d = &multi.out[i];
-            out.points[i] = self.point_result_world(i, d, stamp_ns, &own_velocity);
-            out.points[i].blind = d.window_pixels > 0
-                && f64::from(d.blind_pixels) > self.max_blind_fraction * f64::from(d.window_pixels);
-            out.blind |= out.points[i].blind;
-            let p = &out.points[i];
-            if !(p.repulsive_in_world_m_s.iter().all(|v| v.is_finite())
-                && p.min_distance_m.is_none_or(f64::is_finite))
-            {
-                out.invalid = true;
-            }
+            let result = self.point_result_world(i, d, stamp_ns, &own_velocity);
+            let window = (d.window_pixels, d.blind_pixels);
+            self.set_point(out, i, result, window);
         }
         self.previous_centers
             .copy_from_slice(&self.centers_in_world);

@@ -366,15 +366,9 @@ impl Perception {
                     *v = own_velocity;
                 }
             }
-            out.points[i] = self.point_result(i, stamp_ns, &own_velocity);
-            out.points[i].blind = self.is_blind(&self.distances[i]);
-            out.blind |= out.points[i].blind;
-            let p = &out.points[i];
-            if !(p.repulsive_in_world_m_s.iter().all(|v| v.is_finite())
-                && p.min_distance_m.is_none_or(f64::is_finite))
-            {
-                out.invalid = true;
-            }
+            let result = self.point_result(i, stamp_ns, &own_velocity);
+            let d = &self.distances[i];
+            self.set_point(out, i, result, (d.window_pixels, d.blind_pixels));
         }
         self.previous_centers
             .copy_from_slice(&self.centers_in_world);
@@ -397,10 +391,25 @@ impl Perception {
         c.valid = !invalid && extracted.is_ok();
     }
 
-    /// Whether a point's window has a larger share of pixels without depth than allowed.
-    fn is_blind(&self, d: &PointDistance) -> bool {
-        d.window_pixels > 0
-            && f64::from(d.blind_pixels) > self.max_blind_fraction * f64::from(d.window_pixels)
+    /// Stores point `i`'s `result` in `out`: blind when its window (`window_pixels`,
+    /// `blind_pixels`) has a larger share of pixels without depth than allowed, and the
+    /// whole result invalid when a value is not finite. One camera or several.
+    pub(crate) fn set_point(
+        &self,
+        out: &mut PerceptionResult,
+        i: usize,
+        mut result: PointResult,
+        (window_pixels, blind_pixels): (u32, u32),
+    ) {
+        result.blind = window_pixels > 0
+            && f64::from(blind_pixels) > self.max_blind_fraction * f64::from(window_pixels);
+        out.blind |= result.blind;
+        if !(result.repulsive_in_world_m_s.iter().all(|v| v.is_finite())
+            && result.min_distance_m.is_none_or(f64::is_finite))
+        {
+            out.invalid = true;
+        }
+        out.points[i] = result;
     }
 
     fn point_result(
