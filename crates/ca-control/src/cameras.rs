@@ -100,9 +100,10 @@ impl Cameras {
             CameraRig::new(&cameras, &poses),
             params,
             config.free_space_margin_m,
+            config.self_filter_margin_m,
             MAX_POINTS,
         )
-        .context("key `perception.free_space_margin_m`")?;
+        .context("keys `perception.free_space_margin_m`, `perception.self_filter_margin_m`")?;
         Ok(Cameras {
             kernel,
             extra,

@@ -30,6 +30,13 @@ struct Query {
     alpha: f32,
     v_max_m_s: f32,
     free_space_margin_m: f64,
+    /// The amendment's margin (the self-filter's inflation of the robot); default the lab's.
+    #[serde(default = "default_self_filter_margin_m")]
+    self_filter_margin_m: f64,
+}
+
+fn default_self_filter_margin_m() -> f64 {
+    ca_control::PerceptionConfig::default().self_filter_margin_m
 }
 
 #[derive(Debug, Deserialize)]
@@ -129,8 +136,14 @@ pub fn run(depth: &[PathBuf], query_path: &Path, repeat: u32) -> Result<ExitCode
     };
     let rig = CameraRig::new(&cameras, &poses);
     let n = query.points.len();
-    let mut kernel = MultiCameraKernel::new(rig, params, query.free_space_margin_m, n)
-        .with_context(|| format!("query {}", query_path.display()))?;
+    let mut kernel = MultiCameraKernel::new(
+        rig,
+        params,
+        query.free_space_margin_m,
+        query.self_filter_margin_m,
+        n,
+    )
+    .with_context(|| format!("query {}", query_path.display()))?;
     let spheres: Vec<WorldSphere> = query
         .points
         .iter()

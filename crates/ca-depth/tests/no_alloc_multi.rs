@@ -32,7 +32,8 @@ fn multi_camera_kernel_does_not_allocate_per_call() {
         }
     }
     let rig = CameraRig::new(&[camera.clone(), camera], &poses);
-    let mut kernel = MultiCameraKernel::new(rig, RepulsionParams::default(), 0.05, 16).unwrap();
+    let mut kernel =
+        MultiCameraKernel::new(rig, RepulsionParams::default(), 0.05, 0.04, 16).unwrap();
     let mut spheres: Vec<WorldSphere> = (0..9)
         .map(|k| WorldSphere {
             center_in_world_m: [1.75, -0.3 + 0.07 * k as f64, 1.0],

@@ -9,7 +9,15 @@
 //! onto the nearest pixel centre (u = round(fx·x/z + cx), v = round(fy·y/z + cy)) whose depth
 //! is valid (not 0, NaN or removed by j's self-filter) and exceeds O′'s depth in j by more
 //! than the free-space margin, and j's frame is fresh (a frame older than the configured age
-//! clears nothing). A cleared pixel contributes O, an uncleared one O′. P's result is the
+//! clears nothing). The amendment (several cameras only): O′ is also cleared by camera j
+//! when j's pixel at O′ (same projection and freshness) was removed by j's self-filter (j
+//! sees the robot there, depth [`crate::REMOVED_M`]) and O′ lies inside P's own sphere
+//! inflated by the self-filter margin, ‖O′ − P‖ < r + `perception.self_filter_margin_m`:
+//! the self-filter already takes every point inside the inflated robot for robot, so an
+//! assumed obstacle point there is the robot itself. (Without it, the pixel of camera k
+//! whose ray passes through P's centre, hidden behind a person, has O′ = P, which every
+//! other camera sees as robot, and the point reads −r wherever they stand.) A cleared pixel
+//! contributes O, an uncleared one O′. P's result is the
 //! union of the contributions of all cameras: the minimum distance over all of them, the
 //! direction from the sum of all, the magnitude from the minimum. With one camera nothing
 //! can be cleared and the result is the single-camera kernel's.
@@ -21,7 +29,9 @@
 
 use nalgebra::Isometry3;
 
+use super::ControlSphere;
 use crate::camera::Camera;
+use crate::self_filter::REMOVED_M;
 
 /// The fixed geometry of several cameras: intrinsics and the pose of every camera in every
 /// other one, precomputed once.
@@ -123,16 +133,31 @@ pub struct ClearingContext<'a> {
     /// How much farther than O′ camera j's measured depth must be for O′ to count as free
     /// (`perception.free_space_margin_m`), metres.
     pub free_space_margin_m: f64,
+    /// The self-filter's inflation of the robot (`perception.self_filter_margin_m`), metres:
+    /// O′ within r + this of P is cleared by a camera whose pixel there is removed.
+    pub self_filter_margin_m: f64,
 }
 
 impl ClearingContext<'_> {
-    /// Whether some camera other than `k` sees `point` (camera k frame, metres) as free
-    /// space (see the module doc).
+    /// Whether some camera other than `k` sees `point` (camera k frame, metres), an assumed
+    /// point of `sphere` (camera k frame), as free space or as the robot inside the sphere
+    /// (see the module doc).
     #[inline]
-    pub fn is_cleared(&self, k: usize, point_in_k: [f32; 3]) -> bool {
+    pub fn is_cleared(&self, k: usize, point_in_k: [f32; 3], sphere: &ControlSphere) -> bool {
         let p = point_in_k.map(f64::from);
+        let own = self.inside_own(p, sphere);
         let n = self.rig.len().min(self.frames.len());
-        (0..n).any(|j| j != k && self.frames[j].clears && self.free_in(j, k, p))
+        (0..n).any(|j| j != k && self.frames[j].clears && self.free_in(j, k, p, own))
+    }
+
+    /// Whether `p` (camera k frame) lies inside `sphere` inflated by the self-filter margin
+    /// (f64, the same arithmetic in [`ClearingContext::clear_lanes`]).
+    #[inline(always)]
+    fn inside_own(&self, p: [f64; 3], sphere: &ControlSphere) -> bool {
+        let c = sphere.center_in_camera_m.map(f64::from);
+        let reach = f64::from(sphere.radius_m) + self.self_filter_margin_m;
+        let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+        d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach * reach
     }
 
     /// Whether any camera other than `k` may clear (has a fresh frame).
@@ -143,14 +168,16 @@ impl ClearingContext<'_> {
     }
 
     /// Into `cleared[l]`, for every lane l with `keep[l]`, whether the point
-    /// [xs[l]·z, y·z, z] (camera k frame, metres; computed in `f32`) is cleared, exactly as
-    /// [`ClearingContext::is_cleared`] decides it; other lanes are left false. The
+    /// [xs[l]·z, y·z, z] (camera k frame, metres; computed in `f32`), an assumed point of
+    /// `sphere`, is cleared, exactly as [`ClearingContext::is_cleared`] decides it; other
+    /// lanes are left false. The
     /// projections into each other camera run over all lanes branch-free (so they
     /// vectorise), only the depth look-ups lane by lane.
     pub fn clear_lanes<const N: usize>(
         &self,
         k: usize,
         (xs, y, z): (&[f32; N], f32, f32),
+        sphere: &ControlSphere,
         keep: &[bool; N],
         cleared: &mut [bool; N],
     ) {
@@ -161,9 +188,10 @@ impl ClearingContext<'_> {
             let i = self.rig.camera(j).intrinsics();
             let (w, h) = (f64::from(i.width), f64::from(i.height));
             let (mut idx, mut zj) = ([0.0f64; N], [0.0f64; N]);
-            let mut inside = [false; N];
+            let (mut inside, mut own) = ([false; N], [false; N]);
             for l in 0..N {
                 let p = [xs[l] * z, y * z, z].map(f64::from);
+                own[l] = self.inside_own(p, sphere);
                 let q0 = m[0] * p[0] + m[1] * p[1] + m[2] * p[2] + m[3];
                 let q1 = m[4] * p[0] + m[5] * p[1] + m[6] * p[2] + m[7];
                 let q2 = m[8] * p[0] + m[9] * p[1] + m[10] * p[2] + m[11];
@@ -179,15 +207,17 @@ impl ClearingContext<'_> {
             for l in 0..N {
                 if keep[l] && inside[l] && !cleared[l] {
                     let d = f64::from(depth.get(idx[l] as usize).copied().unwrap_or(0.0));
-                    cleared[l] = d.is_finite() && d > 0.0 && d > zj[l] + self.free_space_margin_m;
+                    cleared[l] = (d.is_finite() && d > 0.0 && d > zj[l] + self.free_space_margin_m)
+                        | (own[l] & (d == f64::from(REMOVED_M)));
                 }
             }
         }
     }
 
-    /// Whether camera j sees `p` (camera k frame) as free.
+    /// Whether camera j sees `p` (camera k frame) as free, or (`own`: `p` is inside the
+    /// inflated sphere) as removed robot.
     #[inline(always)]
-    fn free_in(&self, j: usize, k: usize, p: [f64; 3]) -> bool {
+    fn free_in(&self, j: usize, k: usize, p: [f64; 3], own: bool) -> bool {
         let q = self.rig.transform(j, k, p);
         if !(q[2] > 0.0) {
             return false;
@@ -201,21 +231,23 @@ impl ClearingContext<'_> {
         }
         let idx = v as usize * i.width as usize + u as usize;
         let d = f64::from(self.frames[j].depth_m.get(idx).copied().unwrap_or(0.0));
-        d.is_finite() && d > 0.0 && d > q[2] + self.free_space_margin_m
+        (d.is_finite() && d > 0.0 && d > q[2] + self.free_space_margin_m)
+            || (own && d == f64::from(REMOVED_M))
     }
 
     /// The contribution of camera k's pixel (u, v) with measured planar depth `depth_m`
-    /// (valid: finite, > 0) to the control point centred at `p_in_k` (camera k frame): the
-    /// measured point O if it lies behind P or O′ is cleared, else O′ = the pixel's ray at
-    /// depth d_P. Camera k frame, metres.
+    /// (valid: finite, > 0) to the control `sphere` (camera k frame): the measured point O
+    /// if it lies behind P or O′ is cleared, else O′ = the pixel's ray at depth d_P. Camera
+    /// k frame, metres.
     #[inline]
     pub fn contribution(
         &self,
         k: usize,
         (u, v): (usize, usize),
         depth_m: f32,
-        p_in_k: [f32; 3],
+        sphere: &ControlSphere,
     ) -> [f32; 3] {
+        let p_in_k = sphere.center_in_camera_m;
         let (rx, ry) = self.rig.camera(k).ray_factors();
         let (x, y) = (rx[u], ry[v]);
         let o = [x * depth_m, y * depth_m, depth_m];
@@ -224,7 +256,7 @@ impl ClearingContext<'_> {
         }
         let dp = p_in_k[2];
         let o_assumed = [x * dp, y * dp, dp];
-        if self.clears_any(k) && self.is_cleared(k, o_assumed) {
+        if self.clears_any(k) && self.is_cleared(k, o_assumed, sphere) {
             o
         } else {
             o_assumed
@@ -242,7 +274,8 @@ mod tests {
 
     /// The lane-wise clearing agrees with the scalar one on every pixel of camera 0's rows,
     /// at several depths, against a second camera's frame with valid, invalid, removed and
-    /// near depths (so every branch of the rule is taken).
+    /// near depths (so every branch of the rule is taken), the assumed points of a sphere
+    /// that holds some of them (so removed pixels clear some and not others).
     #[test]
     fn clear_lanes_matches_is_cleared() {
         let cam = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
@@ -276,22 +309,33 @@ mod tests {
             rig: &rig,
             frames: &frames,
             free_space_margin_m: 0.05,
+            self_filter_margin_m: 0.04,
         };
         let (rx, ry) = cam.ray_factors();
-        let (mut seen, mut cleared_count) = (0, 0);
+        let (mut seen, mut cleared_count, mut by_removal) = (0, 0, 0);
         for v in (0..480).step_by(7) {
             for z in [0.3f32, 1.7, 2.41, 3.9] {
                 for chunk in 0..640 / 32 {
                     let mut xs = [0.0f32; 32];
                     xs.copy_from_slice(&rx[chunk * 32..chunk * 32 + 32]);
                     let keep: [bool; 32] = std::array::from_fn(|l| (l + v) % 5 != 0);
+                    let sphere = ControlSphere {
+                        center_in_camera_m: [0.05 * z, ry[v] * z + 0.01, z],
+                        radius_m: 0.15 * z,
+                    };
+                    let far = ControlSphere {
+                        center_in_camera_m: [0.0, 0.0, z + 100.0],
+                        ..sphere
+                    };
                     let mut got = [true; 32];
-                    ctx.clear_lanes(0, (&xs, ry[v], z), &keep, &mut got);
+                    ctx.clear_lanes(0, (&xs, ry[v], z), &sphere, &keep, &mut got);
                     for l in 0..32 {
-                        let want = keep[l] && ctx.is_cleared(0, [xs[l] * z, ry[v] * z, z]);
+                        let o = [xs[l] * z, ry[v] * z, z];
+                        let want = keep[l] && ctx.is_cleared(0, o, &sphere);
                         assert_eq!(got[l], want, "row {v} chunk {chunk} lane {l} z {z}");
                         seen += 1;
                         cleared_count += usize::from(want);
+                        by_removal += usize::from(want && !ctx.is_cleared(0, o, &far));
                     }
                 }
             }
@@ -300,5 +344,6 @@ mod tests {
             cleared_count > 1000 && cleared_count + 1000 < seen,
             "{cleared_count}/{seen}"
         );
+        assert!(by_removal > 100, "{by_removal} cleared by a removed pixel");
     }
 }

@@ -81,6 +81,7 @@ pub struct MultiCameraKernel {
     rig: CameraRig,
     params: RepulsionParams,
     free_space_margin_m: f64,
+    self_filter_margin_m: f64,
     max_points: usize,
     kernels: Vec<DistanceKernel>,
     /// Per camera (`max_points` apart): the spheres in its frame and its partial results.
@@ -92,11 +93,13 @@ pub struct MultiCameraKernel {
 
 impl MultiCameraKernel {
     /// A kernel for the cameras of `rig` (1 to [`MAX_CAMERAS`]) and up to `max_points`
-    /// spheres per call; `free_space_margin_m` ≥ 0 (finite).
+    /// spheres per call; `free_space_margin_m` and `self_filter_margin_m` (the self-filter's
+    /// inflation of the robot, which the clearing rule's amendment reads) ≥ 0 (finite).
     pub fn new(
         rig: CameraRig,
         params: RepulsionParams,
         free_space_margin_m: f64,
+        self_filter_margin_m: f64,
         max_points: usize,
     ) -> Result<MultiCameraKernel, DepthError> {
         let n = rig.len();
@@ -112,6 +115,12 @@ impl MultiCameraKernel {
                 value: free_space_margin_m,
             });
         }
+        if !(self_filter_margin_m.is_finite() && self_filter_margin_m >= 0.0) {
+            return Err(DepthError::InvalidParameter {
+                name: "self_filter_margin_m",
+                value: self_filter_margin_m,
+            });
+        }
         let kernels = (0..n)
             .map(|k| DistanceKernel::new(rig.camera(k), params, max_points))
             .collect::<Result<Vec<_>, _>>()?;
@@ -119,6 +128,7 @@ impl MultiCameraKernel {
             rig,
             params,
             free_space_margin_m,
+            self_filter_margin_m,
             max_points,
             kernels,
             spheres: vec![ControlSphere::default(); n * max_points],
@@ -201,6 +211,7 @@ impl MultiCameraKernel {
             rig: &self.rig,
             frames: &views[..n],
             free_space_margin_m: self.free_space_margin_m,
+            self_filter_margin_m: self.self_filter_margin_m,
         };
         let camera_from_world = self.rig.world_from_camera(k).inverse();
         let mut all_visible = true;
@@ -412,7 +423,7 @@ fn scan_clearing(
                 if !(n_o < reach2 || n_a < reach2) {
                     continue;
                 }
-                if ctx.is_cleared(k, o_assumed) {
+                if ctx.is_cleared(k, o_assumed, s) {
                     o
                 } else {
                     o_assumed
@@ -524,7 +535,7 @@ fn scan_front(
                 continue;
             }
             let mut cleared = [false; CHUNK];
-            ctx.clear_lanes(k, (&xs, y, p[2]), &keep, &mut cleared);
+            ctx.clear_lanes(k, (&xs, y, p[2]), s, &keep, &mut cleared);
             for l in (0..CHUNK).filter(|&l| keep[l]) {
                 let (d, x) = (ds[l], xs[l]);
                 let o = [x * d, y * d, d];
