@@ -122,6 +122,42 @@ fn touch_with_two_cameras_sees_past_the_person() {
     );
     assert_eq!(s["frames"], 658, "{s}"); // 329 per camera
     assert_eq!(s["faults"]["total"], 0, "{s}");
+    // The clearing rule's amendment: the point hidden from camera 0, whose centre camera 1
+    // sees as arm, no longer reads −r. Bound: half the smallest control-point radius
+    // (0.08 m); measured −0.013 m, −0.089 m without the amendment (one camera: −0.090 m).
+    let perceived = s["min_control_point_distance_m"].as_f64().unwrap();
+    assert!(perceived > -0.04, "perceived minimum {perceived}");
+}
+
+/// The hand reaches on keyframes to where the tool was at 1 s and holds there (it does not
+/// pursue the tool): no collision with one camera or two; the second camera lowers the
+/// tool's displacement and lifts the perceived minimum. Measured: displacement 0.692 m
+/// (one) vs 0.597 m (two), 0.86×, not the half — the hand stays where the tool
+/// was, so the arm must evade it whatever it perceives (four cameras: 0.634 m); perceived
+/// minimum +0.006 m vs +0.040 m.
+#[test]
+fn touch_reach_with_two_cameras_evades_less() {
+    let one = summary("config/scenarios/touch-reach.toml", &[]);
+    let two = summary("config/scenarios/touch-reach-two-cameras.toml", &[]);
+    for s in [&one, &two] {
+        assert_eq!(s["collisions"], 0, "{s}");
+        assert!(
+            s["ground_truth_min_distance_m"].as_f64().unwrap() > 0.03,
+            "{s}"
+        );
+        assert_eq!(s["faults"]["total"], 0, "{s}");
+    }
+    let value = |s: &Value, key: &str| s[key].as_f64().unwrap();
+    let (d1, d2) = (
+        value(&one, "max_tool_displacement_m"),
+        value(&two, "max_tool_displacement_m"),
+    );
+    assert!(d2 < d1, "tool displacement: two cameras {d2} m, one {d1} m");
+    let (p1, p2) = (
+        value(&one, "min_control_point_distance_m"),
+        value(&two, "min_control_point_distance_m"),
+    );
+    assert!(p2 > p1, "perceived minimum: two cameras {p2} m, one {p1} m");
 }
 
 #[test]
