@@ -5,9 +5,19 @@
 //! QUERY.json: `{"cameras": [{"fx", "fy", "cx", "cy", "width", "height",
 //! "world_from_camera": 4×4 row-major, metres (as in render's --info-json)}, …]` (in the order
 //! of the `--depth` frames), `"points": [{"name" (optional), "center_in_world_m": [x, y, z],
-//! "radius_m"}]`, `"rho_m"`, `"alpha"`, `"v_max_m_s"`, `"free_space_margin_m"`}. Output:
+//! "radius_m"}]`, `"rho_m"`, `"alpha"`, `"v_max_m_s"`, `"free_space_margin_m"`}, and optionally
+//! `"robot_q_rad"` (7 joint positions, rad; default none), `"urdf"` (default
+//! `models/lwr4.urdf`) and `"self_filter_margin_m"` (default 0.04, the lab's). Output:
 //! `{"points": [{"name", "min_distance_m" (null if nothing within ρ), "closest_point_in_world_m",
 //! "repulsive_in_world_m_s", "pixels_in_range"}], "kernel_time_us"}` (world frame).
+//!
+//! A PNG frame cannot mark a pixel as removed by the self-filter, so without `robot_q_rad`
+//! every pixel is an obstacle reading and the clearing rule's amendment (an assumed point
+//! inside the control point's sphere inflated by `self_filter_margin_m`, where another
+//! camera's self-filter removed the pixel, is cleared) never fires. With `robot_q_rad` each
+//! frame is first self-filtered with the arm of `urdf` at that pose, inflated by
+//! `self_filter_margin_m`, as a session's perception does (the support filter is not run):
+//! then the result is the session's rule. `kernel_time_us` excludes the self-filter.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -16,8 +26,9 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use ca_depth::{
     Camera, CameraInput, CameraIntrinsics, CameraRig, DepthFrame, MultiCameraKernel,
-    MultiPointDistance, RepulsionParams, WorldSphere,
+    MultiPointDistance, RepulsionParams, SelfFilter, WorldSphere,
 };
+use ca_kin::{Chain, LinkPoses};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
@@ -33,6 +44,16 @@ struct Query {
     /// The amendment's margin (the self-filter's inflation of the robot); default the lab's.
     #[serde(default = "default_self_filter_margin_m")]
     self_filter_margin_m: f64,
+    /// Self-filter the frames with the arm at these joint positions, rad.
+    #[serde(default)]
+    robot_q_rad: Option<[f64; 7]>,
+    /// The arm's URDF for `robot_q_rad`.
+    #[serde(default = "default_urdf")]
+    urdf: PathBuf,
+}
+
+fn default_urdf() -> PathBuf {
+    PathBuf::from("models/lwr4.urdf")
 }
 
 fn default_self_filter_margin_m() -> f64 {
@@ -92,6 +113,35 @@ fn rigid(rows: &[[f64; 4]; 4], index: usize) -> Result<Isometry3<f64>> {
     ))
 }
 
+/// Replaces every frame by its self-filtered frame, the arm of `query.urdf` at `q` inflated
+/// by `query.self_filter_margin_m`, in each camera's frame.
+fn self_filter(
+    query: &Query,
+    q: &[f64; 7],
+    cameras: &[Camera],
+    poses: &[Isometry3<f64>],
+    frames: &mut [DepthFrame],
+) -> Result<()> {
+    if q.iter().any(|v| !v.is_finite()) {
+        bail!("query robot_q_rad must be finite");
+    }
+    let chain = Chain::from_urdf_path(&query.urdf)
+        .with_context(|| format!("query urdf {}", query.urdf.display()))?;
+    let mut links = LinkPoses::new(&chain);
+    chain.forward(q, &mut links);
+    let mut prims = chain.primitive_buffer();
+    for ((camera, pose), frame) in cameras.iter().zip(poses).zip(frames.iter_mut()) {
+        let n = chain.collision_primitives(&links, &pose.inverse(), &mut prims);
+        let mut filter = SelfFilter::new(camera, query.self_filter_margin_m)
+            .context("query self_filter_margin_m")?;
+        let mut filtered = DepthFrame::new(camera.width(), camera.height());
+        let mut mask = vec![0u8; camera.width() as usize * camera.height() as usize];
+        filter.apply(frame, &prims[..n], &mut filtered, &mut mask)?;
+        *frame = filtered;
+    }
+    Ok(())
+}
+
 /// Runs the several-camera form of the subcommand.
 pub fn run(depth: &[PathBuf], query_path: &Path, repeat: u32) -> Result<ExitCode> {
     let text = std::fs::read_to_string(query_path)
@@ -128,6 +178,9 @@ pub fn run(depth: &[PathBuf], query_path: &Path, repeat: u32) -> Result<ExitCode
         );
         poses.push(rigid(&c.world_from_camera, i)?);
         cameras.push(camera);
+    }
+    if let Some(q) = &query.robot_q_rad {
+        self_filter(&query, q, &cameras, &poses, &mut frames)?;
     }
     let params = RepulsionParams {
         rho_m: query.rho_m,

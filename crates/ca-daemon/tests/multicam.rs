@@ -170,8 +170,10 @@ fn walk_in_with_two_cameras_no_collision() {
 /// `render` makes of the touch-two-cameras scene (no noise): with camera 1's frame blank
 /// (all invalid: it clears nothing) the result is the one-frame `distance` of camera 0,
 /// turned into the world frame; with camera 1's real frame its pixels and clearings change
-/// the contributions, and the distance never drops (the rule cannot clear a point's own
-/// centre: it lies inside the arm, which camera 1 sees in front of it).
+/// the contributions, and the distance never drops (these frames are not self-filtered: camera
+/// 1 sees the arm's surface in front of a point's own centre, and with no pixel removed the
+/// amendment for assumed points inside the arm cannot fire; see
+/// `distance_self_filters_the_frames_with_robot_q`).
 #[test]
 fn distance_takes_several_frames() {
     let dir = tempfile::tempdir().unwrap();
@@ -449,4 +451,83 @@ fn realtime_runs_two_cameras() {
     );
     assert!(s["frames"].as_u64().unwrap() > 70, "{s}");
     assert_eq!(s["collisions"], 0, "{s}");
+}
+
+/// `distance` with `robot_q_rad` self-filters every frame with the arm at that pose before the
+/// kernel, as a session does. Frames `render` makes of the touch-two-cameras scene at 1 s (no
+/// noise; the arm at its start pose, the hand at rest): the tool point (−0.599, 0, 0.403) m,
+/// r = 0.08 m, reads its own image without the filter (≈ −r) and with it the distance to the
+/// person's torso (axis at (−0.7, −0.45) m, radius 0.15 m: hand-computed
+/// √(0.101² + 0.45²) − 0.15 − 0.08 = 0.231 m; the hand at rest and the upper arm are farther,
+/// 0.40 m and 0.42 m). A `robot_q_rad` of the wrong length is a clear error.
+#[test]
+fn distance_self_filters_the_frames_with_robot_q() {
+    let dir = tempfile::tempdir().unwrap();
+    let daemon = || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ca-daemon"));
+        c.current_dir(workspace());
+        c
+    };
+    let mut cameras = Vec::new();
+    for cam in ["0", "1"] {
+        let out = daemon()
+            .args(["render", "config/scenarios/touch-two-cameras.toml"])
+            .args(["--no-noise", "--time-s", "1", "--camera", cam, "--out"])
+            .arg(dir.path().join(format!("c{cam}.png")))
+            .arg("--info-json")
+            .arg(dir.path().join(format!("c{cam}.json")))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = std::fs::read_to_string(dir.path().join(format!("c{cam}.json"))).unwrap();
+        let i: Value = serde_json::from_str(&text).unwrap();
+        cameras.push(
+            serde_json::json!({"fx": i["fx"], "fy": i["fy"], "cx": i["cx"],
+            "cy": i["cy"], "width": i["width"], "height": i["height"],
+            "world_from_camera": i["world_from_camera"]}),
+        );
+    }
+    let run = |extra: Value| -> std::process::Output {
+        let mut query = serde_json::json!({
+            "cameras": cameras, "rho_m": 0.4, "alpha": 6.0, "v_max_m_s": 1.0,
+            "free_space_margin_m": 0.05,
+            "points": [{"name": "tool", "center_in_world_m": [-0.5991, 0.0, 0.4026], "radius_m": 0.08}],
+        });
+        query
+            .as_object_mut()
+            .unwrap()
+            .extend(extra.as_object().unwrap().clone());
+        std::fs::write(dir.path().join("q.json"), query.to_string()).unwrap();
+        daemon()
+            .args(["distance", "--depth"])
+            .arg(dir.path().join("c0.png"))
+            .arg("--depth")
+            .arg(dir.path().join("c1.png"))
+            .arg("--query")
+            .arg(dir.path().join("q.json"))
+            .output()
+            .unwrap()
+    };
+    let distance = |extra: Value| -> f64 {
+        let out = run(extra);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["points"][0]["min_distance_m"].as_f64().unwrap()
+    };
+    let raw = distance(serde_json::json!({}));
+    assert!((raw + 0.08).abs() < 0.01, "unfiltered: {raw}");
+    let q = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0];
+    let filtered = distance(serde_json::json!({"robot_q_rad": q, "self_filter_margin_m": 0.04}));
+    assert!((filtered - 0.231).abs() < 0.02, "self-filtered: {filtered}");
+    let bad = run(serde_json::json!({"robot_q_rad": [0.0, 0.6]}));
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("query"));
 }
