@@ -11,7 +11,8 @@
 //! than the free-space margin, and j's frame is fresh (a frame older than the configured age
 //! clears nothing). The amendment (several cameras only): O′ is also cleared by camera j
 //! when j's pixel at O′ (same projection and freshness) was removed by j's self-filter (j
-//! sees the robot there, depth [`crate::REMOVED_M`]) and O′ lies inside P's own sphere
+//! sees the robot there, depth [`crate::REMOVED_M`]; a support filter's removals read the
+//! same, which matters only inside the sphere below) and O′ lies inside P's own sphere
 //! inflated by the self-filter margin, ‖O′ − P‖ < r + `perception.self_filter_margin_m`:
 //! the self-filter already takes every point inside the inflated robot for robot, so an
 //! assumed obstacle point there is the robot itself. (Without it, the pixel of camera k

@@ -1,4 +1,5 @@
-//! The distance kernel over several cameras with the clearing rule ([`super::clearing`]).
+//! The distance kernel over several cameras with the clearing rule and its amendment for
+//! assumed points inside the control point's inflated sphere ([`super::clearing`]).
 //!
 //! Per camera k: when no other camera's frame can clear anything (one camera, or all the
 //! others stale) the single-camera [`DistanceKernel`] runs unchanged (its result is exactly
