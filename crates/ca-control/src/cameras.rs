@@ -15,7 +15,7 @@
 
 use anyhow::{bail, Context, Result};
 use ca_depth::{
-    Camera, CameraInput, CameraRig, DepthFrame, MultiCameraKernel, MultiPointDistance,
+    Camera, CameraInput, CameraRig, DepthFrame, DepthNoise, MultiCameraKernel, MultiPointDistance,
     RepulsionParams, SelfFilter, WorldSphere, MAX_CAMERAS, REMOVED_M,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -135,6 +135,45 @@ impl Perception {
             stage.filtered.depth_m_mut().fill(REMOVED_M);
         }
         Ok(stage)
+    }
+
+    /// Lets camera `k`'s self-filter and support filter follow its sensor's noise at
+    /// `config.noise_margin_sigmas` standard deviations (issue 17, [`DepthNoise`]): where the
+    /// configured margins already cover the bound nothing changes. Unknown `k`: nothing.
+    /// Errors on an invalid model or sigma count.
+    pub fn set_depth_noise(
+        &mut self,
+        k: usize,
+        noise: &DepthNoise,
+        config: &PerceptionConfig,
+    ) -> Result<()> {
+        let sigmas = config.noise_margin_sigmas;
+        let (camera, world_from_camera, filter, support) = match (k, self.multi.as_mut()) {
+            (0, _) => (
+                self.kernel.camera().clone(),
+                self.world_from_camera,
+                &mut self.self_filter,
+                &mut self.support,
+            ),
+            (k, Some(m)) if k <= m.extra.len() => {
+                let rig = m.kernel.rig();
+                let (camera, pose) = (rig.camera(k).clone(), *rig.world_from_camera(k));
+                let c = &mut m.extra[k - 1];
+                (camera, pose, &mut c.self_filter, &mut c.support)
+            }
+            _ => return Ok(()),
+        };
+        filter
+            .set_noise_tolerance(noise, sigmas)
+            .context("key `perception.noise_margin_sigmas` or the camera's noise model")?;
+        support.widen_for_noise(
+            &camera,
+            &world_from_camera,
+            config.support_plane_z_m,
+            noise,
+            sigmas,
+        );
+        Ok(())
     }
 
     /// Number of cameras.

@@ -51,6 +51,10 @@ pub struct PerceptionConfig {
     /// Several cameras: a camera's latest frame older than this (behind the frame being
     /// processed) clears nothing, ms.
     pub clearing_max_age_ms: f64,
+    /// The self-filter's and support filter's margins widen, per pixel, to the camera's
+    /// noise bound Δz/2 + this many σ_z at that depth where they are narrower (issue 17;
+    /// the daemon gives each simulated camera's noise model); 0 = the margins as set.
+    pub noise_margin_sigmas: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -73,6 +77,7 @@ impl Default for PerceptionConfig {
             distance_rate_hz: 1000.0,
             free_space_margin_m: 0.05,
             clearing_max_age_ms: 50.0,
+            noise_margin_sigmas: 6.0,
         }
     }
 }

@@ -10,7 +10,7 @@
 //! z = h exactly when d ≥ d*(u, v) = (h − c_z)/(R·r)_z, so the filter is one precomputed
 //! threshold per pixel and one comparison per pixel per frame.
 
-use ca_depth::{Camera, DepthFrame};
+use ca_depth::{Camera, DepthFrame, DepthNoise};
 use nalgebra::{Isometry3, Vector3};
 use rayon::prelude::*;
 
@@ -52,6 +52,49 @@ impl SupportFilter {
         Self {
             threshold_m,
             width: k.width as usize,
+        }
+    }
+
+    /// Lets the filter follow the sensor's noise (issue 17): a pixel is also support where
+    /// its reading is within `noise`'s bound at `sigmas` standard deviations
+    /// ([`DepthNoise::bound_m`]) of the table top's depth on its ray (the table top is world
+    /// z = 0, SPEC §2; the plane itself if it is lower). Per pixel the threshold becomes the
+    /// nearer of the plane's depth d* and d₀ − bound(d₀); where the plane's margin already
+    /// covers the noise the threshold is unchanged, bit for bit. Pixels the plane does not
+    /// filter (ascending rays, a disabled filter) stay unfiltered.
+    pub fn widen_for_noise(
+        &mut self,
+        camera: &Camera,
+        world_from_camera: &Isometry3<f64>,
+        height_m: f64,
+        noise: &DepthNoise,
+        sigmas: f64,
+    ) {
+        let k = camera.intrinsics();
+        if self.threshold_m.len() != (k.width * k.height) as usize || sigmas <= 0.0 {
+            return;
+        }
+        let c_z = world_from_camera.translation.vector.z;
+        let table_z_m = height_m.min(0.0);
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let t = &mut self.threshold_m[(v * k.width + u) as usize];
+                if !t.is_finite() {
+                    continue;
+                }
+                let r = Vector3::new(
+                    (f64::from(u) - k.cx) / k.fx,
+                    (f64::from(v) - k.cy) / k.fy,
+                    1.0,
+                );
+                let down = (world_from_camera.rotation * r).z;
+                let table_m = (table_z_m - c_z) / down;
+                let widened = (table_m - noise.bound_m(table_m, sigmas)) as f32;
+                if widened < *t {
+                    // Never 0: that would turn invalid readings into support.
+                    *t = widened.max(f32::MIN_POSITIVE);
+                }
+            }
         }
     }
 

@@ -503,6 +503,12 @@ fn check_perception(p: &PerceptionConfig) -> Result<()> {
             NON_NEGATIVE,
             MAX_DELAY_MS,
         ),
+        (
+            "perception.noise_margin_sigmas",
+            p.noise_margin_sigmas,
+            NON_NEGATIVE,
+            20.0,
+        ),
     ])
 }
 

@@ -112,6 +112,14 @@ impl Setup {
         );
         let mut perception =
             Perception::with_cameras(&self.config.perception, self.chain.clone(), &cameras)?;
+        let kinects = std::iter::once(&self.config.camera).chain(&self.config.extra_cameras);
+        for (k, kinect) in kinects.enumerate() {
+            if let Some(noise) = depth_noise(kinect) {
+                perception
+                    .set_depth_noise(k, &noise, &self.config.perception)
+                    .with_context(|| format!("camera {k}"))?;
+            }
+        }
         if self.config.perception.distance_rate_hz > 0.0 {
             if self.extra_cameras.is_empty() {
                 perception.enable_per_cycle(ca_control::per_cycle::margin_m(&self.settings))?;
@@ -528,4 +536,15 @@ pub fn summarise(
         cameras: report.cameras.max(1),
         collisions_arm_not_approaching: report.truth.ssm.collisions_arm_not_approaching,
     }
+}
+
+/// The noise model of a simulated Kinect as perception's filters read it (issue 17); `None`
+/// with its noise off (exact frames need no tolerance).
+fn depth_noise(kinect: &ca_sim::KinectConfig) -> Option<ca_depth::DepthNoise> {
+    kinect.noise.then(|| ca_depth::DepthNoise {
+        sigma_const_m: kinect.axial_sigma_const_m,
+        sigma_quad_per_m: kinect.axial_sigma_quad_per_m,
+        sigma_offset_m: kinect.axial_sigma_offset_m,
+        disparity_scale_m: kinect.disparity_steps_per_px * kinect.fx * kinect.baseline_m,
+    })
 }

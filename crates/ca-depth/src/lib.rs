@@ -35,6 +35,7 @@ mod frame;
 mod geometry;
 mod kernel;
 mod moving;
+mod noise;
 mod ray_cast;
 mod self_filter;
 
@@ -51,5 +52,6 @@ pub use moving::{
     rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_BLEND_SIN,
     HEAD_ON_SIN,
 };
+pub use noise::DepthNoise;
 pub use ray_cast::{RayCaster, RowCaster};
 pub use self_filter::{SelfFilter, REMOVED_M};

@@ -4,6 +4,7 @@ use crate::camera::{Camera, PixelWindow};
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::geometry::{BallRows, Primitive};
+use crate::noise::DepthNoise;
 use crate::ray_cast::RayCaster;
 use rayon::prelude::*;
 
@@ -53,6 +54,38 @@ pub struct SelfFilter {
     prepared: Vec<Prepared>,
     /// Their bounding spheres, `Prepared::cover`.
     cover: Vec<BallRows>,
+    /// The sensor's noise bound, when set ([`SelfFilter::set_noise_tolerance`]).
+    tolerance: Option<Tolerance>,
+}
+
+/// The depth tolerance beyond the margin: a pixel whose robot surface lies at inflated depth
+/// r is robot when its reading is at least r − max(0, Δz(r)/2 + k·σ_z(r) − margin) (f32, the
+/// label pass's precision).
+#[derive(Debug, Clone, Copy)]
+struct Tolerance {
+    sigma_const_m: f32,
+    sigma_quad_per_m: f32,
+    sigma_offset_m: f32,
+    half_inv_scale_per_m: f32,
+    sigmas: f32,
+    margin_m: f32,
+}
+
+impl Tolerance {
+    /// The reading threshold of a pixel whose inflated robot depth is `r` (r itself where
+    /// the sensor's bound is within the margin, and for r = +∞).
+    #[inline(always)]
+    fn threshold_m(&self, r: f32) -> f32 {
+        let dz = r - self.sigma_offset_m;
+        let sigma = self.sigma_const_m + self.sigma_quad_per_m * dz * dz;
+        let bound = self.half_inv_scale_per_m * r * r + self.sigmas * sigma;
+        let extra = (bound - self.margin_m).max(0.0);
+        if extra > 0.0 && r.is_finite() {
+            r - extra
+        } else {
+            r
+        }
+    }
 }
 
 /// One inflated primitive ready to be cast: ray caster, exact image window, and the range
@@ -73,6 +106,7 @@ struct Scene<'a> {
     ray_y: &'a [f64],
     prepared: &'a [Prepared],
     cover: &'a [BallRows],
+    tolerance: Option<Tolerance>,
 }
 
 impl SelfFilter {
@@ -97,7 +131,42 @@ impl SelfFilter {
                 .collect(),
             prepared: Vec::with_capacity(PRIMITIVES_RESERVED),
             cover: Vec::with_capacity(PRIMITIVES_RESERVED * (MAX_COVER + 2)),
+            tolerance: None,
         })
+    }
+
+    /// Lets the margin follow the sensor's noise (issue 17): where `noise`'s bound at
+    /// `sigmas` standard deviations ([`DepthNoise::bound_m`]) at the robot's depth exceeds
+    /// the margin, a pixel inside the silhouette is robot unless its reading is in front of
+    /// the real surface by more than that bound (the silhouette stays the margin's). Where
+    /// the bound is within the margin nothing changes, bit for bit. `sigmas` = 0 switches
+    /// it off. Errors on an invalid model or a negative or non-finite `sigmas`.
+    pub fn set_noise_tolerance(
+        &mut self,
+        noise: &DepthNoise,
+        sigmas: f64,
+    ) -> Result<(), DepthError> {
+        if !(sigmas.is_finite() && sigmas >= 0.0) {
+            return Err(DepthError::InvalidParameter {
+                name: "sigmas",
+                value: sigmas,
+            });
+        }
+        if !noise.is_valid() {
+            return Err(DepthError::InvalidParameter {
+                name: "noise",
+                value: noise.sigma_const_m,
+            });
+        }
+        self.tolerance = (sigmas > 0.0).then_some(Tolerance {
+            sigma_const_m: noise.sigma_const_m as f32,
+            sigma_quad_per_m: noise.sigma_quad_per_m as f32,
+            sigma_offset_m: noise.sigma_offset_m as f32,
+            half_inv_scale_per_m: (0.5 / noise.disparity_scale_m) as f32,
+            sigmas: sigmas as f32,
+            margin_m: self.margin_m as f32,
+        });
+        Ok(())
     }
 
     /// The inflation margin, metres.
@@ -154,6 +223,7 @@ impl SelfFilter {
             ray_y: &self.ray_y,
             prepared: &self.prepared,
             cover: &self.cover,
+            tolerance: self.tolerance,
         };
         // Row bands in parallel; every pixel is labelled on its own, so the result does not
         // depend on the split or the thread count.
@@ -236,12 +306,11 @@ fn filter_rows(scene: &Scene<'_>, v0: usize, rows: Rows<'_>) -> usize {
         let (lo, hi) = cast_row(scene, v0 + i, robot);
         *hull = (lo as u32, hi as u32);
         count += label_outside(&src[..lo], &mut dst[..lo], &mut m[..lo]);
-        count += label(
-            &src[lo..hi],
-            &robot[lo..hi],
-            &mut dst[lo..hi],
-            &mut m[lo..hi],
-        );
+        let (s, r) = (&src[lo..hi], &robot[lo..hi]);
+        count += match &scene.tolerance {
+            None => label(s, r, &mut dst[lo..hi], &mut m[lo..hi]),
+            Some(t) => label_tolerant(s, r, t, &mut dst[lo..hi], &mut m[lo..hi]),
+        };
         count += label_outside(&src[hi..], &mut dst[hi..], &mut m[hi..]);
     }
     count
@@ -345,6 +414,29 @@ fn label(src: &[f32], robot: &[f32], dst: &mut [f32], mask: &mut [u8]) -> usize 
         .zip(mask.iter_mut())
     {
         let is_robot = *s > 0.0 && *s >= *r;
+        *d = if is_robot { REMOVED_M } else { *s };
+        *m = u8::from(is_robot);
+        count = count.wrapping_add(u32::from(is_robot));
+    }
+    count as usize
+}
+
+/// [`label`] against the noise-widened threshold [`Tolerance::threshold_m`].
+fn label_tolerant(
+    src: &[f32],
+    robot: &[f32],
+    t: &Tolerance,
+    dst: &mut [f32],
+    mask: &mut [u8],
+) -> usize {
+    let mut count = 0u32;
+    for (((s, r), d), m) in src
+        .iter()
+        .zip(robot)
+        .zip(dst.iter_mut())
+        .zip(mask.iter_mut())
+    {
+        let is_robot = *s > 0.0 && *s >= t.threshold_m(*r);
         *d = if is_robot { REMOVED_M } else { *s };
         *m = u8::from(is_robot);
         count = count.wrapping_add(u32::from(is_robot));
