@@ -127,6 +127,11 @@ fn touch_with_two_cameras_sees_past_the_person() {
     // (0.08 m); measured −0.013 m, −0.089 m without the amendment (one camera: −0.090 m).
     let perceived = s["min_control_point_distance_m"].as_f64().unwrap();
     assert!(perceived > -0.04, "perceived minimum {perceived}");
+    // SPEC §9: back within 1 cm of its pose after the hand withdraws, as with one camera.
+    // Measured 0.0032 m; 0.0164 m while camera 1's noise leaked past the filters
+    // (`perception.noise_margin_sigmas=0`).
+    let error = s["final_tool_position_error_m"].as_f64().unwrap();
+    assert!(error < 0.01, "final tool error {error}: {s}");
 }
 
 /// The hand reaches on keyframes to where the tool was at 1 s and holds there (it does not

@@ -141,6 +141,31 @@ fn empty_scene_does_not_move_the_arm() {
     );
 }
 
+/// Issue 17: the empty scene with the second Kinect of the two-camera scenes, 2.5–2.8 m
+/// from the table and the arm, steeply above them. Its noise there (σ_z ≈ 10–12 mm, half a
+/// disparity step ≈ 9–11 mm) exceeds the support plane's 0.03 m height over the table top
+/// and the self-filter's 0.04 m: with the margins as configured
+/// (`perception.noise_margin_sigmas=0`) it read table pixels at z ≈ 0.03 m within 0.21 m of
+/// the base, then single arm pixels 0.02–0.03 m from the arm's own control points, and
+/// moved the tool 17 mm in 4 s. The same check as the one-camera empty scene.
+#[test]
+fn empty_scene_with_two_cameras_does_not_move_the_arm() {
+    let s = scenario(
+        "empty",
+        &[
+            "--set",
+            "extra_cameras=[{position_m=[1.2, -1.6, 1.8], look_at_m=[-0.4, -0.2, 0.4], \
+             phase_ms=16.7, seed=2}]",
+        ],
+    );
+    assert_eq!(s["cameras"], 2, "{s}");
+    assert!(f(&s, "max_tool_displacement_m") < 0.001, "{s}");
+    assert!(
+        s["min_control_point_distance_m"].is_null(),
+        "something repelled: {s}"
+    );
+}
+
 #[test]
 fn walk_in_no_collision() {
     let s = scenario("walk-in", &[]);
