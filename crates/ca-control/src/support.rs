@@ -180,4 +180,94 @@ mod tests {
         assert!(checked > 3000);
         let _ = Point3::<f64>::origin();
     }
+
+    /// Issue 17: with a noise bound wider than the plane's margin over the table top
+    /// (z = 0), a reading within the bound of the table top's depth on its ray is support
+    /// too; oracle: each reading back-projected explicitly, its ray intersected with z = 0.
+    /// A bound within the margin leaves the thresholds bit for bit.
+    #[test]
+    fn widened_for_noise_removes_readings_within_the_bound_of_the_table_top() {
+        let camera = Camera::new(CameraIntrinsics {
+            width: 64,
+            height: 48,
+            fx: 57.5,
+            fy: 57.5,
+            cx: 31.5,
+            cy: 23.5,
+        })
+        .unwrap();
+        let pitch = UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2 - 0.5, 0.0, 0.0);
+        let world_from_camera = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.2), pitch);
+        let h = 0.01;
+        // σ_z = 0.01 m, no quantisation: at 3σ the bound is 0.03 m of depth at any range.
+        let noise = DepthNoise {
+            sigma_const_m: 0.01,
+            sigma_quad_per_m: 0.0,
+            sigma_offset_m: 0.0,
+            disparity_scale_m: f64::INFINITY,
+        };
+        let plain = SupportFilter::new(&camera, &world_from_camera, h, true);
+        let mut widened = plain.clone();
+        widened.widen_for_noise(&camera, &world_from_camera, h, &noise, 3.0);
+        // Readings 0–0.08 m in front of the table top (2 m where the ray never meets it).
+        let table_depth_m = |u: u32, v: u32| {
+            let c = world_from_camera.translation.vector;
+            let p = world_from_camera * camera.back_project(f64::from(u), f64::from(v), 1.0);
+            let down = p.z - c.z; // world z per metre of planar depth
+            (down < 0.0).then(|| -c.z / down)
+        };
+        let mut frame = DepthFrame::new(64, 48);
+        for v in 0..48u32 {
+            for u in 0..64u32 {
+                let i = (v * 64 + u) as usize;
+                frame.depth_m_mut()[i] =
+                    table_depth_m(u, v).map_or(2.0, |d0| (d0 - (i % 17) as f64 * 0.005) as f32);
+            }
+        }
+        let original = frame.clone();
+        let mut mask = vec![0u8; 64 * 48];
+        widened.apply(&mut frame, &mut mask);
+        let (mut checked, mut only_widened) = (0, 0);
+        for v in 0..48u32 {
+            for u in 0..64u32 {
+                let i = (v * 64 + u) as usize;
+                let d = f64::from(original.depth_m()[i]);
+                let p = world_from_camera * camera.back_project(f64::from(u), f64::from(v), d);
+                let Some(d0) = table_depth_m(u, v) else {
+                    assert_eq!(mask[i], 0);
+                    continue;
+                };
+                let within = d >= d0 - 0.03;
+                if (p.z - h).abs() < 1e-4 || (d - (d0 - 0.03)).abs() < 1e-4 {
+                    continue;
+                }
+                checked += 1;
+                let want = p.z <= h || within;
+                assert_eq!(
+                    mask[i] == 2,
+                    want,
+                    "pixel ({u}, {v}) z = {} d0 − d = {}",
+                    p.z,
+                    d0 - d
+                );
+                only_widened += usize::from(within && p.z > h);
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+        assert!(only_widened > 100, "{only_widened}");
+        // A bound below the margin: the very same thresholds.
+        let tiny = DepthNoise {
+            sigma_const_m: 0.001,
+            ..noise
+        };
+        let mut same = plain.clone();
+        same.widen_for_noise(&camera, &world_from_camera, h, &tiny, 3.0);
+        let bits = |f: &SupportFilter| {
+            f.threshold_m
+                .iter()
+                .map(|t| t.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&same), bits(&plain));
+    }
 }

@@ -336,3 +336,136 @@ fn output_does_not_depend_on_the_thread_count() {
     assert!(m1 == m3, "mask depends on the thread count");
     assert!(f1 == f3, "filtered frame depends on the thread count");
 }
+
+// ---------------------------------------------------------------------------------------
+// Issue 17: the margin follows the sensor's noise where it is narrower than the noise bound.
+
+/// The Kinect model of SPEC §6 (the simulator's defaults).
+fn kinect_noise() -> ca_depth::DepthNoise {
+    ca_depth::DepthNoise {
+        sigma_const_m: 0.0012,
+        sigma_quad_per_m: 0.0019,
+        sigma_offset_m: 0.4,
+        disparity_scale_m: 8.0 * 575.8 * 0.075,
+    }
+}
+
+/// A link at `depth_m` across the image centre, radius 0.07 m.
+fn link_at(depth_m: f64) -> Primitive {
+    Primitive::Capsule(Capsule {
+        a: Point3::new(-0.3, 0.0, depth_m),
+        b: Point3::new(0.3, 0.05, depth_m),
+        radius_m: 0.07,
+    })
+}
+
+/// The true link pulled toward the camera by 0–0.12 m in 5 mm steps (pixel by pixel), the
+/// wall at 3 m behind it: readings in front of the surface by every amount around the
+/// margin and the noise bound.
+fn pulled_frame(cam: &Camera, link: &Primitive) -> DepthFrame {
+    let mut frame = render(cam, std::slice::from_ref(link));
+    for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
+        if *d < 2.99 {
+            *d -= (i % 25) as f32 * 0.005;
+        }
+    }
+    frame
+}
+
+#[test]
+fn noise_tolerance_removes_readings_within_the_sensor_bound_and_keeps_those_beyond() {
+    let cam = Camera::new(CameraIntrinsics::kinect_vga()).unwrap();
+    let noise = kinect_noise();
+    let margin_m = 0.04;
+    // Far link (2.8 m, camera 1 of the two-camera scenes): bound Δz/2 + 6σ_z = 0.0113 +
+    // 6·0.0121 = 0.084 m (by hand) > the margin.
+    let link = link_at(2.8);
+    let frame = pulled_frame(&cam, &link);
+    let mut plain = SelfFilter::new(&cam, margin_m).unwrap();
+    let mut tolerant = SelfFilter::new(&cam, margin_m).unwrap();
+    tolerant.set_noise_tolerance(&noise, 6.0).unwrap();
+    let mut out = DepthFrame::new(640, 480);
+    let (mut mask_plain, mut mask_tol) = (vec![0u8; 640 * 480], vec![0u8; 640 * 480]);
+    let n_plain = plain
+        .apply(&frame, &[link], &mut out, &mut mask_plain)
+        .unwrap();
+    let n_tol = tolerant
+        .apply(&frame, &[link], &mut out, &mut mask_tol)
+        .unwrap();
+    // Oracle, in f64 from a brute-force cast of the inflated link: robot iff the reading
+    // is at least r − max(0, bound(r) − margin), r the inflated surface's depth.
+    let k = *cam.intrinsics();
+    let inflated = link.inflated(margin_m);
+    let (mut checked, mut widened) = (0, 0);
+    for v in 0..480u32 {
+        for u in 0..640u32 {
+            let i = (v * 640 + u) as usize;
+            let (xf, yf) = ((f64::from(u) - k.cx) / k.fx, (f64::from(v) - k.cy) / k.fy);
+            let Some(r) = inflated.ray_hit_depth(xf, yf) else {
+                continue;
+            };
+            let s = f64::from(frame.depth_m()[i]);
+            let threshold = r - (noise.bound_m(r, 6.0) - margin_m).max(0.0);
+            if (s - threshold).abs() < 1e-4 || (s - r).abs() < 1e-4 {
+                continue;
+            }
+            checked += 1;
+            assert_eq!(mask_tol[i] == 1, s >= threshold, "({u}, {v}) s {s} r {r}");
+            assert_eq!(mask_plain[i] == 1, s >= r, "({u}, {v}) plain");
+            widened += usize::from(s >= threshold && s < r);
+        }
+    }
+    assert!(checked > 5000, "{checked}");
+    assert!(
+        widened > 500,
+        "{widened} pixels removed only with the tolerance"
+    );
+    assert!(n_tol > n_plain);
+    // The pixel at the image centre, 5 mm from the link's axis (inflated surface ≈ 0.04 m
+    // in front of the real one, bound there ≈ 0.077 m): a reading 0.02 m in front of the
+    // real surface is robot for both filters, 0.06 m robot only with the tolerance, 0.10 m
+    // an obstacle for both.
+    let c = 240 * 640 + 320;
+    let (xf, yf) = ((320.0 - k.cx) / k.fx, (240.0 - k.cy) / k.fy);
+    let z_true = link.ray_hit_depth(xf, yf).unwrap();
+    for (pull_m, robot_tolerant, robot_plain) in [
+        (0.02, true, true),
+        (0.06, true, false),
+        (0.10, false, false),
+    ] {
+        let mut f = render(&cam, std::slice::from_ref(&link));
+        f.depth_m_mut()[c] = (z_true - pull_m) as f32;
+        plain.apply(&f, &[link], &mut out, &mut mask_plain).unwrap();
+        tolerant
+            .apply(&f, &[link], &mut out, &mut mask_tol)
+            .unwrap();
+        assert_eq!(
+            mask_plain[c] == 1,
+            robot_plain,
+            "plain, {pull_m} m in front"
+        );
+        assert_eq!(
+            mask_tol[c] == 1,
+            robot_tolerant,
+            "tolerant, {pull_m} m in front"
+        );
+    }
+
+    // Near link (1.5 m, camera 0's range): bound 0.0033 + 6·0.0035 = 0.024 m < the margin:
+    // the tolerant filter is the plain one, bit for bit.
+    let near = link_at(1.5);
+    let frame = pulled_frame(&cam, &near);
+    let (mut out_plain, mut out_tol) = (DepthFrame::new(640, 480), DepthFrame::new(640, 480));
+    let n_plain = plain
+        .apply(&frame, &[near], &mut out_plain, &mut mask_plain)
+        .unwrap();
+    let n_tol = tolerant
+        .apply(&frame, &[near], &mut out_tol, &mut mask_tol)
+        .unwrap();
+    assert!(n_plain > 1000);
+    assert_eq!(n_plain, n_tol);
+    assert_eq!(mask_plain, mask_tol);
+    let bits = |f: &DepthFrame| f.depth_m().iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&out_plain), bits(&out_tol));
+    assert!(tolerant.set_noise_tolerance(&noise, -1.0).is_err());
+}
