@@ -819,6 +819,8 @@ mod tests {
             "perception.velocity_jump_gate_m = 0.0",
             "perception.velocity_filter_time_constant_s = nan",
             "perception.support_plane_z_m = inf",
+            "perception.noise_margin_sigmas = -1.0",
+            "perception.noise_margin_sigmas = 25.0",
             "control.body_repulsion_scale = 2.0",
             "control.damping_epsilon = 0.0",
             "control.position_gain_per_s = -1.0",

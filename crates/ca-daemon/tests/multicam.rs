@@ -137,9 +137,9 @@ fn touch_with_two_cameras_sees_past_the_person() {
 /// The hand reaches on keyframes to where the tool was at 1 s and holds there (it does not
 /// pursue the tool): no collision with one camera or two; the second camera lowers the
 /// tool's displacement and lifts the perceived minimum. Measured: displacement 0.692 m
-/// (one) vs 0.597 m (two), 0.86×, not the half — the hand stays where the tool
-/// was, so the arm must evade it whatever it perceives (four cameras: 0.634 m); perceived
-/// minimum +0.006 m vs +0.040 m.
+/// (one) vs 0.625 m (two; 0.597 m before the filters followed camera 1's noise), 0.90×,
+/// not the half — the hand stays where the tool was, so the arm must evade it
+/// whatever it perceives (four cameras: 0.647 m); perceived minimum +0.006 m vs +0.040 m.
 #[test]
 fn touch_reach_with_two_cameras_evades_less() {
     let one = summary("config/scenarios/touch-reach.toml", &[]);
