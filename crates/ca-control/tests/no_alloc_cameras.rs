@@ -41,6 +41,18 @@ fn two_camera_perception_does_not_allocate_per_frame() {
     let settings = Settings::new(q0, 1_000_000, 33_000_000);
     let mut perception = Perception::with_cameras(&settings.perception, chain, &cameras).unwrap();
     assert_eq!(perception.camera_count(), 2);
+    // Both cameras' filters following a noise model wide enough to widen them (issue 17).
+    let noise = ca_depth::DepthNoise {
+        sigma_const_m: 0.01,
+        sigma_quad_per_m: 0.0019,
+        sigma_offset_m: 0.4,
+        disparity_scale_m: 345.5,
+    };
+    for k in 0..2 {
+        perception
+            .set_depth_noise(k, &noise, &settings.perception)
+            .unwrap();
+    }
     let mut result = PerceptionResult::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
