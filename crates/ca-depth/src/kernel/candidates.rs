@@ -665,7 +665,9 @@ fn lane_distance2(
         let t = if t > d { t } else { d };
         let q = [x * t - p[0], y * t - p[1], t - p[2]];
         let dist2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
-        let valid = d > 0.0 && d <= far && d < FAR_M;
+        // `&`, not `&&`: short-circuit tests branch per lane and kept this loop scalar
+        // (the extraction took 1.4 ms a frame instead of 1.0 ms in the bench).
+        let valid = (d > 0.0) & (d <= far) & (d < FAR_M);
         q2[l] = if valid { dist2 } else { f32::INFINITY };
     }
     q2
