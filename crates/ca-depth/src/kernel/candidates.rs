@@ -343,11 +343,14 @@ impl CandidateSet {
                 }
                 let lo = (b * LANES).min(width);
                 let hi = (lo + LANES).min(width);
-                // Padded past the row's end with invalid pixels, as in the kernel.
-                let mut block = [0.0f32; LANES];
-                let mut xs = [0.0f32; LANES];
-                block[..hi - lo].copy_from_slice(&row[lo..hi]);
-                xs[..hi - lo].copy_from_slice(&ray_x[lo..hi]);
+                // A whole block straight from the row (a copy to the stack first stalled
+                // the vector loads); past the row's end padded with invalid pixels, as in
+                // the kernel.
+                let whole = <&[f32; LANES]>::try_from(&row[lo..hi]);
+                let (block, xs) = match (whole, <&[f32; LANES]>::try_from(&ray_x[lo..hi])) {
+                    (Ok(d), Ok(x)) => (*d, *x),
+                    _ => (padded(&row[lo..hi]), padded(&ray_x[lo..hi])),
+                };
                 let q2 = lane_distance2(pf, &xs, y, &block, far);
                 if q2.iter().all(|&q| !(q < reach2)) {
                     continue;
@@ -642,6 +645,14 @@ impl LaneLists {
             self.len[l] = n + 1;
         }
     }
+}
+
+/// Up to `LANES` values, padded with zeros (invalid pixels) to `LANES`.
+fn padded(values: &[f32]) -> [f32; LANES] {
+    let mut out = [0.0; LANES];
+    let n = values.len().min(LANES);
+    out[..n].copy_from_slice(&values[..n]);
+    out
 }
 
 /// Per lane, the squared distance from `p` (camera frame, metres) to the shadow ray
