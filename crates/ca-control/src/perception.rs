@@ -226,9 +226,11 @@ impl Perception {
     pub fn enable_per_cycle(&mut self, margin_m: f64) -> Result<()> {
         let camera = self.kernel.camera().clone();
         let max_blocks = 2 * (camera.width() as usize).div_ceil(8) * camera.height() as usize;
-        let set =
+        let mut set =
             ca_depth::CandidateSet::new(&camera, *self.kernel.params(), MAX_POINTS, max_blocks)
                 .context("cannot build the per-cycle candidate set")?;
+        // The control loop calls `evaluate_distance` (no window counts).
+        set.set_window_counts(false);
         let mut package = FrameCandidates::empty();
         package.cameras.push(CameraCandidates {
             set,

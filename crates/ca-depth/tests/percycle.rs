@@ -238,3 +238,38 @@ fn a_cloned_set_extracts_without_allocating() {
     assert_eq!(ca_testkit::allocations_this_thread() - before, 0);
     assert!(copy.blocks() > 1000, "{}", copy.blocks());
 }
+
+/// A set told to keep no window counts (as the control loop's is) answers
+/// `evaluate_distance` bit for bit as a set that keeps them, also after a clone, and
+/// refuses `evaluate`, whose counts it lacks.
+#[test]
+fn a_set_without_window_counts_answers_the_same_distances() {
+    let (camera, frame, spheres, params) = fixture();
+    let n = spheres.len();
+    let margins = vec![0.05; n];
+    let mut full = CandidateSet::new(&camera, params, n, 200_000).unwrap();
+    full.extract(&frame, 3, &spheres, &margins).unwrap();
+    let mut lean = CandidateSet::new(&camera, params, n, 200_000).unwrap();
+    lean.set_window_counts(false);
+    let mut copy = lean.clone();
+    lean.extract(&frame, 3, &spheres, &margins).unwrap();
+    copy.extract(&frame, 3, &spheres, &margins).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    for _ in 0..20 {
+        for (i, s) in spheres.iter().enumerate() {
+            let now = moved(&mut rng, s, 0.05 * 0.999);
+            let mut want = PointDistance::default();
+            assert_eq!(full.evaluate_distance(i, &now, &mut want), Coverage::Exact);
+            for set in [&lean, &copy] {
+                let mut got = PointDistance::default();
+                assert_eq!(set.evaluate_distance(i, &now, &mut got), Coverage::Exact);
+                assert_eq!(got, want, "point {i} at {now:?}");
+            }
+        }
+    }
+    let mut out = PointDistance::default();
+    assert_eq!(full.evaluate(0, &spheres[0], &mut out), Coverage::Exact);
+    for set in [&lean, &copy] {
+        assert_eq!(set.evaluate(0, &spheres[0], &mut out), Coverage::Incomplete);
+    }
+}

@@ -57,7 +57,8 @@ pub enum Coverage {
     /// changed): nothing was written; use a full kernel run or an older result.
     OutsideMargin,
     /// The extraction ran out of its preallocated blocks for this point, or the point was
-    /// not extracted: nothing was written.
+    /// not extracted, or (for [`CandidateSet::evaluate`]) the set keeps no window counts
+    /// ([`CandidateSet::set_window_counts`]): nothing was written.
     Incomplete,
     /// The sphere is one the kernel rejects (non-finite, behind the camera, too far):
     /// nothing was written.
@@ -121,6 +122,8 @@ pub struct CandidateSet {
     /// nearest valid depth then each segment's, `segments_per_row + 1` a row.
     keys: Vec<u32>,
     prefix_rows: (usize, usize),
+    /// Whether the extraction fills `blind` (for [`CandidateSet::evaluate`]'s counts).
+    window_counts: bool,
     lanes: LaneLists,
 }
 
@@ -142,6 +145,7 @@ impl Clone for CandidateSet {
             segments_per_row: self.segments_per_row,
             keys: self.keys.clone(),
             prefix_rows: self.prefix_rows,
+            window_counts: self.window_counts,
             lanes: self.lanes.clone(),
         }
     }
@@ -178,6 +182,7 @@ impl CandidateSet {
             segments_per_row: w.div_ceil(CULL_PX),
             keys: vec![0; (w.div_ceil(CULL_PX) + 1) * h],
             prefix_rows: (1, 0),
+            window_counts: true,
             lanes: LaneLists {
                 idx: vec![0; BAND_ROWS * w.div_ceil(LANES) * LANES],
                 needs_m: vec![0.0; BAND_ROWS * w.div_ceil(LANES) * LANES],
@@ -185,6 +190,16 @@ impl CandidateSet {
                 cap: BAND_ROWS * w.div_ceil(LANES),
             },
         })
+    }
+
+    /// Whether the extraction keeps what [`CandidateSet::evaluate`]'s window and blind
+    /// counts need (on after [`CandidateSet::new`]). Off, each extraction skips that pass
+    /// over the rows (the control loop, which calls [`CandidateSet::evaluate_distance`],
+    /// needs no counts) and `evaluate` answers [`Coverage::Incomplete`];
+    /// `evaluate_distance` answers the same either way. Applies from the next extraction.
+    pub fn set_window_counts(&mut self, on: bool) {
+        self.window_counts = on;
+        self.count = 0;
     }
 
     /// Capture time of the frame the set was extracted from, ns.
@@ -322,13 +337,14 @@ impl CandidateSet {
                 }
                 band = v / BAND_ROWS;
             }
-            let (u0, u1) = spans.bounds(v as f64);
-            if u0 > u1 {
-                continue;
-            }
-            // Rows and segments with no valid depth nearer than `far` hold no candidate.
+            // Rows and segments with no valid depth nearer than `far` hold no candidate
+            // (the row's key first: it is cheaper than the row's span).
             let keys = &self.keys[v * (n + 1)..(v + 1) * (n + 1)];
             if keys[0] > far_key {
+                continue;
+            }
+            let (u0, u1) = spans.bounds(v as f64);
+            if u0 > u1 {
                 continue;
             }
             let (b0, b1) = (u0 as usize / LANES, u1 as usize / LANES);
@@ -384,7 +400,9 @@ impl CandidateSet {
         let depth = frame.depth_m();
         for v in rows.0..=rows.1 {
             let row = &depth[v * width..(v + 1) * width];
-            blind_masks(row, &mut self.blind[v * n..(v + 1) * n], 0..n);
+            if self.window_counts {
+                blind_masks(row, &mut self.blind[v * n..(v + 1) * n], 0..n);
+            }
             block_mins(row, &mut self.keys[v * (n + 1)..(v + 1) * (n + 1)], 0..n);
         }
     }
@@ -423,7 +441,7 @@ impl CandidateSet {
         let Some(e) = self.points[..self.count].get(index) else {
             return Coverage::Incomplete;
         };
-        if !e.complete {
+        if !e.complete || (counts && !self.window_counts) {
             return Coverage::Incomplete;
         }
         let c = current.center_in_camera_m;
