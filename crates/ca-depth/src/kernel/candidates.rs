@@ -57,7 +57,8 @@ pub enum Coverage {
     /// changed): nothing was written; use a full kernel run or an older result.
     OutsideMargin,
     /// The extraction ran out of its preallocated blocks for this point, or the point was
-    /// not extracted: nothing was written.
+    /// not extracted, or (for [`CandidateSet::evaluate`]) the set keeps no window counts
+    /// ([`CandidateSet::set_window_counts`]): nothing was written.
     Incomplete,
     /// The sphere is one the kernel rejects (non-finite, behind the camera, too far):
     /// nothing was written.
@@ -121,6 +122,8 @@ pub struct CandidateSet {
     /// nearest valid depth then each segment's, `segments_per_row + 1` a row.
     keys: Vec<u32>,
     prefix_rows: (usize, usize),
+    /// Whether the extraction fills `blind` (for [`CandidateSet::evaluate`]'s counts).
+    window_counts: bool,
     lanes: LaneLists,
 }
 
@@ -142,6 +145,7 @@ impl Clone for CandidateSet {
             segments_per_row: self.segments_per_row,
             keys: self.keys.clone(),
             prefix_rows: self.prefix_rows,
+            window_counts: self.window_counts,
             lanes: self.lanes.clone(),
         }
     }
@@ -178,6 +182,7 @@ impl CandidateSet {
             segments_per_row: w.div_ceil(CULL_PX),
             keys: vec![0; (w.div_ceil(CULL_PX) + 1) * h],
             prefix_rows: (1, 0),
+            window_counts: true,
             lanes: LaneLists {
                 idx: vec![0; BAND_ROWS * w.div_ceil(LANES) * LANES],
                 needs_m: vec![0.0; BAND_ROWS * w.div_ceil(LANES) * LANES],
@@ -185,6 +190,16 @@ impl CandidateSet {
                 cap: BAND_ROWS * w.div_ceil(LANES),
             },
         })
+    }
+
+    /// Whether the extraction keeps what [`CandidateSet::evaluate`]'s window and blind
+    /// counts need (on after [`CandidateSet::new`]). Off, each extraction skips that pass
+    /// over the rows (the control loop, which calls [`CandidateSet::evaluate_distance`],
+    /// needs no counts) and `evaluate` answers [`Coverage::Incomplete`];
+    /// `evaluate_distance` answers the same either way. Applies from the next extraction.
+    pub fn set_window_counts(&mut self, on: bool) {
+        self.window_counts = on;
+        self.count = 0;
     }
 
     /// Capture time of the frame the set was extracted from, ns.
@@ -322,13 +337,14 @@ impl CandidateSet {
                 }
                 band = v / BAND_ROWS;
             }
-            let (u0, u1) = spans.bounds(v as f64);
-            if u0 > u1 {
-                continue;
-            }
-            // Rows and segments with no valid depth nearer than `far` hold no candidate.
+            // Rows and segments with no valid depth nearer than `far` hold no candidate
+            // (the row's key first: it is cheaper than the row's span).
             let keys = &self.keys[v * (n + 1)..(v + 1) * (n + 1)];
             if keys[0] > far_key {
+                continue;
+            }
+            let (u0, u1) = spans.bounds(v as f64);
+            if u0 > u1 {
                 continue;
             }
             let (b0, b1) = (u0 as usize / LANES, u1 as usize / LANES);
@@ -343,11 +359,14 @@ impl CandidateSet {
                 }
                 let lo = (b * LANES).min(width);
                 let hi = (lo + LANES).min(width);
-                // Padded past the row's end with invalid pixels, as in the kernel.
-                let mut block = [0.0f32; LANES];
-                let mut xs = [0.0f32; LANES];
-                block[..hi - lo].copy_from_slice(&row[lo..hi]);
-                xs[..hi - lo].copy_from_slice(&ray_x[lo..hi]);
+                // A whole block straight from the row (a copy to the stack first stalled
+                // the vector loads); past the row's end padded with invalid pixels, as in
+                // the kernel.
+                let whole = <&[f32; LANES]>::try_from(&row[lo..hi]);
+                let (block, xs) = match (whole, <&[f32; LANES]>::try_from(&ray_x[lo..hi])) {
+                    (Ok(d), Ok(x)) => (*d, *x),
+                    _ => (padded(&row[lo..hi]), padded(&ray_x[lo..hi])),
+                };
                 let q2 = lane_distance2(pf, &xs, y, &block, far);
                 if q2.iter().all(|&q| !(q < reach2)) {
                     continue;
@@ -381,7 +400,9 @@ impl CandidateSet {
         let depth = frame.depth_m();
         for v in rows.0..=rows.1 {
             let row = &depth[v * width..(v + 1) * width];
-            blind_masks(row, &mut self.blind[v * n..(v + 1) * n], 0..n);
+            if self.window_counts {
+                blind_masks(row, &mut self.blind[v * n..(v + 1) * n], 0..n);
+            }
             block_mins(row, &mut self.keys[v * (n + 1)..(v + 1) * (n + 1)], 0..n);
         }
     }
@@ -420,7 +441,7 @@ impl CandidateSet {
         let Some(e) = self.points[..self.count].get(index) else {
             return Coverage::Incomplete;
         };
-        if !e.complete {
+        if !e.complete || (counts && !self.window_counts) {
             return Coverage::Incomplete;
         }
         let c = current.center_in_camera_m;
@@ -644,6 +665,14 @@ impl LaneLists {
     }
 }
 
+/// Up to `LANES` values, padded with zeros (invalid pixels) to `LANES`.
+fn padded(values: &[f32]) -> [f32; LANES] {
+    let mut out = [0.0; LANES];
+    let n = values.len().min(LANES);
+    out[..n].copy_from_slice(&values[..n]);
+    out
+}
+
 /// Per lane, the squared distance from `p` (camera frame, metres) to the shadow ray
 /// {a·t : t ≥ d} of a lane block's pixel (x ray factors `xs`, the row's y factor `y`,
 /// depths `depth`), `f32` (the extraction pad and the evaluation's slack cover its
@@ -665,7 +694,9 @@ fn lane_distance2(
         let t = if t > d { t } else { d };
         let q = [x * t - p[0], y * t - p[1], t - p[2]];
         let dist2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
-        let valid = d > 0.0 && d <= far && d < FAR_M;
+        // `&`, not `&&`: short-circuit tests branch per lane and kept this loop scalar
+        // (the extraction took 1.4 ms a frame instead of 1.0 ms in the bench).
+        let valid = (d > 0.0) & (d <= far) & (d < FAR_M);
         q2[l] = if valid { dist2 } else { f32::INFINITY };
     }
     q2
