@@ -35,7 +35,7 @@ mod lanes;
 mod multi;
 mod spans;
 
-pub use candidates::{CandidateSet, Coverage};
+pub use candidates::{CandidateSet, Coverage, MultiCandidateSet};
 pub use clearing::{CameraRig, ClearingContext, ClearingFrame};
 pub use multi::{CameraInput, MultiCameraKernel, MultiPointDistance, WorldSphere, MAX_CAMERAS};
 

@@ -44,8 +44,8 @@ pub use frame::{quantise_mm_slice, DepthFrame, MAX_FRAME_PIXELS};
 pub use geometry::{Capsule, Primitive, Sphere};
 pub use kernel::{
     repulsive_magnitude, CameraInput, CameraRig, CandidateSet, ClearingContext, ClearingFrame,
-    ControlSphere, Coverage, DistanceKernel, MultiCameraKernel, MultiPointDistance, PointDistance,
-    RepulsionParams, WorldSphere, MAX_CAMERAS, NEAR_LIMIT_M,
+    ControlSphere, Coverage, DistanceKernel, MultiCameraKernel, MultiCandidateSet,
+    MultiPointDistance, PointDistance, RepulsionParams, WorldSphere, MAX_CAMERAS, NEAR_LIMIT_M,
 };
 pub use moving::{
     rotate_repulsive, ObstacleVelocityEstimator, ObstacleVelocityParams, HEAD_ON_BLEND_SIN,

@@ -29,6 +29,9 @@
 //! Several cameras: one `CandidateSet` per camera (a perception stage keeps a `Vec` of
 //! them); each is extracted from its own filtered frame.
 
+mod multi_camera;
+pub use multi_camera::MultiCandidateSet;
+
 use super::lanes::{
     blind_in_span, blind_masks, block_mins, depth_key, scan_slots, BlindSegment, Held, LaneAcc,
     Slots, CULL_PX, FAR_M, LANES,

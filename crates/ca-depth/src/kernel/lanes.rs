@@ -420,7 +420,9 @@ pub(super) fn scan_slots(acc: &mut LaneAcc, held: &mut Held, s: &Slots, ordinal:
     let mut d2m = [f32::INFINITY; LANES];
     let mut inside = [false; LANES];
     for l in 0..LANES {
-        let d = fmin(if s.depth[l] > 0.0 { s.depth[l] } else { FAR_M }, FAR_M);
+        // At or below the floor counts as invalid (0, or d_P for the behind pass).
+        let seen = s.depth[l] > k.depth_floor;
+        let d = fmin(if seen { s.depth[l] } else { FAR_M }, FAR_M);
         let de = fmax(d, k.pz);
         dx[l] = s.x[l] * de - k.px;
         dy[l] = s.y[l] * de - k.py;

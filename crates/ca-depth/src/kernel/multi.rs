@@ -69,9 +69,9 @@ pub struct MultiPointDistance {
 
 /// One camera's result for one sphere and its unnormalised direction sum (camera frame).
 #[derive(Debug, Clone, Copy, Default)]
-struct Partial {
-    d: PointDistance,
-    sum: [f32; 3],
+pub(super) struct Partial {
+    pub(super) d: PointDistance,
+    pub(super) sum: [f32; 3],
 }
 
 /// The multi-camera kernel: a rig, the parameters, one single-camera kernel per camera and
@@ -306,49 +306,61 @@ impl MultiCameraKernel {
     /// Sphere i's result over all cameras.
     fn join(&self, i: usize, s: &WorldSphere) -> MultiPointDistance {
         let mp = self.max_points;
-        let mut out = MultiPointDistance::default();
-        let mut best: Option<(f32, usize)> = None;
-        let mut sum = Vector3::zeros();
-        for k in 0..self.rig.len() {
-            let p = &self.partial[k * mp + i];
-            out.pixels_in_range += p.d.pixels_in_range;
-            out.window_pixels += p.d.window_pixels;
-            out.blind_pixels += p.d.blind_pixels;
-            let r = self.rig.world_from_camera(k).rotation;
-            sum += r * Vector3::from(p.sum.map(f64::from));
-            if let Some(d) = p.d.min_distance_m {
-                if best.is_none_or(|(b, _)| d < b) {
-                    best = Some((d, k));
-                }
-            }
-        }
-        let Some((dist, k)) = best else {
-            return out;
-        };
-        let closest = self.partial[k * mp + i].d.closest_point_in_camera_m;
-        let closest = self.rig.world_from_camera(k) * Point3::from(closest.map(f64::from));
-        let centre = Point3::from(s.center_in_world_m);
-        let norm = sum.norm();
-        let dir = if norm > 1e-6 {
-            sum / norm
-        } else if (closest - centre).norm() > 0.0 {
-            (centre - closest).normalize()
-        } else {
-            // The obstacle point is the centre itself: push towards the closest camera.
-            let eye = Point3::from(self.rig.world_from_camera(k).translation.vector);
-            (eye - centre).try_normalize(0.0).unwrap_or_else(Vector3::z)
-        };
-        let mag = f64::from(repulsive_magnitude(dist, &self.params));
-        out.min_distance_m = Some(dist);
-        out.closest_point_in_world_m = closest.coords.into();
-        out.closest_camera = k;
-        out.repulsive_in_world_m_s = (dir * mag).into();
-        out
+        join_parts(&self.rig, &self.params, |k| self.partial[k * mp + i], s)
     }
 }
 
+/// The result over all cameras of a sphere `s` whose camera k's partial result is
+/// `part(k)`: minimum distance (ties to the lower camera), direction from the sum of all,
+/// magnitude v(min). Shared with the per-cycle evaluation of several cameras.
+pub(super) fn join_parts(
+    rig: &CameraRig,
+    params: &RepulsionParams,
+    part: impl Fn(usize) -> Partial,
+    s: &WorldSphere,
+) -> MultiPointDistance {
+    let mut out = MultiPointDistance::default();
+    let mut best: Option<(f32, usize)> = None;
+    let mut sum = Vector3::zeros();
+    for k in 0..rig.len() {
+        let p = part(k);
+        out.pixels_in_range += p.d.pixels_in_range;
+        out.window_pixels += p.d.window_pixels;
+        out.blind_pixels += p.d.blind_pixels;
+        let r = rig.world_from_camera(k).rotation;
+        sum += r * Vector3::from(p.sum.map(f64::from));
+        if let Some(d) = p.d.min_distance_m {
+            if best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, k));
+            }
+        }
+    }
+    let Some((dist, k)) = best else {
+        return out;
+    };
+    let closest = part(k).d.closest_point_in_camera_m;
+    let closest = rig.world_from_camera(k) * Point3::from(closest.map(f64::from));
+    let centre = Point3::from(s.center_in_world_m);
+    let norm = sum.norm();
+    let dir = if norm > 1e-6 {
+        sum / norm
+    } else if (closest - centre).norm() > 0.0 {
+        (centre - closest).normalize()
+    } else {
+        // The obstacle point is the centre itself: push towards the closest camera.
+        let eye = Point3::from(rig.world_from_camera(k).translation.vector);
+        (eye - centre).try_normalize(0.0).unwrap_or_else(Vector3::z)
+    };
+    let mag = f64::from(repulsive_magnitude(dist, params));
+    out.min_distance_m = Some(dist);
+    out.closest_point_in_world_m = closest.coords.into();
+    out.closest_camera = k;
+    out.repulsive_in_world_m_s = (dir * mag).into();
+    out
+}
+
 /// Whether the single-camera kernel accepts `s` (in front of the camera, not absurdly far).
-fn sphere_in_reach(s: &ControlSphere, rho_m: f32) -> bool {
+pub(super) fn sphere_in_reach(s: &ControlSphere, rho_m: f32) -> bool {
     let z = s.center_in_camera_m[2];
     z > 0.0 && z + s.radius_m + rho_m < 0.5 * FAR_M
 }
@@ -445,13 +457,13 @@ fn scan_clearing(
 
 /// A pixel's weight in the direction sum, per metre of D: v(dist)/v_max / ‖D‖ with
 /// dist = ‖D‖ − r clamped at 0 (the single-camera kernel's weight, exact exponential).
-fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
+pub(super) fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
     let d = (norm_d - r).max(0.0);
     1.0 / ((1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp()) * norm_d)
 }
 
 #[inline(always)]
-fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
+pub(super) fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }

@@ -1,0 +1,528 @@
+//! Per-cycle distances with several cameras (issues 19 and 17): every control cycle, each
+//! control point's result at its *current* centre under the clearing rule of issue 17,
+//! against every camera's latest filtered frame; equal, bit for bit, to
+//! [`MultiCameraKernel::compute`](crate::MultiCameraKernel::compute) run at that centre on
+//! the same frames with the same clearing flags (tested on random poses within the margin).
+//!
+//! Per camera k, once per frame of k: a [`CandidateSet`] of k's frame (the pixels whose
+//! shadow ray comes within r + ρ + δ of the capture-time centre), each point's candidates
+//! that can lie in front of it (d_O < z_P + δ) in scan order, and a copy of k's filtered
+//! frame (what the other cameras' clearing tests read). Per cycle, camera k's part is what
+//! `MultiCameraKernel` computes for k:
+//! - no other camera may clear (one camera, or every other frame stale): the single-camera
+//!   kernel's result over k's candidates (the [`CandidateSet`] evaluation);
+//! - else the kernel's pass over the pixels behind the moved centre (d_O ≥ d_P′: the
+//!   candidate evaluation with the kernel's `depth_floor`, lane sums in the kernel's order),
+//!   then the pixels in front of it, in scan order as the kernel's front pass: O′ at depth
+//!   d_P′, or O where another camera's latest frame clears O′ (the test is redone every
+//!   cycle with [`ClearingContext::is_cleared`], since O′ moves with d_P′), the same
+//!   arithmetic and weights, added after the behind sums in the same order.
+//!
+//! The parts are joined as the kernel joins them (the same function).
+//!
+//! Why a pixel outside camera k's extraction cannot matter, clearing included: a pixel's
+//! contribution is either its measured point O = a·d_O or its assumed point O′ = a·d_P′ with
+//! d_P′ > d_O, both on its shadow ray {a·t : t ≥ d_O}; the extraction keeps every pixel whose
+//! shadow ray comes within r + ρ + δ of the capture-time centre, so a pixel left out is out
+//! of range from every centre within δ whichever point it contributes. The clearing test
+//! itself reads the *other* cameras' whole frames (copied), not their extractions, so no
+//! margin applies to it.
+//!
+//! Not covered (the caller keeps its per-frame result): a sphere at or behind some
+//! camera's plane or absurdly far (the kernel then runs a scalar scan of that camera for
+//! every sphere), a centre moved beyond the margin, a camera whose extraction failed.
+
+use nalgebra::{Isometry3, Point3};
+
+use super::super::clearing::{CameraRig, ClearingContext, ClearingFrame};
+use super::super::lanes::LANES;
+use super::super::multi::{
+    dist2, join_parts, sphere_in_reach, weight, MultiPointDistance, Partial, WorldSphere,
+    MAX_CAMERAS,
+};
+use super::super::{ControlSphere, RepulsionParams, SpherePlan};
+use super::{scan, CandidateSet, Coverage, SKIP_SLACK_M};
+use crate::error::DepthError;
+use crate::frame::DepthFrame;
+use crate::REMOVED_M;
+
+/// Pad, metres, on the depth below which a candidate can be in front of a moved centre.
+const FRONT_PAD_M: f64 = 1e-3;
+
+/// A candidate pixel that may lie in front of its control point: linear index and depth.
+#[derive(Debug, Clone, Copy, Default)]
+struct FrontPixel {
+    idx: u32,
+    depth_m: f32,
+}
+
+/// Whether a camera's part holds an extraction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PartState {
+    /// No frame of the camera yet: it contributes nothing (its frame reads all removed).
+    NoFrame,
+    /// Extracted from the camera's latest frame.
+    Extracted,
+    /// The latest frame's extraction failed: no exact answer with this camera.
+    Failed,
+}
+
+/// One camera's per-cycle data.
+#[derive(Debug)]
+struct CameraPart {
+    set: CandidateSet,
+    camera_from_world: Isometry3<f64>,
+    /// Per point: its range of `front`.
+    front_ranges: Vec<(usize, usize)>,
+    front: Vec<FrontPixel>,
+    /// The camera's latest filtered frame, row-major (for the other cameras' clearing).
+    depth_m: Vec<f32>,
+    state: PartState,
+    /// Bumped by every extraction (a copy skips parts it already holds).
+    generation: u64,
+}
+
+impl Clone for CameraPart {
+    /// A copy with the original's room for front candidates (a derived clone would size it
+    /// to the candidates held, and the next copy into it would allocate).
+    fn clone(&self) -> Self {
+        let mut front = Vec::with_capacity(self.front.capacity().max(self.front.len()));
+        front.extend_from_slice(&self.front);
+        CameraPart {
+            set: self.set.clone(),
+            camera_from_world: self.camera_from_world,
+            front_ranges: self.front_ranges.clone(),
+            front,
+            depth_m: self.depth_m.clone(),
+            state: self.state,
+            generation: self.generation,
+        }
+    }
+}
+
+/// Per-cycle distances over several cameras (see the module doc): one [`CandidateSet`] and
+/// frame copy per camera of a rig. Buffers are sized in [`MultiCandidateSet::new`];
+/// [`MultiCandidateSet::extract`], [`MultiCandidateSet::copy_from`] and
+/// [`MultiCandidateSet::evaluate`] allocate nothing.
+#[derive(Debug, Clone)]
+pub struct MultiCandidateSet {
+    rig: CameraRig,
+    params: RepulsionParams,
+    free_space_margin_m: f64,
+    parts: Vec<CameraPart>,
+    clears: [bool; MAX_CAMERAS],
+}
+
+impl MultiCandidateSet {
+    /// A set for the cameras of `rig` (1 to [`MAX_CAMERAS`]), up to `max_points` control
+    /// points and `max_blocks` packed blocks per camera (see [`CandidateSet::new`]);
+    /// `free_space_margin_m` as for [`crate::MultiCameraKernel::new`]. Nothing is extracted
+    /// yet: every camera contributes nothing and clears nothing.
+    pub fn new(
+        rig: CameraRig,
+        params: RepulsionParams,
+        free_space_margin_m: f64,
+        max_points: usize,
+        max_blocks: usize,
+    ) -> Result<MultiCandidateSet, DepthError> {
+        let n = rig.len();
+        if n == 0 || n > MAX_CAMERAS {
+            return Err(DepthError::InvalidParameter {
+                name: "cameras",
+                value: n as f64,
+            });
+        }
+        if !(free_space_margin_m.is_finite() && free_space_margin_m >= 0.0) {
+            return Err(DepthError::InvalidParameter {
+                name: "free_space_margin_m",
+                value: free_space_margin_m,
+            });
+        }
+        let mut parts = Vec::with_capacity(n);
+        for k in 0..n {
+            let camera = rig.camera(k);
+            let pixels = (camera.width() * camera.height()) as usize;
+            parts.push(CameraPart {
+                set: CandidateSet::new(camera, params, max_points, max_blocks)?,
+                camera_from_world: rig.world_from_camera(k).inverse(),
+                front_ranges: vec![(0, 0); max_points],
+                front: Vec::with_capacity(max_blocks * LANES),
+                depth_m: vec![REMOVED_M; pixels],
+                state: PartState::NoFrame,
+                generation: 0,
+            });
+        }
+        Ok(MultiCandidateSet {
+            rig,
+            params,
+            free_space_margin_m,
+            parts,
+            clears: [false; MAX_CAMERAS],
+        })
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &CameraRig {
+        &self.rig
+    }
+
+    /// Camera `k`'s candidate set (its latest extraction).
+    pub fn camera_set(&self, k: usize) -> Option<&CandidateSet> {
+        self.parts.get(k).map(|p| &p.set)
+    }
+
+    /// Which cameras' latest frames may clear others' assumed points (rig order; cameras
+    /// past `clears` clear nothing), as the kernel's [`crate::CameraInput::clears`].
+    pub fn set_clears(&mut self, clears: &[bool]) {
+        self.clears = [false; MAX_CAMERAS];
+        for (c, &x) in self.clears.iter_mut().zip(clears).take(self.rig.len()) {
+            *c = x;
+        }
+    }
+
+    /// Camera `k`'s new latest frame (filtered, captured at `stamp_ns`) and the control
+    /// spheres at its capture time (world frame), each allowed to move `margins_m[i]`
+    /// metres: extracts its candidates and keeps a copy of the frame. Errors as
+    /// [`CandidateSet::extract`] (a sphere at or behind camera k's plane is one), or `k`
+    /// out of range; after an error camera k gives no exact answer until its next frame.
+    pub fn extract(
+        &mut self,
+        k: usize,
+        frame: &DepthFrame,
+        stamp_ns: u64,
+        spheres: &[WorldSphere],
+        margins_m: &[f64],
+    ) -> Result<(), DepthError> {
+        self.extract_with_cut(k, frame, stamp_ns, spheres, margins_m, 1.0)
+    }
+
+    /// [`MultiCandidateSet::extract`] with the extraction radius cut (see
+    /// [`CandidateSet::extract_with_cut`]): for the test that shows a cut bound fails.
+    #[doc(hidden)]
+    pub fn extract_with_cut(
+        &mut self,
+        k: usize,
+        frame: &DepthFrame,
+        stamp_ns: u64,
+        spheres: &[WorldSphere],
+        margins_m: &[f64],
+        cut: f64,
+    ) -> Result<(), DepthError> {
+        let Some(part) = self.parts.get_mut(k) else {
+            return Err(DepthError::InvalidParameter {
+                name: "camera",
+                value: k as f64,
+            });
+        };
+        part.state = PartState::Failed;
+        part.generation = part.generation.wrapping_add(1);
+        let max_points = part.front_ranges.len();
+        if spheres.len() > max_points {
+            return Err(DepthError::PointCount {
+                count: spheres.len(),
+                max: max_points,
+                out_len: max_points,
+            });
+        }
+        if frame.depth_m().len() != part.depth_m.len() {
+            return Err(DepthError::FrameSize {
+                frame_width: frame.width(),
+                frame_height: frame.height(),
+                camera_width: part.set.camera.width(),
+                camera_height: part.set.camera.height(),
+            });
+        }
+        let mut in_camera = [ControlSphere::default(); MAX_SPHERES];
+        let Some(local) = in_camera.get_mut(..spheres.len()) else {
+            return Err(DepthError::PointCount {
+                count: spheres.len(),
+                max: MAX_SPHERES,
+                out_len: MAX_SPHERES,
+            });
+        };
+        for (c, w) in local.iter_mut().zip(spheres) {
+            *c = to_camera(&part.camera_from_world, w);
+        }
+        part.set
+            .extract_with_cut(frame, stamp_ns, local, margins_m, cut)?;
+        part.depth_m.copy_from_slice(frame.depth_m());
+        part.front.clear();
+        for (i, (s, &margin)) in local.iter().zip(margins_m).enumerate() {
+            let below = f64::from(s.center_in_camera_m[2]) + margin + FRONT_PAD_M;
+            let start = part.front.len();
+            part.set.front_pixels(i, below, &mut part.front);
+            part.front[start..].sort_unstable_by_key(|p| p.idx);
+            part.front_ranges[i] = (start, part.front.len());
+        }
+        part.state = PartState::Extracted;
+        Ok(())
+    }
+
+    /// Makes this set a copy of `other` (a set of the same rig and sizes) without
+    /// allocating: only the cameras extracted since this set last copied them are copied.
+    pub fn copy_from(&mut self, other: &MultiCandidateSet) {
+        self.clears = other.clears;
+        for (mine, theirs) in self.parts.iter_mut().zip(&other.parts) {
+            if mine.generation == theirs.generation && mine.state == theirs.state {
+                continue;
+            }
+            mine.set.copy_from(&theirs.set);
+            mine.front.clear();
+            mine.front.extend_from_slice(&theirs.front);
+            copy_same_len(&mut mine.front_ranges, &theirs.front_ranges);
+            copy_same_len(&mut mine.depth_m, &theirs.depth_m);
+            mine.state = theirs.state;
+            mine.generation = theirs.generation;
+        }
+    }
+
+    /// Whether every camera with a frame accepts every sphere of `spheres` (in front of it,
+    /// not absurdly far): else the kernel scans that camera scalar and
+    /// [`MultiCandidateSet::evaluate`] answers [`Coverage::Invalid`].
+    pub fn all_visible(&self, spheres: &[WorldSphere]) -> bool {
+        self.parts
+            .iter()
+            .filter(|p| p.state != PartState::NoFrame)
+            .all(|p| {
+                spheres.iter().all(|w| {
+                    sphere_in_reach(&to_camera(&p.camera_from_world, w), self.params.rho_m)
+                })
+            })
+    }
+
+    /// Point `index`'s result over all cameras with the spheres at `spheres` (world frame,
+    /// all of them: whether each camera takes the kernel's vectorised path depends on every
+    /// sphere), written into `out` when [`Coverage::Exact`]: then equal to
+    /// [`crate::MultiCameraKernel::compute`] on the cameras' latest frames with the same
+    /// clearing flags, except the window and blind counts (0). Allocates nothing.
+    pub fn evaluate(
+        &self,
+        spheres: &[WorldSphere],
+        index: usize,
+        out: &mut MultiPointDistance,
+    ) -> Coverage {
+        let Some(target) = spheres.get(index) else {
+            return Coverage::Incomplete;
+        };
+        if !self.all_visible(spheres) {
+            return Coverage::Invalid;
+        }
+        let n = self.rig.len();
+        let mut views = [ClearingFrame {
+            depth_m: &[],
+            clears: false,
+        }; MAX_CAMERAS];
+        for ((view, part), &clears) in views.iter_mut().zip(&self.parts).zip(&self.clears) {
+            *view = ClearingFrame {
+                depth_m: &part.depth_m,
+                clears: clears && part.state != PartState::NoFrame,
+            };
+        }
+        let ctx = ClearingContext {
+            rig: &self.rig,
+            frames: &views[..n],
+            free_space_margin_m: self.free_space_margin_m,
+        };
+        let mut partial = [Partial::default(); MAX_CAMERAS];
+        for (k, (part, p)) in self.parts.iter().zip(&mut partial).enumerate() {
+            match part.state {
+                PartState::NoFrame => continue,
+                PartState::Failed => return Coverage::Incomplete,
+                PartState::Extracted => {}
+            }
+            let s = to_camera(&part.camera_from_world, target);
+            let clears_here = ctx.clears_any(k);
+            let coverage = part.set.evaluate_partial(index, &s, clears_here, p);
+            if coverage != Coverage::Exact {
+                return coverage;
+            }
+            if clears_here {
+                let (a, b) = part.front_ranges[index];
+                front_pass(&ctx, k, &s, &self.params, &part.front[a..b], p);
+            }
+        }
+        *out = join_parts(&self.rig, &self.params, |k| partial[k], target);
+        Coverage::Exact
+    }
+}
+
+/// Most spheres of one extraction (stack scratch; the control points are at most 16).
+const MAX_SPHERES: usize = 64;
+
+/// `w` in a camera's frame, as the multi-camera kernel converts it (f64, then f32).
+fn to_camera(camera_from_world: &Isometry3<f64>, w: &WorldSphere) -> ControlSphere {
+    let p = camera_from_world * Point3::from(w.center_in_world_m);
+    ControlSphere {
+        center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+        radius_m: w.radius_m as f32,
+    }
+}
+
+/// `dst` = `src` when both have the same length (buffers of one rig always do).
+fn copy_same_len<T: Copy>(dst: &mut [T], src: &[T]) {
+    if dst.len() == src.len() {
+        dst.copy_from_slice(src);
+    }
+}
+
+/// The kernel's front pass (`multi::scan_front`) over a point's front candidates in scan
+/// order, added to `part` (camera k's pass over the pixels behind `s`): the same
+/// arithmetic per pixel, so the same sums and minimum.
+fn front_pass(
+    ctx: &ClearingContext<'_>,
+    k: usize,
+    s: &ControlSphere,
+    params: &RepulsionParams,
+    front: &[FrontPixel],
+    part: &mut Partial,
+) {
+    let camera = ctx.rig.camera(k);
+    let width = camera.width() as usize;
+    let (rx, ry) = camera.ray_factors();
+    let p = s.center_in_camera_m;
+    let reach = s.radius_m + params.rho_m;
+    let reach2 = reach * reach;
+    let mut best = (f32::INFINITY, [0.0f32; 3]);
+    for px in front {
+        let d = px.depth_m;
+        if !(d > 0.0 && d < p[2]) {
+            continue; // behind the moved centre: the behind pass has it
+        }
+        let idx = px.idx as usize;
+        let (x, y) = (rx[idx % width], ry[idx / width]);
+        let o = [x * d, y * d, d];
+        let o_assumed = [x * p[2], y * p[2], p[2]];
+        if !(dist2(o, p) < reach2 || dist2(o_assumed, p) < reach2) {
+            continue;
+        }
+        let (c, d2) = if ctx.is_cleared(k, o_assumed) {
+            (o, dist2(o, p))
+        } else {
+            (o_assumed, dist2(o_assumed, p))
+        };
+        if !(d2 < reach2) {
+            continue;
+        }
+        part.d.pixels_in_range += 1;
+        if d2 < best.0 {
+            best = (d2, c);
+        }
+        let n = d2.sqrt().max(1e-20);
+        let w = weight(n, s.radius_m, params);
+        for a in 0..3 {
+            part.sum[a] -= w * (c[a] - p[a]);
+        }
+    }
+    if best.0 < f32::INFINITY {
+        let dist = best.0.sqrt() - s.radius_m;
+        if part.d.min_distance_m.is_none_or(|m| dist < m) {
+            part.d.min_distance_m = Some(dist);
+            part.d.closest_point_in_camera_m = best.1;
+        }
+    }
+}
+
+impl CandidateSet {
+    /// Makes this set a copy of `other` (same camera and sizes) without allocating.
+    fn copy_from(&mut self, other: &CandidateSet) {
+        self.stamp_ns = other.stamp_ns;
+        copy_same_len(&mut self.points, &other.points);
+        self.count = other.count;
+        self.blocks.slots.clone_from(&other.blocks.slots);
+        self.blocks.meta.clone_from(&other.blocks.meta);
+        self.blocks.pixel_idx.clone_from(&other.blocks.pixel_idx);
+        copy_same_len(&mut self.blind, &other.blind);
+        self.segments_per_row = other.segments_per_row;
+        copy_same_len(&mut self.keys, &other.keys);
+        self.prefix_rows = other.prefix_rows;
+    }
+
+    /// Appends point `index`'s candidates with a depth below `below_m` (unordered).
+    fn front_pixels(&self, index: usize, below_m: f64, front: &mut Vec<FrontPixel>) {
+        let Some(e) = self.points[..self.count].get(index) else {
+            return;
+        };
+        let range = e.blocks.0..e.blocks.1;
+        for (slots, idx) in self.blocks.slots[range.clone()]
+            .iter()
+            .zip(&self.blocks.pixel_idx[range])
+        {
+            for l in 0..LANES {
+                let d = slots.depth[l];
+                // Empty slots hold depth 0; the capacity is one entry per slot.
+                if d > 0.0 && f64::from(d) < below_m && front.len() < front.capacity() {
+                    front.push(FrontPixel {
+                        idx: idx[l],
+                        depth_m: d,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Camera k's part of the several-camera result for point `index` at `current`: the
+    /// single-camera kernel's result and direction sum over the candidates, or with
+    /// `behind_only` over those behind the centre (d_O ≥ d_P′), as the kernel's behind pass
+    /// (window and blind counts 0). Checks as [`CandidateSet::evaluate`].
+    fn evaluate_partial(
+        &self,
+        index: usize,
+        current: &ControlSphere,
+        behind_only: bool,
+        part: &mut Partial,
+    ) -> Coverage {
+        let Some(e) = self.points[..self.count].get(index) else {
+            return Coverage::Incomplete;
+        };
+        if !e.complete {
+            return Coverage::Incomplete;
+        }
+        let c = current.center_in_camera_m;
+        let valid = c.iter().all(|x| x.is_finite())
+            && current.radius_m.is_finite()
+            && current.radius_m >= 0.0
+            && sphere_in_reach(current, self.params.rho_m);
+        if !valid {
+            return Coverage::Invalid;
+        }
+        let p0 = e.at_capture.center_in_camera_m;
+        let moved2: f64 = (0..3)
+            .map(|k| (f64::from(c[k]) - f64::from(p0[k])).powi(2))
+            .sum();
+        if current.radius_m != e.at_capture.radius_m || moved2 > e.margin_m * e.margin_m {
+            return Coverage::OutsideMargin;
+        }
+        let mut plan = SpherePlan::new(&self.camera, &self.params, current);
+        if behind_only {
+            // As the kernel's behind pass: the largest f32 below d_P > 0.
+            plan.k.depth_floor = f32::from_bits(c[2].to_bits() - 1);
+        }
+        let range = e.blocks.0..e.blocks.1;
+        let (slots, meta) = (
+            &self.blocks.slots[range.clone()],
+            &self.blocks.meta[range.clone()],
+        );
+        let pixel_idx = &self.blocks.pixel_idx[range];
+        let mut acc = scan(slots, meta, &plan, (moved2.sqrt() + SKIP_SLACK_M) as f32);
+        for l in 0..LANES {
+            if let Some(ix) = pixel_idx.get(acc.min_idx[l] as usize) {
+                acc.min_idx[l] = ix[l];
+            }
+        }
+        let width = self.camera.width() as usize;
+        let depth_at = |idx: usize| {
+            let l = idx % width % LANES;
+            let at = pixel_idx.partition_point(|ix| (ix[l] as usize) < idx);
+            pixel_idx
+                .get(at)
+                .filter(|ix| ix[l] as usize == idx)
+                .and(slots.get(at))
+                .map_or(0.0, |b| b.depth[l])
+        };
+        *part = Partial {
+            d: self.kernel.finish(depth_at, current, &acc),
+            sum: acc.direction_sum(),
+        };
+        Coverage::Exact
+    }
+}

@@ -1,0 +1,419 @@
+//! Per-cycle distances with several cameras (issues 19 and 17): the evaluation over each
+//! camera's candidates at a moved centre equals the multi-camera kernel run at that centre
+//! on the same latest frames and clearing flags, bit for bit, for moves within the margin;
+//! with the extraction's margin cut it does not; no allocation per cycle.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use ca_depth::{
+    Camera, CameraInput, CameraIntrinsics, CameraRig, Capsule, ClearingContext, ClearingFrame,
+    Coverage, DepthFrame, MultiCameraKernel, MultiCandidateSet, MultiPointDistance, Primitive,
+    RepulsionParams, Sphere, WorldSphere, REMOVED_M,
+};
+use nalgebra::{Isometry3, Point3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+// Counts per thread: the other tests of this file may run alongside.
+#[global_allocator]
+static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
+
+const FREE_SPACE_MARGIN_M: f64 = 0.05;
+const MAX_BLOCKS: usize = 20_000;
+
+fn camera() -> Camera {
+    Camera::new(CameraIntrinsics {
+        width: 160,
+        height: 120,
+        fx: 140.0,
+        fy: 140.0,
+        cx: 79.5,
+        cy: 59.5,
+    })
+    .unwrap()
+}
+
+/// Camera 0 looks along +x from (0, 0, 1); camera 1 along +y from (1.5, −2.5, 1), at the
+/// person's side (the scene of `tests/multicam.rs`).
+fn poses() -> [Isometry3<f64>; 2] {
+    let eye0 = Point3::new(0.0, 0.0, 1.0);
+    let eye1 = Point3::new(1.5, -2.5, 1.0);
+    [
+        Isometry3::face_towards(&eye0, &(eye0 + Vector3::x()), &-Vector3::z()),
+        Isometry3::face_towards(&eye1, &(eye1 + Vector3::y()), &-Vector3::z()),
+    ]
+}
+
+/// Ray-cast depth of a person at x = 1.5 m (torso, head, an arm reaching towards camera
+/// 0), a back wall, a side wall and the floor (beyond 6 m invalid), with a sprinkle of
+/// dropped (0, NaN) and removed (+∞) pixels.
+fn render(cam: &Camera, world_from_camera: &Isometry3<f64>, seed: u64) -> DepthFrame {
+    let person = [
+        Primitive::Capsule(Capsule {
+            a: Point3::new(1.5, 0.0, 0.2),
+            b: Point3::new(1.5, 0.0, 1.4),
+            radius_m: 0.18,
+        }),
+        Primitive::Sphere(Sphere {
+            center: Point3::new(1.5, 0.0, 1.65),
+            radius_m: 0.11,
+        }),
+        Primitive::Capsule(Capsule {
+            a: Point3::new(1.45, 0.2, 1.2),
+            b: Point3::new(1.1, 0.25, 1.1),
+            radius_m: 0.05,
+        }),
+    ];
+    let k = *cam.intrinsics();
+    let prims: Vec<Primitive> = person
+        .iter()
+        .map(|p| p.transformed(&world_from_camera.inverse()))
+        .collect();
+    let eye = world_from_camera.translation.vector;
+    let planes = [
+        (Vector3::x(), 3.2),
+        (Vector3::y(), 1.6),
+        (Vector3::z(), 0.0),
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut frame = DepthFrame::new(k.width, k.height);
+    for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
+        let (u, v) = ((i as u32 % k.width) as f64, (i as u32 / k.width) as f64);
+        let (xf, yf) = ((u - k.cx) / k.fx, (v - k.cy) / k.fy);
+        let ray = world_from_camera.rotation * Vector3::new(xf, yf, 1.0);
+        let mut best = f64::INFINITY;
+        for (n, c) in planes {
+            let t = (c - n.dot(&eye)) / n.dot(&ray);
+            if t > 0.0 {
+                best = best.min(t);
+            }
+        }
+        for p in &prims {
+            if let Some(t) = p.ray_hit_depth(xf, yf) {
+                best = best.min(t);
+            }
+        }
+        *d = if best < 6.0 { best as f32 } else { 0.0 };
+        match rng.gen_range(0..100) {
+            0 => *d = 0.0,
+            1 => *d = f32::NAN,
+            2 => *d = REMOVED_M,
+            _ => {}
+        }
+    }
+    frame
+}
+
+/// Points near, behind (as camera 0 sees it) and inside the person, and random ones around
+/// it (all in front of both cameras).
+fn spheres() -> Vec<WorldSphere> {
+    let mut rng = ChaCha8Rng::seed_from_u64(19);
+    let mut out: Vec<WorldSphere> = [
+        [1.2, 0.0, 1.0],   // in front of the torso
+        [1.9, 0.0, 1.0],   // behind it, hidden from camera 0
+        [2.1, 0.1, 0.7],   // farther behind
+        [1.5, 0.05, 0.9],  // inside the torso
+        [1.5, 0.45, 1.0],  // beside it
+        [1.05, 0.25, 1.1], // at the hand
+    ]
+    .iter()
+    .map(|c| WorldSphere {
+        center_in_world_m: *c,
+        radius_m: 0.08,
+    })
+    .collect();
+    for _ in 0..6 {
+        out.push(WorldSphere {
+            center_in_world_m: [
+                rng.gen_range(0.9..2.4),
+                rng.gen_range(-0.5..0.5),
+                rng.gen_range(0.3..1.6),
+            ],
+            radius_m: rng.gen_range(0.0..0.12),
+        });
+    }
+    out
+}
+
+struct Scene {
+    cams: Vec<Camera>,
+    poses: [Isometry3<f64>; 2],
+    frames: Vec<DepthFrame>,
+    capture: Vec<WorldSphere>,
+}
+
+fn scene() -> Scene {
+    let cams = vec![camera(), camera()];
+    let poses = poses();
+    let frames = vec![
+        render(&cams[0], &poses[0], 1),
+        render(&cams[1], &poses[1], 2),
+    ];
+    Scene {
+        cams,
+        poses,
+        frames,
+        capture: spheres(),
+    }
+}
+
+fn params() -> RepulsionParams {
+    RepulsionParams::default()
+}
+
+/// Both cameras extracted at the capture spheres (the cut `cut` of the margin kept), then
+/// copied into a fresh set (so the copy is what answers).
+fn candidates(s: &Scene, clears: &[bool], margin_m: f64, cut: f64) -> MultiCandidateSet {
+    let rig = CameraRig::new(&s.cams, &s.poses);
+    let n = s.capture.len();
+    let mut master =
+        MultiCandidateSet::new(rig.clone(), params(), FREE_SPACE_MARGIN_M, n, MAX_BLOCKS).unwrap();
+    for (k, frame) in s.frames.iter().enumerate() {
+        master
+            .extract_with_cut(k, frame, 10 + k as u64, &s.capture, &vec![margin_m; n], cut)
+            .unwrap();
+    }
+    master.set_clears(clears);
+    let mut copy =
+        MultiCandidateSet::new(rig, params(), FREE_SPACE_MARGIN_M, n, MAX_BLOCKS).unwrap();
+    copy.copy_from(&master);
+    copy
+}
+
+/// `w` moved by a random vector of length at most `max_m`, most moves near the bound.
+fn moved(rng: &mut ChaCha8Rng, w: &WorldSphere, max_m: f64) -> WorldSphere {
+    let dir = loop {
+        let d = Vector3::new(
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+        );
+        if d.norm() > 1e-3 && d.norm() <= 1.0 {
+            break d.normalize();
+        }
+    };
+    let len = max_m * rng.gen_range(0.0f64..1.0).powf(0.2);
+    let c = Vector3::from(w.center_in_world_m) + dir * len;
+    WorldSphere {
+        center_in_world_m: c.into(),
+        radius_m: w.radius_m,
+    }
+}
+
+/// Whether two results are the same bit for bit (the window and blind counts left out: the
+/// per-cycle evaluation does not count them).
+fn same(a: &MultiPointDistance, b: &MultiPointDistance) -> bool {
+    let bits3 = |v: [f64; 3]| v.map(f64::to_bits);
+    a.min_distance_m.map(f32::to_bits) == b.min_distance_m.map(f32::to_bits)
+        && bits3(a.closest_point_in_world_m) == bits3(b.closest_point_in_world_m)
+        && bits3(a.repulsive_in_world_m_s) == bits3(b.repulsive_in_world_m_s)
+        && a.pixels_in_range == b.pixels_in_range
+        && a.closest_camera == b.closest_camera
+}
+
+/// `trials` random poses within `margin_m` (every sphere moved): (answers equal to the
+/// kernel's, answers that differ, an example).
+fn compare(
+    s: &Scene,
+    clears: &[bool],
+    margin_m: f64,
+    cut: f64,
+    trials: usize,
+) -> (usize, usize, String) {
+    let set = candidates(s, clears, margin_m, cut);
+    let rig = CameraRig::new(&s.cams, &s.poses);
+    let n = s.capture.len();
+    let mut kernel = MultiCameraKernel::new(rig, params(), FREE_SPACE_MARGIN_M, n).unwrap();
+    let inputs: Vec<CameraInput> = s
+        .frames
+        .iter()
+        .zip(clears)
+        .map(|(frame, &clears)| CameraInput { frame, clears })
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut want = vec![MultiPointDistance::default(); n];
+    let (mut equal, mut differ, mut example) = (0, 0, String::new());
+    for _ in 0..trials {
+        let now: Vec<WorldSphere> = s
+            .capture
+            .iter()
+            .map(|w| moved(&mut rng, w, margin_m * 0.999))
+            .collect();
+        kernel.compute(&inputs, &now, &mut want).unwrap();
+        for i in 0..n {
+            let mut got = MultiPointDistance::default();
+            assert_eq!(
+                set.evaluate(&now, i, &mut got),
+                Coverage::Exact,
+                "{:?}",
+                now[i]
+            );
+            if same(&got, &want[i]) {
+                equal += 1;
+            } else {
+                differ += 1;
+                if example.is_empty() {
+                    example = format!("point {i}: {got:?} vs kernel {:?}", want[i]);
+                }
+            }
+        }
+    }
+    (equal, differ, example)
+}
+
+/// Random poses within the margin, both cameras clearing: every answer is the
+/// multi-camera kernel's at the moved centre, bit for bit.
+#[test]
+fn per_cycle_two_camera_distances_equal_the_multi_camera_kernel() {
+    let s = scene();
+    let (equal, differ, example) = compare(&s, &[true, true], 0.08, 1.0, 25);
+    assert_eq!(differ, 0, "{example}");
+    assert_eq!(equal, 25 * s.capture.len());
+}
+
+/// With camera 1 stale (it clears nothing, so camera 0 takes the single-camera path) and
+/// with camera 0 stale: the kernel's answers too.
+#[test]
+fn per_cycle_distances_equal_the_kernel_with_a_stale_camera() {
+    let s = scene();
+    for clears in [[true, false], [false, true]] {
+        let (_, differ, example) = compare(&s, &clears, 0.08, 1.0, 8);
+        assert_eq!(differ, 0, "clears {clears:?}: {example}");
+    }
+}
+
+/// The extraction cut to 40 % of the margin while the evaluation trusts the full margin:
+/// pixels the moved points reach are missing and answers differ (the test above with a
+/// bound that is too small).
+#[test]
+fn a_cut_margin_gives_answers_that_differ_from_the_multi_camera_kernel() {
+    let s = scene();
+    let (_, differ, _) = compare(&s, &[true, true], 0.08, 0.4, 10);
+    assert!(
+        differ > 10,
+        "only {differ} of {} differ",
+        10 * s.capture.len()
+    );
+}
+
+/// The test data exercises the clearing: over the moved poses, camera 0's pixels in front
+/// of a point whose O or O′ is in reach include some whose O′ camera 1 clears and some it
+/// does not, and the clearing changes some answers.
+#[test]
+fn the_test_data_has_cleared_and_uncleared_front_pixels() {
+    let s = scene();
+    let rig = CameraRig::new(&s.cams, &s.poses);
+    let frames: Vec<ClearingFrame> = s
+        .frames
+        .iter()
+        .map(|f| ClearingFrame {
+            depth_m: f.depth_m(),
+            clears: true,
+        })
+        .collect();
+    let ctx = ClearingContext {
+        rig: &rig,
+        frames: &frames,
+        free_space_margin_m: FREE_SPACE_MARGIN_M,
+    };
+    let (rx, ry) = s.cams[0].ray_factors();
+    let reach = f64::from(params().rho_m) + 0.08;
+    let (mut cleared, mut kept) = (0, 0);
+    let camera_from_world = s.poses[0].inverse();
+    for w in &s.capture {
+        let p = camera_from_world * Point3::from(w.center_in_world_m);
+        for (i, &d) in s.frames[0].depth_m().iter().enumerate() {
+            let (u, v) = (i % 160, i / 160);
+            if !(d > 0.0 && f64::from(d) < p.z) {
+                continue;
+            }
+            let assumed = Point3::new(f64::from(rx[u]) * p.z, f64::from(ry[v]) * p.z, p.z);
+            if (assumed - p).norm() > reach {
+                continue;
+            }
+            let a = [assumed.x as f32, assumed.y as f32, assumed.z as f32];
+            if ctx.is_cleared(0, a) {
+                cleared += 1;
+            } else {
+                kept += 1;
+            }
+        }
+    }
+    assert!(
+        cleared > 20 && kept > 20,
+        "cleared {cleared}, not cleared {kept}"
+    );
+    // And the flags matter to the answers.
+    let on = candidates(&s, &[true, true], 0.08, 1.0);
+    let off = candidates(&s, &[false, false], 0.08, 1.0);
+    let changed = (0..s.capture.len())
+        .filter(|&i| {
+            let (mut a, mut b) = Default::default();
+            on.evaluate(&s.capture, i, &mut a);
+            off.evaluate(&s.capture, i, &mut b);
+            !same(&a, &b)
+        })
+        .count();
+    assert!(changed >= 2, "clearing changed {changed} answers");
+}
+
+/// A sphere behind a camera's plane (the kernel's scalar fallback), a move beyond the
+/// margin and a changed radius are refused and leave the output as it was.
+#[test]
+fn uncovered_poses_are_refused() {
+    let s = scene();
+    let set = candidates(&s, &[true, true], 0.05, 1.0);
+    let mut out = MultiPointDistance {
+        pixels_in_range: 77,
+        ..Default::default()
+    };
+    let mut now = s.capture.clone();
+    now[0].center_in_world_m[0] += 0.06;
+    assert_eq!(set.evaluate(&now, 0, &mut out), Coverage::OutsideMargin);
+    let mut now = s.capture.clone();
+    now[1].radius_m += 0.01;
+    assert_eq!(set.evaluate(&now, 1, &mut out), Coverage::OutsideMargin);
+    let mut now = s.capture.clone();
+    now[2].center_in_world_m = [1.5, -2.7, 1.0]; // behind camera 1
+    assert_eq!(set.evaluate(&now, 0, &mut out), Coverage::Invalid);
+    assert_eq!(set.evaluate(&s.capture, 99, &mut out), Coverage::Incomplete);
+    assert_eq!(out.pixels_in_range, 77);
+}
+
+/// Extraction, copy and evaluation allocate nothing (after the buffers are sized).
+#[test]
+fn per_cycle_two_camera_evaluation_does_not_allocate() {
+    let s = scene();
+    let rig = CameraRig::new(&s.cams, &s.poses);
+    let n = s.capture.len();
+    let margins = vec![0.08; n];
+    let mut master =
+        MultiCandidateSet::new(rig.clone(), params(), FREE_SPACE_MARGIN_M, n, MAX_BLOCKS).unwrap();
+    let mut package = master.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let moves: Vec<Vec<WorldSphere>> = (0..20)
+        .map(|_| {
+            s.capture
+                .iter()
+                .map(|w| moved(&mut rng, w, 0.079))
+                .collect()
+        })
+        .collect();
+    let mut out = MultiPointDistance::default();
+    let before = ca_testkit::allocations_this_thread();
+    let mut exact = 0;
+    for (k, frame) in s.frames.iter().enumerate() {
+        master
+            .extract(k, frame, k as u64, &s.capture, &margins)
+            .unwrap();
+        master.set_clears(&[true, true]);
+        package.copy_from(&master);
+        for now in &moves {
+            for i in 0..n {
+                exact += usize::from(package.evaluate(now, i, &mut out) == Coverage::Exact);
+            }
+        }
+    }
+    let allocations = ca_testkit::allocations_this_thread() - before;
+    assert_eq!(allocations, 0);
+    assert_eq!(exact, 2 * 20 * n);
+}
