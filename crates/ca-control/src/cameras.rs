@@ -15,8 +15,8 @@
 
 use anyhow::{bail, Context, Result};
 use ca_depth::{
-    Camera, CameraInput, CameraRig, DepthFrame, MultiCameraKernel, MultiPointDistance,
-    RepulsionParams, SelfFilter, WorldSphere, MAX_CAMERAS, REMOVED_M,
+    Camera, CameraInput, CameraRig, DepthFrame, MultiCameraKernel, MultiCandidateSet,
+    MultiPointDistance, RepulsionParams, SelfFilter, WorldSphere, MAX_CAMERAS, REMOVED_M,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 
@@ -45,6 +45,10 @@ pub(super) struct Cameras {
     max_age_ns: u64,
     spheres: Vec<WorldSphere>,
     out: Vec<MultiPointDistance>,
+    free_space_margin_m: f64,
+    /// Per-cycle distances (issue 19): every camera's latest candidates, copied into each
+    /// frame's package.
+    per_cycle: Option<Box<MultiCandidateSet>>,
 }
 
 impl Cameras {
@@ -110,7 +114,37 @@ impl Cameras {
             max_age_ns: (age * 1e6) as u64,
             spheres: vec![WorldSphere::default(); points],
             out: vec![MultiPointDistance::default(); points],
+            free_space_margin_m: config.free_space_margin_m,
+            per_cycle: None,
         })
+    }
+
+    /// Switches on the per-frame candidate extraction of every camera (room for two lane
+    /// blocks per image block each); returns an empty package like the ones perception
+    /// fills (the one allocation of a package).
+    pub(super) fn enable_per_cycle(
+        &mut self,
+        params: &RepulsionParams,
+    ) -> Result<MultiCandidateSet> {
+        let rig = self.kernel.rig().clone();
+        let max_blocks = (0..rig.len())
+            .map(|k| {
+                let c = rig.camera(k);
+                2 * (c.width() as usize).div_ceil(8) * c.height() as usize
+            })
+            .max()
+            .unwrap_or(0);
+        let set = MultiCandidateSet::new(
+            rig,
+            *params,
+            self.free_space_margin_m,
+            MAX_POINTS,
+            max_blocks,
+        )
+        .context("cannot build the per-cycle candidate sets")?;
+        let package = set.clone();
+        self.per_cycle = Some(Box::new(set));
+        Ok(package)
     }
 }
 
@@ -188,6 +222,10 @@ impl Perception {
         out.count = self.points.len();
         out.invalid = false;
         out.blind = false;
+        if let Some((c, _)) = self.candidates.as_mut() {
+            c.valid = false;
+            c.stamp_ns = stamp_ns;
+        }
         if k > multi.extra.len() {
             out.invalid = true;
             return;
@@ -263,7 +301,22 @@ impl Perception {
             out.invalid = true;
             return;
         }
+        let clears: [bool; MAX_CAMERAS] = std::array::from_fn(|j| inputs[j].clears);
+        let extracted = match (multi.per_cycle.as_deref_mut(), self.candidates.as_ref()) {
+            (Some(set), Some((_, margins))) => {
+                set.set_clears(&clears[..n]);
+                set.extract(k, inputs[k].frame, stamp_ns, &multi.spheres, margins)
+                    .is_ok()
+            }
+            _ => false,
+        };
         self.finish_multi(multi, stamp_ns, out);
+        if let (Some(set), Some((c, _))) = (multi.per_cycle.as_deref(), self.candidates.as_mut()) {
+            if let Some(package) = c.multi.as_deref_mut() {
+                package.copy_from(set);
+                c.valid = extracted && !out.invalid;
+            }
+        }
     }
 
     /// The per-point results from the joined distances.
@@ -276,6 +329,11 @@ impl Perception {
             let own_velocity = dt_s.map_or_else(Vector3::zeros, |dt| {
                 (self.centers_in_world[i] - self.previous_centers[i]) / dt
             });
+            if let Some((c, _)) = self.candidates.as_mut() {
+                if let Some(v) = c.own_velocity_in_world_m_s.get_mut(i) {
+                    *v = own_velocity;
+                }
+            }
             let d = &multi.out[i];
             let result = self.point_result_world(i, d, stamp_ns, &own_velocity);
             let window = (d.window_pixels, d.blind_pixels);

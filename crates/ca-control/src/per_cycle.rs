@@ -21,9 +21,18 @@
 //! per-cycle cost, grows with (r + ρ + margin)², and a 150 ms margin would quadruple it to
 //! cover frames that are late, which are counted instead.
 //!
+//! Several cameras ([`cameras`]): the package holds a [`MultiCandidateSet`] instead (every
+//! camera's candidates and latest frame) and every point is evaluated under the clearing
+//! rule of issue 17: bit for bit `MultiCameraKernel` at that pose on the same frames.
+//!
 //! `update` allocates nothing, takes no lock, does no I/O.
 
-use ca_depth::{rotate_repulsive, CandidateSet, ControlSphere, Coverage, PointDistance};
+mod cameras;
+
+use ca_depth::{
+    rotate_repulsive, CandidateSet, ControlSphere, Coverage, MultiCandidateSet, PointDistance,
+    WorldSphere,
+};
 use ca_kin::{Chain, ControlPoints, LinkPoses};
 use nalgebra::{Isometry3, Point3, Vector3};
 
@@ -69,8 +78,10 @@ pub struct FrameCandidates {
     pub stamp_ns: u64,
     /// The extraction succeeded (false for a frame perception rejected).
     pub valid: bool,
-    /// Per camera (one today; several cameras slot in here).
+    /// Per camera, with one camera (empty with several: see `multi`).
     pub cameras: Vec<CameraCandidates>,
+    /// With several cameras: every camera's candidates and latest frame.
+    pub multi: Option<Box<MultiCandidateSet>>,
     /// Each control point's own velocity at the frame (frame to frame), world, m/s: the
     /// head-on rule of the velocity rotation.
     pub own_velocity_in_world_m_s: [Vector3<f64>; MAX_POINTS],
@@ -83,6 +94,7 @@ impl FrameCandidates {
             stamp_ns: 0,
             valid: false,
             cameras: Vec::new(),
+            multi: None,
             own_velocity_in_world_m_s: [Vector3::zeros(); MAX_POINTS],
         }
     }
@@ -107,6 +119,8 @@ pub struct PerCycle {
     /// not moved since is not evaluated again, its result is written again (exact reuse:
     /// the same input gives the same result).
     evaluated: [Option<(ControlSphere, PointResult)>; MAX_POINTS],
+    /// The same with several cameras, keyed by the world-frame sphere.
+    evaluated_world: [Option<(WorldSphere, PointResult)>; MAX_POINTS],
 }
 
 impl PerCycle {
@@ -125,6 +139,7 @@ impl PerCycle {
             pose_ns: [0; MAX_POINTS],
             updates: 0,
             evaluated: [None; MAX_POINTS],
+            evaluated_world: [None; MAX_POINTS],
         }
     }
 
@@ -145,6 +160,7 @@ impl PerCycle {
         if candidates.valid && candidates.stamp_ns == latest.stamp_ns {
             std::mem::swap(&mut self.current, candidates);
             self.evaluated = [None; MAX_POINTS];
+            self.evaluated_world = [None; MAX_POINTS];
             // A new frame: the next cycle evaluates it, whatever the rate's phase.
             self.counter = 0;
         }
@@ -154,6 +170,7 @@ impl PerCycle {
     pub fn frame_applied(&mut self, result: &PerceptionResult) {
         self.pose_ns = [result.stamp_ns; MAX_POINTS];
         self.evaluated = [None; MAX_POINTS];
+        self.evaluated_world = [None; MAX_POINTS];
     }
 
     /// How old the pose behind the oldest of `latest`'s point results is at `now_ns`, ns.
@@ -174,6 +191,9 @@ impl PerCycle {
         let c = &self.current;
         if !due || latest.invalid || !c.valid || c.stamp_ns != latest.stamp_ns {
             return false;
+        }
+        if c.multi.is_some() {
+            return self.update_cameras(now_ns, q_rad, latest);
         }
         let Some(camera) = c.cameras.first() else {
             return false;
@@ -218,18 +238,33 @@ impl PerCycle {
         camera: &CameraCandidates,
         latest: &mut PerceptionResult,
     ) -> bool {
+        let seen = d.min_distance_m.map(|min_distance| {
+            let [x, y, z] = d.closest_point_in_camera_m.map(f64::from);
+            let closest_in_world = camera.world_from_camera * Point3::new(x, y, z);
+            let [rx, ry, rz] = d.repulsive_in_camera_m_s.map(f64::from);
+            let repulsive = camera.world_from_camera.rotation * Vector3::new(rx, ry, rz);
+            (min_distance, closest_in_world, repulsive, d.pixels_in_range)
+        });
+        self.store(i, seen, latest)
+    }
+
+    /// Writes point `i`'s new result (`seen`: distance, closest point and repulsion in the
+    /// world frame, pixels in range; `None`: nothing in range) into `latest`, the repulsion
+    /// rotated as perception does; false (nothing written) if a value is not finite.
+    fn store(
+        &self,
+        i: usize,
+        seen: Option<(f32, Point3<f64>, Vector3<f64>, u32)>,
+        latest: &mut PerceptionResult,
+    ) -> bool {
         let point = &mut latest.points[i];
-        let Some(min_distance) = d.min_distance_m else {
+        let Some((min_distance, closest_in_world, mut repulsive, pixels_in_range)) = seen else {
             point.min_distance_m = None;
             point.closest_in_world = Point3::origin();
             point.repulsive_in_world_m_s = Vector3::zeros();
             point.pixels_in_range = 0;
             return true;
         };
-        let [x, y, z] = d.closest_point_in_camera_m.map(f64::from);
-        let closest_in_world = camera.world_from_camera * Point3::new(x, y, z);
-        let [rx, ry, rz] = d.repulsive_in_camera_m_s.map(f64::from);
-        let mut repulsive = camera.world_from_camera.rotation * Vector3::new(rx, ry, rz);
         if self.velocity_rotation {
             repulsive = rotate_repulsive(
                 &repulsive,
@@ -244,7 +279,7 @@ impl PerCycle {
         point.min_distance_m = Some(f64::from(min_distance));
         point.closest_in_world = closest_in_world;
         point.repulsive_in_world_m_s = repulsive;
-        point.pixels_in_range = d.pixels_in_range;
+        point.pixels_in_range = pixels_in_range;
         true
     }
 }

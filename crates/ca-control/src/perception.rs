@@ -224,6 +224,13 @@ impl Perception {
     /// capture-time position. Allocates the package (room for two lane blocks per image
     /// block).
     pub fn enable_per_cycle(&mut self, margin_m: f64) -> Result<()> {
+        if let Some(multi) = self.multi.as_mut() {
+            // Several cameras: every camera's candidates and frame in one set.
+            let mut package = FrameCandidates::empty();
+            package.multi = Some(Box::new(multi.enable_per_cycle(self.kernel.params())?));
+            self.candidates = Some((package, vec![margin_m; self.points.len()]));
+            return Ok(());
+        }
         let camera = self.kernel.camera().clone();
         let max_blocks = 2 * (camera.width() as usize).div_ceil(8) * camera.height() as usize;
         let set =
@@ -250,7 +257,8 @@ impl Perception {
     /// instead: the one allocation, once per session, on the caller's thread.
     pub fn swap_candidates(&mut self, other: &mut FrameCandidates) {
         if let Some((c, _)) = self.candidates.as_mut() {
-            if other.cameras.len() == c.cameras.len() {
+            if other.cameras.len() == c.cameras.len() && other.multi.is_some() == c.multi.is_some()
+            {
                 std::mem::swap(c, other);
             } else {
                 other.clone_from(c);

@@ -113,15 +113,7 @@ impl Setup {
         let mut perception =
             Perception::with_cameras(&self.config.perception, self.chain.clone(), &cameras)?;
         if self.config.perception.distance_rate_hz > 0.0 {
-            if self.extra_cameras.is_empty() {
-                perception.enable_per_cycle(ca_control::per_cycle::margin_m(&self.settings))?;
-            } else {
-                // Per-cycle evaluation knows one camera's pixels, not the clearing rule.
-                tracing::warn!(
-                    "per-cycle distances cover one camera: with {} cameras distances are per frame",
-                    self.extra_cameras.len() + 1
-                );
-            }
+            perception.enable_per_cycle(ca_control::per_cycle::margin_m(&self.settings))?;
         }
         Ok(perception)
     }
