@@ -39,6 +39,11 @@
 //!   hand reaching for the tool), the arm at its start pose; camera 0 is the lab's, camera 1
 //!   the one of `config/scenarios/touch-two-cameras.toml`. Two cameras run the clearing rule.
 //!   Target: two_cameras/one_camera ≤ 2.5.
+//! - `frame_set/per_cycle_one_camera`, `frame_set/per_cycle_two_cameras` (issues 19 + 17):
+//!   on those frames, the control thread's per-cycle evaluation of every control point at
+//!   centres moved 5.2 cm from capture: one camera's `CandidateSet::evaluate_distance`, and
+//!   for two cameras `MultiCandidateSet::evaluate` (both cameras' candidates, clearing rule,
+//!   both frames fresh), from the packages perception made of the frames.
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -398,8 +403,75 @@ fn bench_frame_set(c: &mut Criterion) {
             })
         })
     });
+    bench_per_cycle_cameras(&mut g, &mut one, &mut two, (&lab, &side), &q);
     g.finish();
 }
+
+/// The per-cycle entries of `frame_set` (see the crate doc): both stages process their
+/// frames with per-cycle distances on, then every control point is evaluated from the
+/// packages at centres moved by (3, −3, −3) cm in the world.
+fn bench_per_cycle_cameras(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    one: &mut ca_control::Perception,
+    two: &mut ca_control::Perception,
+    (lab, side): (&CameraFrame, &CameraFrame),
+    q: &[f64; 7],
+) {
+    let mut result = ca_control::PerceptionResult::default();
+    one.enable_per_cycle(PER_CYCLE_MARGIN_M).unwrap();
+    two.enable_per_cycle(PER_CYCLE_MARGIN_M).unwrap();
+    let t_ns = 100_000_000_000u64;
+    one.process(&lab.2, t_ns, q, &mut result);
+    let mut one_package = one.candidate_buffer().unwrap();
+    one.swap_candidates(&mut one_package);
+    two.process_camera(0, &lab.2, t_ns, q, &mut result);
+    two.process_camera(1, &side.2, t_ns + 16_000_000, q, &mut result);
+    let mut two_package = two.candidate_buffer().unwrap();
+    two.swap_candidates(&mut two_package);
+    let now: Vec<ca_depth::WorldSphere> = two
+        .spheres_in_world()
+        .map(|(c, r)| ca_depth::WorldSphere {
+            center_in_world_m: [c.x + 0.03, c.y - 0.03, c.z - 0.03],
+            radius_m: r,
+        })
+        .collect();
+    let camera_from_world = lab.1.inverse();
+    let now_in_camera: Vec<ControlSphere> = now
+        .iter()
+        .map(|w| {
+            let p = camera_from_world * Point3::from(w.center_in_world_m);
+            ControlSphere {
+                center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+                radius_m: w.radius_m as f32,
+            }
+        })
+        .collect();
+    let set = &one_package.cameras[0].set;
+    let mut out = vec![PointDistance::default(); now.len()];
+    g.bench_function("per_cycle_one_camera", |b| {
+        b.iter(|| {
+            for (i, s) in now_in_camera.iter().enumerate() {
+                let c = set.evaluate_distance(i, black_box(s), &mut out[i]);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&out);
+        })
+    });
+    let multi = two_package.multi.as_deref().unwrap();
+    let mut out = vec![ca_depth::MultiPointDistance::default(); now.len()];
+    g.bench_function("per_cycle_two_cameras", |b| {
+        b.iter(|| {
+            for (i, o) in out.iter_mut().enumerate() {
+                let c = multi.evaluate(black_box(&now), i, o);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&out);
+        })
+    });
+}
+
+/// A camera, its pose and its frame (see `lab_frame`).
+type CameraFrame = (Camera, nalgebra::Isometry3<f64>, DepthFrame);
 
 criterion_group!(benches, bench, bench_frame_set);
 criterion_main!(benches);

@@ -183,6 +183,15 @@ impl Perception {
         }
     }
 
+    /// Camera `k`'s latest frame after the self-filter and the support filter, as the
+    /// kernel got it (see [`Perception::filtered_frame`]).
+    pub fn camera_filtered_frame(&self, k: usize) -> &DepthFrame {
+        match (k, &self.multi) {
+            (0, _) | (_, None) => &self.filtered,
+            (k, Some(m)) => m.extra.get(k - 1).map_or(&self.filtered, |c| &c.filtered),
+        }
+    }
+
     /// Processes camera `k`'s frame captured at `stamp_ns` with the arm at
     /// `q_at_capture_rad` (k = 0 with one camera: [`Perception::process`]).
     pub fn process_camera(

@@ -49,11 +49,33 @@ use crate::REMOVED_M;
 /// Pad, metres, on the depth below which a candidate can be in front of a moved centre.
 const FRONT_PAD_M: f64 = 1e-3;
 
-/// A candidate pixel that may lie in front of its control point: linear index and depth.
+/// A candidate pixel that may lie in front of its control point: linear index, depth and
+/// the move its pixel needs to be in reach (see [`FrontBlock`]).
 #[derive(Debug, Clone, Copy, Default)]
 struct FrontPixel {
     idx: u32,
     depth_m: f32,
+    needs_move_m: f32,
+}
+
+/// Lanes of a [`FrontBlock`] (the kernel's front pass tests 32 at a time; the blocks of a
+/// row's run of candidates are mostly full at 16).
+const FRONT_LANES: usize = 16;
+
+/// Up to [`FRONT_LANES`] front candidates of one image row, in scan order (lane l before lane
+/// l + 1, blocks in scan order): what the per-cycle front pass reads, branch-free per block.
+#[derive(Debug, Clone, Copy, Default)]
+struct FrontBlock {
+    /// Depths, metres (0 in an empty lane: invalid).
+    depth: [f32; FRONT_LANES],
+    /// x ray factors of the lanes' pixels.
+    x: [f32; FRONT_LANES],
+    /// The row's y ray factor.
+    y: f32,
+    /// How far, metres, the centre must move from its capture position before a lane's O or
+    /// O′ can be in reach: min over the lanes of dist(P, shadow ray) − (r + ρ) (O and O′ lie
+    /// on the shadow ray).
+    needs_move_m: f32,
 }
 
 /// Whether a camera's part holds an extraction.
@@ -72,9 +94,11 @@ enum PartState {
 struct CameraPart {
     set: CandidateSet,
     camera_from_world: Isometry3<f64>,
-    /// Per point: its range of `front`.
+    /// Per point: its range of `front` (`usize::MAX` start: the blocks did not fit).
     front_ranges: Vec<(usize, usize)>,
-    front: Vec<FrontPixel>,
+    front: Vec<FrontBlock>,
+    /// Scratch of the extraction (the set built by `new` only; a clone gets none).
+    scratch: Vec<FrontPixel>,
     /// The camera's latest filtered frame, row-major (for the other cameras' clearing).
     depth_m: Vec<f32>,
     state: PartState,
@@ -93,6 +117,7 @@ impl Clone for CameraPart {
             camera_from_world: self.camera_from_world,
             front_ranges: self.front_ranges.clone(),
             front,
+            scratch: Vec::new(),
             depth_m: self.depth_m.clone(),
             state: self.state,
             generation: self.generation,
@@ -146,7 +171,8 @@ impl MultiCandidateSet {
                 set: CandidateSet::new(camera, params, max_points, max_blocks)?,
                 camera_from_world: rig.world_from_camera(k).inverse(),
                 front_ranges: vec![(0, 0); max_points],
-                front: Vec::with_capacity(max_blocks * LANES),
+                front: Vec::with_capacity(2 * max_blocks),
+                scratch: Vec::with_capacity(max_blocks * LANES),
                 depth_m: vec![REMOVED_M; pixels],
                 state: PartState::NoFrame,
                 generation: 0,
@@ -247,12 +273,21 @@ impl MultiCandidateSet {
             .extract_with_cut(frame, stamp_ns, local, margins_m, cut)?;
         part.depth_m.copy_from_slice(frame.depth_m());
         part.front.clear();
+        let reach_m = self.params.rho_m;
         for (i, (s, &margin)) in local.iter().zip(margins_m).enumerate() {
             let below = f64::from(s.center_in_camera_m[2]) + margin + FRONT_PAD_M;
+            part.scratch.clear();
+            part.set
+                .front_pixels(i, below, s, s.radius_m + reach_m, &mut part.scratch);
+            part.scratch.sort_unstable_by_key(|p| p.idx);
             let start = part.front.len();
-            part.set.front_pixels(i, below, &mut part.front);
-            part.front[start..].sort_unstable_by_key(|p| p.idx);
-            part.front_ranges[i] = (start, part.front.len());
+            let fits = pack_front(&part.scratch, &part.set.camera, &mut part.front);
+            part.front_ranges[i] = if fits {
+                (start, part.front.len())
+            } else {
+                part.front.truncate(start);
+                (usize::MAX, 0)
+            };
         }
         part.state = PartState::Extracted;
         Ok(())
@@ -337,8 +372,15 @@ impl MultiCandidateSet {
                 return coverage;
             }
             if clears_here {
-                let (a, b) = part.front_ranges[index];
-                front_pass(&ctx, k, &s, &self.params, &part.front[a..b], p);
+                let Some(front) = part
+                    .front_ranges
+                    .get(index)
+                    .and_then(|&(a, b)| part.front.get(a..b))
+                else {
+                    return Coverage::Incomplete;
+                };
+                let moved_m = part.set.moved_m(index, &s) + SKIP_SLACK_M;
+                front_pass(&ctx, k, (&s, moved_m as f32), &self.params, front, p);
             }
         }
         *out = join_parts(&self.rig, &self.params, |k| partial[k], target);
@@ -365,52 +407,92 @@ fn copy_same_len<T: Copy>(dst: &mut [T], src: &[T]) {
     }
 }
 
-/// The kernel's front pass (`multi::scan_front`) over a point's front candidates in scan
-/// order, added to `part` (camera k's pass over the pixels behind `s`): the same
-/// arithmetic per pixel, so the same sums and minimum.
+/// Packs `pixels` (sorted by index) into blocks of one row each, appended to `front`;
+/// false if they do not fit its capacity.
+fn pack_front(pixels: &[FrontPixel], camera: &crate::Camera, front: &mut Vec<FrontBlock>) -> bool {
+    let width = camera.width() as usize;
+    let (rx, ry) = camera.ray_factors();
+    let mut i = 0;
+    while i < pixels.len() {
+        let row = pixels[i].idx as usize / width;
+        let mut b = FrontBlock {
+            y: ry[row],
+            needs_move_m: f32::INFINITY,
+            ..FrontBlock::default()
+        };
+        let mut l = 0;
+        while l < FRONT_LANES && i < pixels.len() && pixels[i].idx as usize / width == row {
+            let px = pixels[i];
+            b.depth[l] = px.depth_m;
+            b.x[l] = rx[px.idx as usize % width];
+            b.needs_move_m = b.needs_move_m.min(px.needs_move_m);
+            l += 1;
+            i += 1;
+        }
+        if front.len() == front.capacity() {
+            return false;
+        }
+        front.push(b);
+    }
+    true
+}
+
+/// The kernel's front pass (`multi::scan_front`) over a point's front blocks (scan order),
+/// added to `part` (camera k's pass over the pixels behind `s`): the same branch-free
+/// candidate test, the same lane-wise clearing and arithmetic per pixel in the same order,
+/// so the same sums and minimum. Blocks needing a larger move than `moved_m` (metres, with
+/// slack) hold nothing in reach and are skipped.
 fn front_pass(
     ctx: &ClearingContext<'_>,
     k: usize,
-    s: &ControlSphere,
+    (s, moved_m): (&ControlSphere, f32),
     params: &RepulsionParams,
-    front: &[FrontPixel],
+    front: &[FrontBlock],
     part: &mut Partial,
 ) {
-    let camera = ctx.rig.camera(k);
-    let width = camera.width() as usize;
-    let (rx, ry) = camera.ray_factors();
     let p = s.center_in_camera_m;
     let reach = s.radius_m + params.rho_m;
     let reach2 = reach * reach;
     let mut best = (f32::INFINITY, [0.0f32; 3]);
-    for px in front {
-        let d = px.depth_m;
-        if !(d > 0.0 && d < p[2]) {
-            continue; // behind the moved centre: the behind pass has it
-        }
-        let idx = px.idx as usize;
-        let (x, y) = (rx[idx % width], ry[idx / width]);
-        let o = [x * d, y * d, d];
-        let o_assumed = [x * p[2], y * p[2], p[2]];
-        if !(dist2(o, p) < reach2 || dist2(o_assumed, p) < reach2) {
+    for b in front {
+        if !(b.needs_move_m < moved_m) {
             continue;
         }
-        let (c, d2) = if ctx.is_cleared(k, o_assumed) {
-            (o, dist2(o, p))
-        } else {
-            (o_assumed, dist2(o_assumed, p))
-        };
-        if !(d2 < reach2) {
+        let y = b.y;
+        let mut keep = [false; FRONT_LANES];
+        for l in 0..FRONT_LANES {
+            let (d, x) = (b.depth[l], b.x[l]);
+            let in_front = (d > 0.0) & (d < p[2]);
+            let n_o = dist2([x * d, y * d, d], p);
+            let n_a = dist2([x * p[2], y * p[2], p[2]], p);
+            keep[l] = in_front & ((n_o < reach2) | (n_a < reach2));
+        }
+        if !keep.iter().fold(false, |a, &k| a | k) {
             continue;
         }
-        part.d.pixels_in_range += 1;
-        if d2 < best.0 {
-            best = (d2, c);
-        }
-        let n = d2.sqrt().max(1e-20);
-        let w = weight(n, s.radius_m, params);
-        for a in 0..3 {
-            part.sum[a] -= w * (c[a] - p[a]);
+        let mut cleared = [false; FRONT_LANES];
+        ctx.clear_lanes(k, (&b.x, y, p[2]), &keep, &mut cleared);
+        for l in (0..FRONT_LANES).filter(|&l| keep[l]) {
+            let (d, x) = (b.depth[l], b.x[l]);
+            let o = [x * d, y * d, d];
+            let o_assumed = [x * p[2], y * p[2], p[2]];
+            let (c, d2) = if cleared[l] {
+                (o, dist2(o, p))
+            } else {
+                (o_assumed, dist2(o_assumed, p))
+            };
+            if !(d2 < reach2) {
+                continue;
+            }
+            part.d.pixels_in_range += 1;
+            if d2 < best.0 {
+                best = (d2, c);
+            }
+            let n = d2.sqrt().max(1e-20);
+            let w = weight(n, s.radius_m, params);
+            for a in 0..3 {
+                part.sum[a] -= w * (c[a] - p[a]);
+            }
         }
     }
     if best.0 < f32::INFINITY {
@@ -437,8 +519,30 @@ impl CandidateSet {
         self.prefix_rows = other.prefix_rows;
     }
 
-    /// Appends point `index`'s candidates with a depth below `below_m` (unordered).
-    fn front_pixels(&self, index: usize, below_m: f64, front: &mut Vec<FrontPixel>) {
+    /// How far, metres, `current` is from point `index`'s capture-time centre (∞ if the
+    /// point was not extracted).
+    fn moved_m(&self, index: usize, current: &ControlSphere) -> f64 {
+        self.points[..self.count]
+            .get(index)
+            .map_or(f64::INFINITY, |e| {
+                let (c, p0) = (current.center_in_camera_m, e.at_capture.center_in_camera_m);
+                (0..3)
+                    .map(|k| (f64::from(c[k]) - f64::from(p0[k])).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+    }
+
+    /// Appends point `index`'s candidates with a depth below `below_m` (unordered), each
+    /// with the move it needs from `at_capture` to come within `in_range_m` (r + ρ).
+    fn front_pixels(
+        &self,
+        index: usize,
+        below_m: f64,
+        at_capture: &ControlSphere,
+        in_range_m: f32,
+        front: &mut Vec<FrontPixel>,
+    ) {
         let Some(e) = self.points[..self.count].get(index) else {
             return;
         };
@@ -449,11 +553,14 @@ impl CandidateSet {
         {
             for l in 0..LANES {
                 let d = slots.depth[l];
-                // Empty slots hold depth 0; the capacity is one entry per slot.
-                if d > 0.0 && f64::from(d) < below_m && front.len() < front.capacity() {
+                // Empty slots hold depth 0. (Room for every slot in a set built by `new`.)
+                if d > 0.0 && f64::from(d) < below_m {
+                    let ray = [slots.x[l], slots.y[l], 1.0];
+                    let needs = shadow_ray_distance(at_capture.center_in_camera_m, ray, d);
                     front.push(FrontPixel {
                         idx: idx[l],
                         depth_m: d,
+                        needs_move_m: needs - in_range_m,
                     });
                 }
             }
@@ -525,4 +632,13 @@ impl CandidateSet {
         };
         Coverage::Exact
     }
+}
+
+/// Distance, metres, from `p` to the shadow ray {a·t : t ≥ d} (camera frame, `f32`: the
+/// evaluation's slack covers its rounding).
+fn shadow_ray_distance(p: [f32; 3], a: [f32; 3], d: f32) -> f32 {
+    let aa = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+    let t = (p[0] * a[0] + p[1] * a[1] + p[2] * a[2]) / aa;
+    let t = if t > d { t } else { d };
+    dist2([a[0] * t, a[1] * t, a[2] * t], p).sqrt()
 }
