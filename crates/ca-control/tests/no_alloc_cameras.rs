@@ -1,9 +1,12 @@
 //! Perception with two cameras (issue 17) allocates nothing per frame once built: the
-//! self-filter of each camera, the multi-camera kernel with clearing, the join. A counting
+//! self-filter of each camera, the multi-camera kernel with clearing, the join, the
+//! per-cycle candidates of every camera (issue 19) swapped to the control loop's stage and
+//! evaluated there every cycle. A counting
 //! global allocator over all threads proves it. One test per file, so no other test
 //! allocates while it counts.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use ca_control::per_cycle::PerCycle;
 use ca_control::{Perception, PerceptionResult, Settings};
 use ca_depth::{Camera, CameraIntrinsics, DepthFrame};
 use ca_kin::{Chain, LinkPoses};
@@ -29,46 +32,60 @@ fn two_camera_perception_does_not_allocate_per_frame() {
         (camera, pose(Vector3::y())),
     ];
     // Each sees a slab 0.1 m in front of the tool's depth in its middle columns (in front
-    // of the control points: clearing tests run) and a wall 0.3 m behind it elsewhere.
+    // of the control points: clearing tests run) and a wall 1.6 m behind it elsewhere (out
+    // of every point's reach, as walls mostly are: the per-cycle candidates fit their
+    // blocks).
     let mut frame = DepthFrame::new(640, 480);
     for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
         *d = if (280..360).contains(&(i % 640)) {
             0.9
         } else {
-            1.3
+            2.6
         };
     }
     let settings = Settings::new(q0, 1_000_000, 33_000_000);
-    let mut perception = Perception::with_cameras(&settings.perception, chain, &cameras).unwrap();
+    let mut perception =
+        Perception::with_cameras(&settings.perception, chain.clone(), &cameras).unwrap();
     assert_eq!(perception.camera_count(), 2);
+    perception.enable_per_cycle(0.05).unwrap();
+    let mut package = perception.candidate_buffer().unwrap();
+    let points = ca_control::perception::control_points(&settings.perception, &chain).unwrap();
+    let mut per_cycle = PerCycle::new(&settings, &chain, &points);
+    // The measured pose a little off the capture pose, so every cycle evaluates.
+    let mut q1 = q0;
+    q1[3] += 0.01;
     let mut result = PerceptionResult::default();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
     let during = pool.install(|| {
+        let mut frame_and_cycles = |k: u64| {
+            let t = (k + 1) * 16_000_000;
+            perception.process_camera((k % 2) as usize, &frame, t, &q0, &mut result);
+            perception.swap_candidates(&mut package);
+            per_cycle.accept(&mut package, &result);
+            for c in 0..4 {
+                let mut latest = result;
+                let q = if c % 2 == 0 { q1 } else { q0 };
+                per_cycle.update(t + c, &q, &mut latest);
+            }
+        };
         for k in 0..4u64 {
-            perception.process_camera(
-                (k % 2) as usize,
-                &frame,
-                (k + 1) * 16_000_000,
-                &q0,
-                &mut result,
-            );
+            frame_and_cycles(k);
         }
         let before = ca_testkit::allocations_all_threads();
         for k in 4..104u64 {
-            perception.process_camera(
-                (k % 2) as usize,
-                &frame,
-                (k + 1) * 16_000_000,
-                &q0,
-                &mut result,
-            );
+            frame_and_cycles(k);
         }
         ca_testkit::allocations_all_threads() - before
     });
     assert!(!result.invalid, "{result:?}");
     assert!(result.min_distance_m().is_some(), "nothing in range");
     assert_eq!(during, 0, "{during} allocations in 100 frames");
+    assert!(
+        per_cycle.updates() >= 400,
+        "{} per-cycle updates",
+        per_cycle.updates()
+    );
 }
