@@ -459,6 +459,22 @@ fn bench_per_cycle_cameras(
     });
     let multi = two_package.multi.as_deref().unwrap();
     let mut out = vec![ca_depth::MultiPointDistance::default(); now.len()];
+    for (i, o) in out.iter_mut().enumerate() {
+        multi.evaluate(&now, i, o);
+    }
+    eprintln!(
+        "per-cycle two cameras: {} contributions in range at the moved centres (one camera: {})",
+        out.iter().map(|o| o.pixels_in_range).sum::<u32>(),
+        {
+            let mut d = PointDistance::default();
+            (0..now.len())
+                .map(|i| {
+                    set.evaluate_distance(i, &now_in_camera[i], &mut d);
+                    d.pixels_in_range
+                })
+                .sum::<u32>()
+        }
+    );
     g.bench_function("per_cycle_two_cameras", |b| {
         b.iter(|| {
             for (i, o) in out.iter_mut().enumerate() {

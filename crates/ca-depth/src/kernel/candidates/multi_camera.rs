@@ -460,6 +460,7 @@ fn front_pass(
         }
         let y = b.y;
         let mut keep = [false; FRONT_LANES];
+        #[allow(clippy::needless_range_loop)] // lane l of three arrays, branch-free
         for l in 0..FRONT_LANES {
             let (d, x) = (b.depth[l], b.x[l]);
             let in_front = (d > 0.0) & (d < p[2]);
@@ -551,6 +552,7 @@ impl CandidateSet {
             .iter()
             .zip(&self.blocks.pixel_idx[range])
         {
+            #[allow(clippy::needless_range_loop)] // lane l of the slots and the indices
             for l in 0..LANES {
                 let d = slots.depth[l];
                 // Empty slots hold depth 0. (Room for every slot in a set built by `new`.)
