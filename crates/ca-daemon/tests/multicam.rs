@@ -122,12 +122,26 @@ fn touch_with_two_cameras_sees_past_the_person() {
     );
     assert_eq!(s["frames"], 658, "{s}"); // 329 per camera
     assert_eq!(s["faults"]["total"], 0, "{s}");
+    per_cycle_ran(&s);
+}
+
+/// Per-cycle distances (issues 19 + 17, on by default) ran with both cameras: every cycle
+/// after the first frames evaluated at its own pose.
+fn per_cycle_ran(s: &Value) {
+    let cycles = s["cycles"].as_u64().unwrap();
+    let updates = s["distance_updates"].as_u64().unwrap();
+    assert!(updates + 100 >= cycles, "{updates} of {cycles} cycles: {s}");
+    assert!(
+        s["distance_pose_age_us"]["p99"].as_f64().unwrap() < 1000.0,
+        "{s}"
+    );
 }
 
 #[test]
 fn walk_in_with_two_cameras_no_collision() {
     let s = summary("config/scenarios/walk-in-two-cameras.toml", &[]);
     assert_eq!(s["collisions"], 0, "{s}");
+    per_cycle_ran(&s);
 }
 
 /// `distance` with two `--depth` frames and the several-camera query of issue 17, on frames
