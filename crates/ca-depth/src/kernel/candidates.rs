@@ -26,8 +26,8 @@
 //! [`DistanceKernel::compute`](super::DistanceKernel::compute) at the current centre
 //! (tested on random poses against the kernel, and shown to differ with a cut margin).
 //!
-//! Several cameras: one `CandidateSet` per camera (a perception stage keeps a `Vec` of
-//! them); each is extracted from its own filtered frame.
+//! Several cameras: [`MultiCandidateSet`] keeps one `CandidateSet` per camera, each
+//! extracted from its own filtered frame, and evaluates the clearing rule per cycle.
 
 mod multi_camera;
 pub use multi_camera::MultiCandidateSet;
