@@ -15,7 +15,7 @@
 
 use anyhow::{bail, Context, Result};
 use ca_depth::{
-    Camera, CameraInput, CameraRig, DepthFrame, MultiCameraKernel, MultiCandidateSet,
+    Camera, CameraInput, CameraRig, DepthFrame, DepthNoise, MultiCameraKernel, MultiCandidateSet,
     MultiPointDistance, RepulsionParams, SelfFilter, WorldSphere, MAX_CAMERAS, REMOVED_M,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -46,6 +46,7 @@ pub(super) struct Cameras {
     spheres: Vec<WorldSphere>,
     out: Vec<MultiPointDistance>,
     free_space_margin_m: f64,
+    self_filter_margin_m: f64,
     /// Per-cycle distances (issue 19): every camera's latest candidates, copied into each
     /// frame's package.
     per_cycle: Option<Box<MultiCandidateSet>>,
@@ -104,9 +105,10 @@ impl Cameras {
             CameraRig::new(&cameras, &poses),
             params,
             config.free_space_margin_m,
+            config.self_filter_margin_m,
             MAX_POINTS,
         )
-        .context("key `perception.free_space_margin_m`")?;
+        .context("keys `perception.free_space_margin_m`, `perception.self_filter_margin_m`")?;
         Ok(Cameras {
             kernel,
             extra,
@@ -115,6 +117,7 @@ impl Cameras {
             spheres: vec![WorldSphere::default(); points],
             out: vec![MultiPointDistance::default(); points],
             free_space_margin_m: config.free_space_margin_m,
+            self_filter_margin_m: config.self_filter_margin_m,
             per_cycle: None,
         })
     }
@@ -138,6 +141,7 @@ impl Cameras {
             rig,
             *params,
             self.free_space_margin_m,
+            self.self_filter_margin_m,
             MAX_POINTS,
             max_blocks,
         )
@@ -168,6 +172,45 @@ impl Perception {
             stage.filtered.depth_m_mut().fill(REMOVED_M);
         }
         Ok(stage)
+    }
+
+    /// Lets camera `k`'s self-filter and support filter follow its sensor's noise at
+    /// `config.noise_margin_sigmas` standard deviations (issue 17, [`DepthNoise`]): where the
+    /// configured margins already cover the bound nothing changes. Unknown `k`: nothing.
+    /// Errors on an invalid model or sigma count.
+    pub fn set_depth_noise(
+        &mut self,
+        k: usize,
+        noise: &DepthNoise,
+        config: &PerceptionConfig,
+    ) -> Result<()> {
+        let sigmas = config.noise_margin_sigmas;
+        let (camera, world_from_camera, filter, support) = match (k, self.multi.as_mut()) {
+            (0, _) => (
+                self.kernel.camera().clone(),
+                self.world_from_camera,
+                &mut self.self_filter,
+                &mut self.support,
+            ),
+            (k, Some(m)) if k <= m.extra.len() => {
+                let rig = m.kernel.rig();
+                let (camera, pose) = (rig.camera(k).clone(), *rig.world_from_camera(k));
+                let c = &mut m.extra[k - 1];
+                (camera, pose, &mut c.self_filter, &mut c.support)
+            }
+            _ => return Ok(()),
+        };
+        filter
+            .set_noise_tolerance(noise, sigmas)
+            .context("key `perception.noise_margin_sigmas` or the camera's noise model")?;
+        support.widen_for_noise(
+            &camera,
+            &world_from_camera,
+            config.support_plane_z_m,
+            noise,
+            sigmas,
+        );
+        Ok(())
     }
 
     /// Number of cameras.

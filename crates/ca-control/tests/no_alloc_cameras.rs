@@ -47,6 +47,18 @@ fn two_camera_perception_does_not_allocate_per_frame() {
     let mut perception =
         Perception::with_cameras(&settings.perception, chain.clone(), &cameras).unwrap();
     assert_eq!(perception.camera_count(), 2);
+    // Both cameras' filters following a noise model wide enough to widen them (issue 17).
+    let noise = ca_depth::DepthNoise {
+        sigma_const_m: 0.01,
+        sigma_quad_per_m: 0.0019,
+        sigma_offset_m: 0.4,
+        disparity_scale_m: 345.5,
+    };
+    for k in 0..2 {
+        perception
+            .set_depth_noise(k, &noise, &settings.perception)
+            .unwrap();
+    }
     perception.enable_per_cycle(0.05).unwrap();
     let mut package = perception.candidate_buffer().unwrap();
     let points = ca_control::perception::control_points(&settings.perception, &chain).unwrap();

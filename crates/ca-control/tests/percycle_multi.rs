@@ -90,7 +90,8 @@ fn two_camera_per_cycle_results_equal_the_multi_camera_kernel_at_the_measured_po
     };
     let rig = CameraRig::new(&cams, &poses_wc);
     let free = settings.perception.free_space_margin_m;
-    let mut kernel = MultiCameraKernel::new(rig, params, free, points.len()).unwrap();
+    let self_margin = settings.perception.self_filter_margin_m;
+    let mut kernel = MultiCameraKernel::new(rig, params, free, self_margin, points.len()).unwrap();
     let inputs = [0, 1].map(|k| CameraInput {
         frame: perception.camera_filtered_frame(k),
         clears: true,

@@ -6,8 +6,8 @@
 
 use ca_depth::{
     Camera, CameraInput, CameraIntrinsics, CameraRig, Capsule, ClearingContext, ClearingFrame,
-    Coverage, DepthFrame, MultiCameraKernel, MultiCandidateSet, MultiPointDistance, Primitive,
-    RepulsionParams, Sphere, WorldSphere, REMOVED_M,
+    ControlSphere, Coverage, DepthFrame, MultiCameraKernel, MultiCandidateSet, MultiPointDistance,
+    Primitive, RepulsionParams, Sphere, WorldSphere, REMOVED_M,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -18,6 +18,7 @@ use rand_chacha::ChaCha8Rng;
 static GLOBAL: ca_testkit::CountingAllocator = ca_testkit::CountingAllocator;
 
 const FREE_SPACE_MARGIN_M: f64 = 0.05;
+const SELF_FILTER_MARGIN_M: f64 = 0.04;
 const MAX_BLOCKS: usize = 20_000;
 
 fn camera() -> Camera {
@@ -165,16 +166,30 @@ fn params() -> RepulsionParams {
 fn candidates(s: &Scene, clears: &[bool], margin_m: f64, cut: f64) -> MultiCandidateSet {
     let rig = CameraRig::new(&s.cams, &s.poses);
     let n = s.capture.len();
-    let mut master =
-        MultiCandidateSet::new(rig.clone(), params(), FREE_SPACE_MARGIN_M, n, MAX_BLOCKS).unwrap();
+    let mut master = MultiCandidateSet::new(
+        rig.clone(),
+        params(),
+        FREE_SPACE_MARGIN_M,
+        SELF_FILTER_MARGIN_M,
+        n,
+        MAX_BLOCKS,
+    )
+    .unwrap();
     for (k, frame) in s.frames.iter().enumerate() {
         master
             .extract_with_cut(k, frame, 10 + k as u64, &s.capture, &vec![margin_m; n], cut)
             .unwrap();
     }
     master.set_clears(clears);
-    let mut copy =
-        MultiCandidateSet::new(rig, params(), FREE_SPACE_MARGIN_M, n, MAX_BLOCKS).unwrap();
+    let mut copy = MultiCandidateSet::new(
+        rig,
+        params(),
+        FREE_SPACE_MARGIN_M,
+        SELF_FILTER_MARGIN_M,
+        n,
+        MAX_BLOCKS,
+    )
+    .unwrap();
     copy.copy_from(&master);
     copy
 }
@@ -222,7 +237,9 @@ fn compare(
     let set = candidates(s, clears, margin_m, cut);
     let rig = CameraRig::new(&s.cams, &s.poses);
     let n = s.capture.len();
-    let mut kernel = MultiCameraKernel::new(rig, params(), FREE_SPACE_MARGIN_M, n).unwrap();
+    let mut kernel =
+        MultiCameraKernel::new(rig, params(), FREE_SPACE_MARGIN_M, SELF_FILTER_MARGIN_M, n)
+            .unwrap();
     let inputs: Vec<CameraInput> = s
         .frames
         .iter()
@@ -314,6 +331,7 @@ fn the_test_data_has_cleared_and_uncleared_front_pixels() {
         rig: &rig,
         frames: &frames,
         free_space_margin_m: FREE_SPACE_MARGIN_M,
+        self_filter_margin_m: SELF_FILTER_MARGIN_M,
     };
     let (rx, ry) = s.cams[0].ray_factors();
     let reach = f64::from(params().rho_m) + 0.08;
@@ -331,7 +349,11 @@ fn the_test_data_has_cleared_and_uncleared_front_pixels() {
                 continue;
             }
             let a = [assumed.x as f32, assumed.y as f32, assumed.z as f32];
-            if ctx.is_cleared(0, a) {
+            let sphere = ControlSphere {
+                center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+                radius_m: w.radius_m as f32,
+            };
+            if ctx.is_cleared(0, a, &sphere) {
                 cleared += 1;
             } else {
                 kept += 1;
@@ -386,8 +408,15 @@ fn per_cycle_two_camera_evaluation_does_not_allocate() {
     let rig = CameraRig::new(&s.cams, &s.poses);
     let n = s.capture.len();
     let margins = vec![0.08; n];
-    let mut master =
-        MultiCandidateSet::new(rig.clone(), params(), FREE_SPACE_MARGIN_M, n, MAX_BLOCKS).unwrap();
+    let mut master = MultiCandidateSet::new(
+        rig.clone(),
+        params(),
+        FREE_SPACE_MARGIN_M,
+        SELF_FILTER_MARGIN_M,
+        n,
+        MAX_BLOCKS,
+    )
+    .unwrap();
     let mut package = master.clone();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let moves: Vec<Vec<WorldSphere>> = (0..20)

@@ -134,6 +134,7 @@ pub struct MultiCandidateSet {
     rig: CameraRig,
     params: RepulsionParams,
     free_space_margin_m: f64,
+    self_filter_margin_m: f64,
     parts: Vec<CameraPart>,
     clears: [bool; MAX_CAMERAS],
 }
@@ -141,12 +142,14 @@ pub struct MultiCandidateSet {
 impl MultiCandidateSet {
     /// A set for the cameras of `rig` (1 to [`MAX_CAMERAS`]), up to `max_points` control
     /// points and `max_blocks` packed blocks per camera (see [`CandidateSet::new`]);
-    /// `free_space_margin_m` as for [`crate::MultiCameraKernel::new`]. Nothing is extracted
-    /// yet: every camera contributes nothing and clears nothing.
+    /// `free_space_margin_m` and `self_filter_margin_m` as for
+    /// [`crate::MultiCameraKernel::new`]. Nothing is extracted yet: every camera contributes
+    /// nothing and clears nothing.
     pub fn new(
         rig: CameraRig,
         params: RepulsionParams,
         free_space_margin_m: f64,
+        self_filter_margin_m: f64,
         max_points: usize,
         max_blocks: usize,
     ) -> Result<MultiCandidateSet, DepthError> {
@@ -161,6 +164,12 @@ impl MultiCandidateSet {
             return Err(DepthError::InvalidParameter {
                 name: "free_space_margin_m",
                 value: free_space_margin_m,
+            });
+        }
+        if !(self_filter_margin_m.is_finite() && self_filter_margin_m >= 0.0) {
+            return Err(DepthError::InvalidParameter {
+                name: "self_filter_margin_m",
+                value: self_filter_margin_m,
             });
         }
         let mut parts = Vec::with_capacity(n);
@@ -182,6 +191,7 @@ impl MultiCandidateSet {
             rig,
             params,
             free_space_margin_m,
+            self_filter_margin_m,
             parts,
             clears: [false; MAX_CAMERAS],
         })
@@ -357,6 +367,7 @@ impl MultiCandidateSet {
             rig: &self.rig,
             frames: &views[..n],
             free_space_margin_m: self.free_space_margin_m,
+            self_filter_margin_m: self.self_filter_margin_m,
         };
         let mut partial = [Partial::default(); MAX_CAMERAS];
         for (k, (part, p)) in self.parts.iter().zip(&mut partial).enumerate() {
@@ -472,7 +483,7 @@ fn front_pass(
             continue;
         }
         let mut cleared = [false; FRONT_LANES];
-        ctx.clear_lanes(k, (&b.x, y, p[2]), &keep, &mut cleared);
+        ctx.clear_lanes(k, (&b.x, y, p[2]), s, &keep, &mut cleared);
         for l in (0..FRONT_LANES).filter(|&l| keep[l]) {
             let (d, x) = (b.depth[l], b.x[l]);
             let o = [x * d, y * d, d];
