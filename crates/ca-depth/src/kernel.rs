@@ -31,6 +31,7 @@ use crate::geometry::Extent;
 
 mod candidates;
 mod clearing;
+mod front;
 mod lanes;
 mod multi;
 mod spans;

@@ -223,7 +223,7 @@ impl LaneAcc {
 /// 2^t for t ≥ −126 (the caller keeps it there), relative error < 5e-6; above 126 (also
 /// +∞) it is clamped to 126. Branch-free and vectorisable.
 #[inline(always)]
-fn exp2_approx(t: f32) -> f32 {
+pub(super) fn exp2_approx(t: f32) -> f32 {
     let t = if t < 126.0 { t } else { 126.0 };
     // Round to nearest with the 1.5·2²³ trick: the integer lands in the low mantissa bits,
     // so no (scalar, saturating) float-to-int cast is needed.

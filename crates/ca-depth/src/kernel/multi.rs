@@ -11,7 +11,10 @@
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
+use std::ops::Range;
+
 use super::clearing::{CameraRig, ClearingContext, ClearingFrame};
+use super::front::{FrontBlock, FrontLanes, FrontPart, FrontPlan, CHUNK, FRONT_BAND_ROWS};
 use super::lanes::{depth_key, CULL_PX, FAR_M};
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{
@@ -20,10 +23,6 @@ use super::{
 };
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
-
-/// Pixels per candidate mask of the front pass: one aligned culling segment of the behind
-/// pass's keys.
-const CHUNK: usize = CULL_PX;
 
 /// Largest number of cameras of a [`MultiCameraKernel`].
 pub const MAX_CAMERAS: usize = 8;
@@ -88,6 +87,10 @@ pub struct MultiCameraKernel {
     partial: Vec<Partial>,
     fast_out: Vec<PointDistance>,
     fast_sums: Vec<[f32; 3]>,
+    /// The front pass's sphere plans and its results per band of rows and sphere
+    /// (`max_points` apart), for the tallest camera.
+    front_plans: Vec<FrontPlan>,
+    front_parts: Vec<FrontPart>,
 }
 
 impl MultiCameraKernel {
@@ -115,6 +118,10 @@ impl MultiCameraKernel {
         let kernels = (0..n)
             .map(|k| DistanceKernel::new(rig.camera(k), params, max_points))
             .collect::<Result<Vec<_>, _>>()?;
+        let bands = (0..n)
+            .map(|k| (rig.camera(k).height() as usize).div_ceil(FRONT_BAND_ROWS))
+            .max()
+            .unwrap_or(0);
         Ok(MultiCameraKernel {
             rig,
             params,
@@ -125,6 +132,8 @@ impl MultiCameraKernel {
             partial: vec![Partial::default(); n * max_points],
             fast_out: vec![PointDistance::default(); max_points],
             fast_sums: vec![[0.0; 3]; max_points],
+            front_plans: vec![FrontPlan::EMPTY; max_points],
+            front_parts: vec![FrontPart::default(); bands * max_points],
         })
     }
 
@@ -239,13 +248,40 @@ impl MultiCameraKernel {
             for ((p, d), sum) in partial.iter_mut().zip(&self.fast_out).zip(&self.fast_sums) {
                 *p = Partial { d: *d, sum: *sum };
             }
-            let params = self.params;
             let keys = self.kernels[k].culling_keys();
-            partial
-                .par_iter_mut()
-                .zip(spheres_k)
+            let camera = self.rig.camera(k);
+            for (plan, s) in self.front_plans.iter_mut().zip(spheres_k) {
+                *plan = FrontPlan::new(camera, &self.params, s);
+            }
+            let plans = &self.front_plans[..m];
+            // One task per band of rows, every sphere over it (as the behind pass), so the
+            // work spreads over the pool however it is shared among the spheres.
+            let bands = (camera.height() as usize).div_ceil(FRONT_BAND_ROWS);
+            self.front_parts[..bands * mp]
+                .par_chunks_mut(mp)
+                .enumerate()
                 .with_max_len(1)
-                .for_each(|(p, s)| scan_front(&ctx, k, s, &params, keys, p));
+                .for_each(|(band, parts)| {
+                    let here = band * FRONT_BAND_ROWS..(band + 1) * FRONT_BAND_ROWS;
+                    for (part, plan) in parts.iter_mut().zip(plans) {
+                        let rows = plan
+                            .rows
+                            .map_or(0..0, |(v0, v1)| v0.max(here.start)..(v1 + 1).min(here.end));
+                        *part = if rows.is_empty() {
+                            FrontPart::default()
+                        } else {
+                            scan_front(&ctx, k, plan, rows, keys)
+                        };
+                    }
+                });
+            // Bands merged in band order: the result does not depend on the thread count.
+            for (i, (p, s)) in partial.iter_mut().zip(spheres_k).enumerate() {
+                let mut front = FrontPart::default();
+                for band in 0..bands {
+                    front.merge(&self.front_parts[band * mp + i]);
+                }
+                add_front(p, &front, s);
+            }
         } else {
             let params = self.params;
             partial
@@ -456,38 +492,28 @@ fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
 
-/// Adds to `part` (camera k's result over the pixels behind sphere `s`) the valid pixels in
-/// front of it (d_O < d_P) under the clearing rule: their O′, or O where another camera
-/// clears O′. Window and blind counts stay `part`'s. `keys`: the culling keys of camera k's
-/// behind pass on the same frame and spheres, which skip the rows and segments with no
-/// pixel in front of P.
+/// Sphere `plan`'s contributions of the valid pixels in front of it (d_O < d_P) on image
+/// rows `rows` of camera k under the clearing rule: their O′, or O where another camera
+/// clears O′. `keys`: the culling keys of camera k's behind pass on the same frame and
+/// spheres, which skip the rows and segments with no pixel in front of P.
 fn scan_front(
     ctx: &ClearingContext<'_>,
     k: usize,
-    s: &ControlSphere,
-    params: &RepulsionParams,
+    plan: &FrontPlan,
+    rows: Range<usize>,
     keys: &[u32],
-    part: &mut Partial,
-) {
+) -> FrontPart {
     let camera = ctx.rig.camera(k);
     let depth = ctx.frames[k].depth_m;
     let width = camera.width() as usize;
-    let p = s.center_in_camera_m;
-    let p64 = p.map(f64::from);
-    let reach_pad = f64::from(s.radius_m) + f64::from(params.rho_m) + SPAN_PAD_M;
-    let Some(rows) = ball_extent(camera, p64, reach_pad).and_then(|e| extent_rows(camera, &e))
-    else {
-        return;
-    };
-    let spans = RowSpans::new(camera, p64, reach_pad);
-    let reach = s.radius_m + params.rho_m;
-    let reach2 = reach * reach;
+    let c = &plan.k;
+    let p = [c.px, c.py, c.pz];
     let (rx, ry) = camera.ray_factors();
-    let mut best = (f32::INFINITY, [0.0f32; 3]);
+    let mut acc = FrontLanes::new();
     let per_row = width.div_ceil(CULL_PX) + 1;
     let front_key = depth_key(p[2]);
-    for v in rows.0..=rows.1 {
-        let (u0, u1) = spans.bounds(v as f64);
+    for v in rows {
+        let (u0, u1) = plan.spans.bounds(v as f64);
         if u0 > u1 {
             continue;
         }
@@ -513,47 +539,47 @@ fn scan_front(
             // fixed-size chunk, so it vectorises and the pixels that cannot count cost one
             // vector pass (lanes outside the span read 0: invalid).
             let mut keep = [false; CHUNK];
+            let (mut n_o, mut n_a) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
             for l in 0..CHUNK {
                 let (d, x) = (ds[l], xs[l]);
                 let front = (d > 0.0) & (d < p[2]);
-                let n_o = dist2([x * d, y * d, d], p);
-                let n_a = dist2([x * p[2], y * p[2], p[2]], p);
-                keep[l] = front & ((n_o < reach2) | (n_a < reach2));
+                n_o[l] = dist2([x * d, y * d, d], p);
+                n_a[l] = dist2([x * p[2], y * p[2], p[2]], p);
+                keep[l] = front & ((n_o[l] < c.reach2) | (n_a[l] < c.reach2));
             }
             if !keep.iter().fold(false, |a, &b| a | b) {
                 continue;
             }
             let mut cleared = [false; CHUNK];
             ctx.clear_lanes(k, (&xs, y, p[2]), &keep, &mut cleared);
-            for l in (0..CHUNK).filter(|&l| keep[l]) {
-                let (d, x) = (ds[l], xs[l]);
-                let o = [x * d, y * d, d];
-                let o_assumed = [x * p[2], y * p[2], p[2]];
-                let (c, d2) = if cleared[l] {
-                    (o, dist2(o, p))
-                } else {
-                    (o_assumed, dist2(o_assumed, p))
-                };
-                if !(d2 < reach2) {
-                    continue;
-                }
-                part.d.pixels_in_range += 1;
-                if d2 < best.0 {
-                    best = (d2, c);
-                }
-                let n = d2.sqrt().max(1e-20);
-                let w = weight(n, s.radius_m, params);
-                for a in 0..3 {
-                    part.sum[a] -= w * (c[a] - p[a]);
-                }
-            }
+            let block = FrontBlock {
+                ds: &ds,
+                xs: &xs,
+                y,
+                keep: &keep,
+                cleared: &cleared,
+                n_o: &n_o,
+                n_a: &n_a,
+                first_idx: (v * width + seg * CHUNK) as u32,
+            };
+            acc.add(&block, c);
         }
     }
-    if best.0 < f32::INFINITY {
-        let dist = best.0.sqrt() - s.radius_m;
+    acc.reduce()
+}
+
+/// Adds sphere `s`'s front-pass result to camera k's result over the pixels behind it (the
+/// behind pass's minimum kept on a tie).
+fn add_front(part: &mut Partial, front: &FrontPart, s: &ControlSphere) {
+    part.d.pixels_in_range += front.count;
+    for a in 0..3 {
+        part.sum[a] += front.sum[a];
+    }
+    if front.best_d2 < f32::INFINITY {
+        let dist = front.best_d2.sqrt() - s.radius_m;
         if part.d.min_distance_m.is_none_or(|m| dist < m) {
             part.d.min_distance_m = Some(dist);
-            part.d.closest_point_in_camera_m = best.1;
+            part.d.closest_point_in_camera_m = front.best;
         }
     }
 }
