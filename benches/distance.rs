@@ -38,7 +38,9 @@
 //!   estimate) on frames the simulated Kinect renders of the lab scene at 6 s (the person's
 //!   hand reaching for the tool), the arm at its start pose; camera 0 is the lab's, camera 1
 //!   the one of `config/scenarios/touch-two-cameras.toml`. Two cameras run the clearing rule.
-//!   Target: two_cameras/one_camera ≤ 2.5.
+//!   Target: two_cameras/one_camera ≤ 2.5. `one_camera_side`: camera 1's frame through a
+//!   one-camera stage (no clearing), so one_camera + one_camera_side is the floor of
+//!   two_cameras (two self-filters and kernels) and the rest is the clearing rule's front pass.
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -373,6 +375,8 @@ fn bench_frame_set(c: &mut Criterion) {
     let side = lab_frame([1.2, -1.6, 1.8], [-0.4, -0.2, 0.4], &chain, &q);
     let config = ca_control::settings::PerceptionConfig::default();
     let mut one = ca_control::Perception::new(&config, chain.clone(), &lab.0, lab.1).unwrap();
+    let mut one_side =
+        ca_control::Perception::new(&config, chain.clone(), &side.0, side.1).unwrap();
     let cameras = [(lab.0.clone(), lab.1), (side.0.clone(), side.1)];
     let mut two = ca_control::Perception::with_cameras(&config, chain.clone(), &cameras).unwrap();
     let mut result = ca_control::PerceptionResult::default();
@@ -384,6 +388,15 @@ fn bench_frame_set(c: &mut Criterion) {
             b.iter(|| {
                 t_ns += 33_000_000;
                 one.process(black_box(&lab.2), t_ns, &q, &mut result);
+                black_box(&result);
+            })
+        })
+    });
+    g.bench_function("one_camera_side", |b| {
+        pool.install(|| {
+            b.iter(|| {
+                t_ns += 33_000_000;
+                one_side.process(black_box(&side.2), t_ns, &q, &mut result);
                 black_box(&result);
             })
         })

@@ -391,3 +391,23 @@ fn the_per_pixel_contribution_is_the_rule() {
     assert!(cleared > 100, "{cleared} cleared");
     assert!(mismatches * 1000 <= valid, "{mismatches} of {valid} differ");
 }
+
+/// The two-camera result is the same, bit for bit, on pools of 1, 2 and 3 threads (the front
+/// pass is split into bands of rows run in parallel and merged in band order).
+#[test]
+fn two_cameras_do_not_depend_on_the_thread_count() {
+    let (cams, poses, frames) = rig_frames();
+    let spheres = spheres();
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| multi(&cams, &poses, &frames, &[true, true], &spheres))
+    };
+    let one = on(1);
+    assert!(one.iter().filter(|d| d.pixels_in_range > 0).count() >= 4);
+    for threads in [2, 3] {
+        assert_eq!(on(threads), one, "{threads} threads");
+    }
+}
