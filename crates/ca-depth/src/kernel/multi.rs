@@ -2,9 +2,14 @@
 //!
 //! Per camera k: when no other camera's frame can clear anything (one camera, or all the
 //! others stale) the single-camera [`DistanceKernel`] runs unchanged (its result is exactly
-//! the rule's); otherwise a scalar scan of the same window applies
-//! [`ClearingContext::contribution`] to every valid pixel, one task per control sphere (each
-//! summed in pixel order, so the result does not depend on the thread count). The cameras'
+//! the rule's). Otherwise the vectorised kernel runs over the pixels behind each control
+//! point (their contribution is O whatever the others see), then the front pass over the
+//! valid pixels in front of it: rows and segments with nothing in front are skipped by the
+//! behind pass's culling keys, the clearing tests of a segment's candidates run lane-wise
+//! ([`ClearingContext::clear_lanes`]) and their contributions are summed lane-wise
+//! ([`super::front`]), one task per band of rows, merged in band order (the result does not
+//! depend on the thread count). When some sphere is at or behind camera k's plane a scalar
+//! scan of the whole window applies the rule instead, one task per sphere. The cameras'
 //! partial results are then joined in world frame: minimum distance over all (ties to the
 //! lower camera), direction from the sum of all, magnitude v(min).
 
@@ -480,7 +485,9 @@ fn scan_clearing(
 }
 
 /// A pixel's weight in the direction sum, per metre of D: v(dist)/v_max / ‖D‖ with
-/// dist = ‖D‖ − r clamped at 0 (the single-camera kernel's weight, exact exponential).
+/// dist = ‖D‖ − r clamped at 0, with the exact exponential (the fallback scan only; the
+/// kernel and the front pass use `lanes::exp2_approx`, relative error < 5·10⁻⁶, which no
+/// result needs to match bit for bit: the float64 reference test allows 5·10⁻³ m/s).
 fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
     let d = (norm_d - r).max(0.0);
     1.0 / ((1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp()) * norm_d)
