@@ -540,8 +540,16 @@ fn scan_front(
             let (c0, c1) = ((seg * CHUNK).max(u0), ((seg + 1) * CHUNK).min(u1 + 1));
             let off = c0 - seg * CHUNK;
             let (mut ds, mut xs) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
-            ds[off..off + (c1 - c0)].copy_from_slice(&row[c0..c1]);
-            xs[off..off + (c1 - c0)].copy_from_slice(&rx[c0..c1]);
+            let whole = (
+                <[f32; CHUNK]>::try_from(&row[c0..c1]),
+                rx[c0..c1].try_into(),
+            );
+            if let (Ok(d), Ok(x)) = whole {
+                (ds, xs) = (d, x); // a segment wholly in the span: a fixed-size copy
+            } else {
+                ds[off..off + (c1 - c0)].copy_from_slice(&row[c0..c1]);
+                xs[off..off + (c1 - c0)].copy_from_slice(&rx[c0..c1]);
+            }
             // Branch-free candidates (valid, in front of P, O or O′ within reach) over a
             // fixed-size chunk, so it vectorises and the pixels that cannot count cost one
             // vector pass (lanes outside the span read 0: invalid).
