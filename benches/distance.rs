@@ -41,6 +41,7 @@
 //!   Target: two_cameras/one_camera ≤ 2.5. `one_camera_side`: camera 1's frame through a
 //!   one-camera stage (no clearing), so one_camera + one_camera_side is the floor of
 //!   two_cameras (two self-filters and kernels) and the rest is the clearing rule's front pass.
+//!   `frame_set_1thread/*`: the same on a one-worker pool (see `bench_frame_set`).
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -380,38 +381,47 @@ fn bench_frame_set(c: &mut Criterion) {
     let cameras = [(lab.0.clone(), lab.1), (side.0.clone(), side.1)];
     let mut two = ca_control::Perception::with_cameras(&config, chain.clone(), &cameras).unwrap();
     let mut result = ca_control::PerceptionResult::default();
-    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
     let mut t_ns = 1_000_000_000u64;
-    let mut g = c.benchmark_group("frame_set");
-    g.bench_function("one_camera", |b| {
-        pool.install(|| {
-            b.iter(|| {
-                t_ns += 33_000_000;
-                one.process(black_box(&lab.2), t_ns, &q, &mut result);
-                black_box(&result);
+    // `frame_set`: a pool of one worker per core, as the daemon runs it. `frame_set_1thread`:
+    // one worker, the work alone without its parallel phases' hand-overs (on a busy machine
+    // each hand-over can wait for a preempted worker, and two cameras have twice as many).
+    for (group, threads) in [("frame_set", 0), ("frame_set_1thread", 1)] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut g = c.benchmark_group(group);
+        g.bench_function("one_camera", |b| {
+            pool.install(|| {
+                b.iter(|| {
+                    t_ns += 33_000_000;
+                    one.process(black_box(&lab.2), t_ns, &q, &mut result);
+                    black_box(&result);
+                })
             })
-        })
-    });
-    g.bench_function("one_camera_side", |b| {
-        pool.install(|| {
-            b.iter(|| {
-                t_ns += 33_000_000;
-                one_side.process(black_box(&side.2), t_ns, &q, &mut result);
-                black_box(&result);
+        });
+        g.bench_function("one_camera_side", |b| {
+            pool.install(|| {
+                b.iter(|| {
+                    t_ns += 33_000_000;
+                    one_side.process(black_box(&side.2), t_ns, &q, &mut result);
+                    black_box(&result);
+                })
             })
-        })
-    });
-    g.bench_function("two_cameras", |b| {
-        pool.install(|| {
-            b.iter(|| {
-                t_ns += 33_000_000;
-                two.process_camera(0, black_box(&lab.2), t_ns, &q, &mut result);
-                two.process_camera(1, black_box(&side.2), t_ns + 16_000_000, &q, &mut result);
-                black_box(&result);
+        });
+        g.bench_function("two_cameras", |b| {
+            pool.install(|| {
+                b.iter(|| {
+                    t_ns += 33_000_000;
+                    two.process_camera(0, black_box(&lab.2), t_ns, &q, &mut result);
+                    let t1 = t_ns + 16_000_000;
+                    two.process_camera(1, black_box(&side.2), t1, &q, &mut result);
+                    black_box(&result);
+                })
             })
-        })
-    });
-    g.finish();
+        });
+        g.finish();
+    }
 }
 
 criterion_group!(benches, bench, bench_frame_set);
