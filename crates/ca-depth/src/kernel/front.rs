@@ -5,6 +5,7 @@
 //! vectorises; one [`FrontPart`] per sphere and band of rows, merged in band order (the
 //! result does not depend on the thread count).
 
+use super::clearing::ClearingContext;
 use super::lanes::{exp2_approx, fmax, Consts, CULL_PX};
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{ControlSphere, RepulsionParams, SPAN_PAD_M};
@@ -180,4 +181,55 @@ impl FrontLanes {
         }
         out
     }
+}
+
+/// Adds one aligned segment of camera k's row to `acc`, sphere `plan`'s front pass over it:
+/// `ds`, `xs` the segment's depths and x ray factors (0 depth in lanes that cannot count:
+/// outside the span, or not among a caller's candidates), `y` the row's ray factor,
+/// `first_idx` lane 0's pixel index. Branch-free candidates (valid, in front of P, O or O′
+/// within reach) over the fixed-size segment, so it vectorises; the clearing test only when
+/// some lane is a candidate. The several-camera kernel's front pass and the per-cycle one
+/// ([`crate::MultiCandidateSet`]) both add through here, so their sums are the same.
+#[inline(always)]
+pub(super) fn add_segment(
+    acc: &mut FrontLanes,
+    ctx: &ClearingContext<'_>,
+    k: usize,
+    plan: &FrontPlan,
+    (ds, xs, y): (&[f32; CHUNK], &[f32; CHUNK], f32),
+    first_idx: u32,
+) {
+    let c = &plan.k;
+    let p = [c.px, c.py, c.pz];
+    let mut keep = [false; CHUNK];
+    let (mut n_o, mut n_a) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
+    for l in 0..CHUNK {
+        let (d, x) = (ds[l], xs[l]);
+        let front = (d > 0.0) & (d < p[2]);
+        n_o[l] = dist2([x * d, y * d, d], p);
+        n_a[l] = dist2([x * p[2], y * p[2], p[2]], p);
+        keep[l] = front & ((n_o[l] < c.reach2) | (n_a[l] < c.reach2));
+    }
+    if !keep.iter().fold(false, |a, &b| a | b) {
+        return;
+    }
+    let mut cleared = [false; CHUNK];
+    ctx.clear_lanes(k, (xs, y, p[2]), &plan.sphere, &keep, &mut cleared);
+    let block = FrontBlock {
+        ds,
+        xs,
+        y,
+        keep: &keep,
+        cleared: &cleared,
+        n_o: &n_o,
+        n_a: &n_a,
+        first_idx,
+    };
+    acc.add(&block, c);
+}
+
+#[inline(always)]
+fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use std::ops::Range;
 
 use super::clearing::{CameraRig, ClearingContext, ClearingFrame};
-use super::front::{FrontBlock, FrontLanes, FrontPart, FrontPlan, CHUNK, FRONT_BAND_ROWS};
+use super::front::{add_segment, FrontLanes, FrontPart, FrontPlan, CHUNK, FRONT_BAND_ROWS};
 use super::lanes::{depth_key, CULL_PX, FAR_M};
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{
@@ -512,7 +512,7 @@ fn scan_clearing(
 /// dist = ‖D‖ − r clamped at 0, with the exact exponential (the fallback scan only; the
 /// kernel and the front pass use `lanes::exp2_approx`, relative error < 5·10⁻⁶, which no
 /// result needs to match bit for bit: the float64 reference test allows 5·10⁻³ m/s).
-pub(super) fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
+fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
     let d = (norm_d - r).max(0.0);
     1.0 / ((1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp()) * norm_d)
 }
@@ -574,34 +574,8 @@ fn scan_front(
                 ds[off..off + (c1 - c0)].copy_from_slice(&row[c0..c1]);
                 xs[off..off + (c1 - c0)].copy_from_slice(&rx[c0..c1]);
             }
-            // Branch-free candidates (valid, in front of P, O or O′ within reach) over a
-            // fixed-size chunk, so it vectorises and the pixels that cannot count cost one
-            // vector pass (lanes outside the span read 0: invalid).
-            let mut keep = [false; CHUNK];
-            let (mut n_o, mut n_a) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
-            for l in 0..CHUNK {
-                let (d, x) = (ds[l], xs[l]);
-                let front = (d > 0.0) & (d < p[2]);
-                n_o[l] = dist2([x * d, y * d, d], p);
-                n_a[l] = dist2([x * p[2], y * p[2], p[2]], p);
-                keep[l] = front & ((n_o[l] < c.reach2) | (n_a[l] < c.reach2));
-            }
-            if !keep.iter().fold(false, |a, &b| a | b) {
-                continue;
-            }
-            let mut cleared = [false; CHUNK];
-            ctx.clear_lanes(k, (&xs, y, p[2]), &plan.sphere, &keep, &mut cleared);
-            let block = FrontBlock {
-                ds: &ds,
-                xs: &xs,
-                y,
-                keep: &keep,
-                cleared: &cleared,
-                n_o: &n_o,
-                n_a: &n_a,
-                first_idx: (v * width + seg * CHUNK) as u32,
-            };
-            acc.add(&block, c);
+            let first_idx = (v * width + seg * CHUNK) as u32;
+            add_segment(&mut acc, ctx, k, plan, (&ds, &xs, y), first_idx);
         }
     }
     acc.reduce()
@@ -609,7 +583,7 @@ fn scan_front(
 
 /// Adds sphere `s`'s front-pass result to camera k's result over the pixels behind it (the
 /// behind pass's minimum kept on a tie).
-fn add_front(part: &mut Partial, front: &FrontPart, s: &ControlSphere) {
+pub(super) fn add_front(part: &mut Partial, front: &FrontPart, s: &ControlSphere) {
     part.d.pixels_in_range += front.count;
     for a in 0..3 {
         part.sum[a] += front.sum[a];

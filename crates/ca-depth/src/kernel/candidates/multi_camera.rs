@@ -13,10 +13,12 @@
 //!   kernel's result over k's candidates (the [`CandidateSet`] evaluation);
 //! - else the kernel's pass over the pixels behind the moved centre (d_O ≥ d_P′: the
 //!   candidate evaluation with the kernel's `depth_floor`, lane sums in the kernel's order),
-//!   then the pixels in front of it, in scan order as the kernel's front pass: O′ at depth
-//!   d_P′, or O where another camera's latest frame clears O′ (the test is redone every
-//!   cycle with [`ClearingContext::is_cleared`], since O′ moves with d_P′), the same
-//!   arithmetic and weights, added after the behind sums in the same order.
+//!   then the pixels in front of it, packed per point in the kernel's aligned segments of
+//!   32 pixels of a row and added through the kernel's own per-segment step
+//!   (`front::add_segment`: O′ at depth d_P′, or O where another camera's latest frame
+//!   clears O′, the test redone every cycle since O′ moves with d_P′; the weight with
+//!   `exp2_approx`), lane sums reduced per band of rows and the bands merged in order as
+//!   the kernel does, so the sums are bit for bit the kernel's.
 //!
 //! The parts are joined as the kernel joins them (the same function).
 //!
@@ -35,9 +37,10 @@
 use nalgebra::{Isometry3, Point3};
 
 use super::super::clearing::{CameraRig, ClearingContext, ClearingFrame};
+use super::super::front::{add_segment, FrontLanes, FrontPart, FrontPlan, CHUNK, FRONT_BAND_ROWS};
 use super::super::lanes::LANES;
 use super::super::multi::{
-    dist2, join_parts, sphere_in_reach, weight, MultiPointDistance, Partial, WorldSphere,
+    add_front, dist2, join_parts, sphere_in_reach, MultiPointDistance, Partial, WorldSphere,
     MAX_CAMERAS,
 };
 use super::super::{ControlSphere, RepulsionParams, SpherePlan};
@@ -58,20 +61,14 @@ struct FrontPixel {
     needs_move_m: f32,
 }
 
-/// Lanes of a [`FrontBlock`] (the kernel's front pass tests 32 at a time; the blocks of a
-/// row's run of candidates are mostly full at 16).
-const FRONT_LANES: usize = 16;
-
-/// Up to [`FRONT_LANES`] front candidates of one image row, in scan order (lane l before lane
-/// l + 1, blocks in scan order): what the per-cycle front pass reads, branch-free per block.
-#[derive(Debug, Clone, Copy, Default)]
-struct FrontBlock {
-    /// Depths, metres (0 in an empty lane: invalid).
-    depth: [f32; FRONT_LANES],
-    /// x ray factors of the lanes' pixels.
-    x: [f32; FRONT_LANES],
-    /// The row's y ray factor.
-    y: f32,
+/// The front candidates of one point in one aligned segment of [`CHUNK`] pixels of an image
+/// row (the kernel's front-pass segment): lane l is pixel `seg`·CHUNK + l of row `row`.
+#[derive(Debug, Clone, Copy)]
+struct FrontSeg {
+    /// Depths, metres (0 in lanes that are not candidates: invalid).
+    depth: [f32; CHUNK],
+    row: u16,
+    seg: u16,
     /// How far, metres, the centre must move from its capture position before a lane's O or
     /// O′ can be in reach: min over the lanes of dist(P, shadow ray) − (r + ρ) (O and O′ lie
     /// on the shadow ray).
@@ -96,7 +93,7 @@ struct CameraPart {
     camera_from_world: Isometry3<f64>,
     /// Per point: its range of `front` (`usize::MAX` start: the blocks did not fit).
     front_ranges: Vec<(usize, usize)>,
-    front: Vec<FrontBlock>,
+    front: Vec<FrontSeg>,
     /// Scratch of the extraction (the set built by `new` only; a clone gets none).
     scratch: Vec<FrontPixel>,
     /// The camera's latest filtered frame, row-major (for the other cameras' clearing).
@@ -418,26 +415,29 @@ fn copy_same_len<T: Copy>(dst: &mut [T], src: &[T]) {
     }
 }
 
-/// Packs `pixels` (sorted by index) into blocks of one row each, appended to `front`;
-/// false if they do not fit its capacity.
-fn pack_front(pixels: &[FrontPixel], camera: &crate::Camera, front: &mut Vec<FrontBlock>) -> bool {
+/// Packs `pixels` (sorted by index) into aligned segments of one row each, appended to
+/// `front`; false if they do not fit its capacity.
+fn pack_front(pixels: &[FrontPixel], camera: &crate::Camera, front: &mut Vec<FrontSeg>) -> bool {
     let width = camera.width() as usize;
-    let (rx, ry) = camera.ray_factors();
     let mut i = 0;
     while i < pixels.len() {
-        let row = pixels[i].idx as usize / width;
-        let mut b = FrontBlock {
-            y: ry[row],
+        let (row, seg) = (
+            pixels[i].idx as usize / width,
+            pixels[i].idx as usize % width / CHUNK,
+        );
+        let mut b = FrontSeg {
+            depth: [0.0; CHUNK],
+            row: row as u16,
+            seg: seg as u16,
             needs_move_m: f32::INFINITY,
-            ..FrontBlock::default()
         };
-        let mut l = 0;
-        while l < FRONT_LANES && i < pixels.len() && pixels[i].idx as usize / width == row {
-            let px = pixels[i];
-            b.depth[l] = px.depth_m;
-            b.x[l] = rx[px.idx as usize % width];
+        while let Some(px) = pixels.get(i) {
+            let (r, u) = (px.idx as usize / width, px.idx as usize % width);
+            if r != row || u / CHUNK != seg {
+                break;
+            }
+            b.depth[u % CHUNK] = px.depth_m;
             b.needs_move_m = b.needs_move_m.min(px.needs_move_m);
-            l += 1;
             i += 1;
         }
         if front.len() == front.capacity() {
@@ -448,72 +448,52 @@ fn pack_front(pixels: &[FrontPixel], camera: &crate::Camera, front: &mut Vec<Fro
     true
 }
 
-/// The kernel's front pass (`multi::scan_front`) over a point's front blocks (scan order),
-/// added to `part` (camera k's pass over the pixels behind `s`): the same branch-free
-/// candidate test, the same lane-wise clearing and arithmetic per pixel in the same order,
-/// so the same sums and minimum. Blocks needing a larger move than `moved_m` (metres, with
-/// slack) hold nothing in reach and are skipped.
+/// The kernel's front pass (`multi::scan_front`) over a point's front segments (scan order),
+/// added to `part` (camera k's pass over the pixels behind `s`) as the kernel adds it: each
+/// segment through the kernel's own [`add_segment`], lanes reduced per band of
+/// [`FRONT_BAND_ROWS`] rows and the bands merged in order, so the same sums and minimum (a
+/// pixel that is not a candidate, or a segment or band skipped, adds exactly nothing there
+/// too). Segments needing a larger move than `moved_m` (metres, with slack) hold nothing in
+/// reach and are skipped.
 fn front_pass(
     ctx: &ClearingContext<'_>,
     k: usize,
     (s, moved_m): (&ControlSphere, f32),
     params: &RepulsionParams,
-    front: &[FrontBlock],
+    front: &[FrontSeg],
     part: &mut Partial,
 ) {
-    let p = s.center_in_camera_m;
-    let reach = s.radius_m + params.rho_m;
-    let reach2 = reach * reach;
-    let mut best = (f32::INFINITY, [0.0f32; 3]);
+    let camera = ctx.rig.camera(k);
+    let plan = FrontPlan::new(camera, params, s);
+    let (rx, ry) = camera.ray_factors();
+    let width = camera.width() as usize;
+    let mut total = FrontPart::default();
+    let mut acc = FrontLanes::new();
+    let mut band = usize::MAX;
     for b in front {
         if !(b.needs_move_m < moved_m) {
             continue;
         }
-        let y = b.y;
-        let mut keep = [false; FRONT_LANES];
-        #[allow(clippy::needless_range_loop)] // lane l of three arrays, branch-free
-        for l in 0..FRONT_LANES {
-            let (d, x) = (b.depth[l], b.x[l]);
-            let in_front = (d > 0.0) & (d < p[2]);
-            let n_o = dist2([x * d, y * d, d], p);
-            let n_a = dist2([x * p[2], y * p[2], p[2]], p);
-            keep[l] = in_front & ((n_o < reach2) | (n_a < reach2));
-        }
-        if !keep.iter().fold(false, |a, &k| a | k) {
-            continue;
-        }
-        let mut cleared = [false; FRONT_LANES];
-        ctx.clear_lanes(k, (&b.x, y, p[2]), s, &keep, &mut cleared);
-        for l in (0..FRONT_LANES).filter(|&l| keep[l]) {
-            let (d, x) = (b.depth[l], b.x[l]);
-            let o = [x * d, y * d, d];
-            let o_assumed = [x * p[2], y * p[2], p[2]];
-            let (c, d2) = if cleared[l] {
-                (o, dist2(o, p))
-            } else {
-                (o_assumed, dist2(o_assumed, p))
-            };
-            if !(d2 < reach2) {
-                continue;
+        let (row, seg) = (usize::from(b.row), usize::from(b.seg));
+        if row / FRONT_BAND_ROWS != band {
+            if band != usize::MAX {
+                total.merge(&acc.reduce());
+                acc = FrontLanes::new();
             }
-            part.d.pixels_in_range += 1;
-            if d2 < best.0 {
-                best = (d2, c);
-            }
-            let n = d2.sqrt().max(1e-20);
-            let w = weight(n, s.radius_m, params);
-            for a in 0..3 {
-                part.sum[a] -= w * (c[a] - p[a]);
-            }
+            band = row / FRONT_BAND_ROWS;
         }
+        let u0 = seg * CHUNK;
+        let mut xs = [0.0f32; CHUNK];
+        let lanes = rx.get(u0..).map_or(&[][..], |r| &r[..r.len().min(CHUNK)]);
+        xs[..lanes.len()].copy_from_slice(lanes);
+        let first_idx = (row * width + u0) as u32;
+        let y = ry.get(row).copied().unwrap_or(0.0);
+        add_segment(&mut acc, ctx, k, &plan, (&b.depth, &xs, y), first_idx);
     }
-    if best.0 < f32::INFINITY {
-        let dist = best.0.sqrt() - s.radius_m;
-        if part.d.min_distance_m.is_none_or(|m| dist < m) {
-            part.d.min_distance_m = Some(dist);
-            part.d.closest_point_in_camera_m = best.1;
-        }
+    if band != usize::MAX {
+        total.merge(&acc.reduce());
     }
+    add_front(part, &total, s);
 }
 
 impl CandidateSet {
