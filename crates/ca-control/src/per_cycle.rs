@@ -121,6 +121,11 @@ pub struct PerCycle {
     evaluated: [Option<(ControlSphere, PointResult)>; MAX_POINTS],
     /// The same with several cameras, keyed by the world-frame sphere.
     evaluated_world: [Option<(WorldSphere, PointResult)>; MAX_POINTS],
+    /// Several cameras: each point's re-evaluation rate (`multi_camera_distance_rate_hz`)
+    /// and the control rate, Hz; the point the next update starts at.
+    multi_rate_hz: f64,
+    control_rate_hz: f64,
+    next_point: usize,
 }
 
 impl PerCycle {
@@ -140,6 +145,9 @@ impl PerCycle {
             updates: 0,
             evaluated: [None; MAX_POINTS],
             evaluated_world: [None; MAX_POINTS],
+            multi_rate_hz: settings.perception.multi_camera_distance_rate_hz,
+            control_rate_hz: 1e9 / settings.period_ns.max(1) as f64,
+            next_point: 0,
         }
     }
 

@@ -45,6 +45,13 @@ pub struct PerceptionConfig {
     /// frame at the arm's current pose), Hz; at or above the control rate every cycle, 0 =
     /// off (distances per frame, at the capture-time pose).
     pub distance_rate_hz: f64,
+    /// Several cameras: the rate, Hz, at which each control point's per-cycle distance is
+    /// re-evaluated (at most `distance_rate_hz`); the points take turns, so each update
+    /// evaluates ⌈n·rate/update rate⌉ of them and the control cycle's cost stays bounded
+    /// (the several-camera evaluation of all points can take longer than a 1 ms cycle).
+    /// At or above `distance_rate_hz`: every point every update; 0 = per-cycle distances
+    /// off with several cameras.
+    pub multi_camera_distance_rate_hz: f64,
     /// Several cameras (issue 17): another camera clears a pixel's assumed occluded point
     /// only where its measured depth is farther than that point by more than this, metres.
     pub free_space_margin_m: f64,
@@ -75,6 +82,7 @@ impl Default for PerceptionConfig {
             lockstep_latency_ms: 10.0,
             control_points: Vec::new(),
             distance_rate_hz: 1000.0,
+            multi_camera_distance_rate_hz: 100.0,
             free_space_margin_m: 0.05,
             clearing_max_age_ms: 50.0,
             noise_margin_sigmas: 6.0,

@@ -66,6 +66,8 @@ fn two_camera_per_cycle_results_equal_the_multi_camera_kernel_at_the_measured_po
     let frames = [frame(1.2, 0.88), frame(1.5, 1.4)];
     let mut settings = Settings::new(q1, 1_000_000, 33_333_333);
     settings.perception.velocity_rotation = false;
+    // Every point every update (the default takes the points in turn at 100 Hz each).
+    settings.perception.multi_camera_distance_rate_hz = 1000.0;
     let cameras = [
         (cams[0].clone(), poses_wc[0]),
         (cams[1].clone(), poses_wc[1]),

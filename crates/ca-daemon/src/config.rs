@@ -492,6 +492,12 @@ fn check_perception(p: &PerceptionConfig) -> Result<()> {
             MAX_RATE_HZ,
         ),
         (
+            "perception.multi_camera_distance_rate_hz",
+            p.multi_camera_distance_rate_hz,
+            NON_NEGATIVE,
+            MAX_RATE_HZ,
+        ),
+        (
             "perception.free_space_margin_m",
             p.free_space_margin_m,
             NON_NEGATIVE,
@@ -841,6 +847,8 @@ mod tests {
             "perception.distance_rate_hz = -1.0",
             "perception.distance_rate_hz = nan",
             "perception.distance_rate_hz = 1e300",
+            "perception.multi_camera_distance_rate_hz = -1.0",
+            "perception.multi_camera_distance_rate_hz = nan",
             "robot.start_q_rad = [0, 0, 0, inf, 0, 0, 0]",
             "camera.width = 32768; camera.height = 32768",
             "camera.rate_hz = 1e-300",

@@ -122,6 +122,17 @@ impl Setup {
         }
         if self.config.perception.distance_rate_hz > 0.0 {
             perception.enable_per_cycle(ca_control::per_cycle::margin_m(&self.settings))?;
+            if !self.extra_cameras.is_empty() {
+                let rate_hz = self
+                    .config
+                    .perception
+                    .multi_camera_distance_rate_hz
+                    .min(self.config.perception.distance_rate_hz);
+                tracing::info!(
+                    "several cameras: each control point's per-cycle distance at {rate_hz} Hz, \
+                     the points in turn (perception.multi_camera_distance_rate_hz)"
+                );
+            }
         }
         Ok(perception)
     }

@@ -136,15 +136,16 @@ fn touch_with_two_cameras_sees_past_the_person() {
 }
 
 /// Per-cycle distances (issues 19 + 17, on by default) ran with both cameras: every cycle
-/// after the first frames evaluated at its own pose.
+/// after the first frames evaluated its turn of points at its own pose
+/// (`perception.multi_camera_distance_rate_hz` = 100 Hz: each point every 10 ms), so the
+/// oldest point's pose is at most 10 cycles behind, plus the 10 ms latency of a frame's
+/// own result just after it arrives (per frame only it is 10–26 ms).
 fn per_cycle_ran(s: &Value) {
     let cycles = s["cycles"].as_u64().unwrap();
     let updates = s["distance_updates"].as_u64().unwrap();
     assert!(updates + 100 >= cycles, "{updates} of {cycles} cycles: {s}");
-    assert!(
-        s["distance_pose_age_us"]["p99"].as_f64().unwrap() < 1000.0,
-        "{s}"
-    );
+    let age = |q: &str| s["distance_pose_age_us"][q].as_f64().unwrap();
+    assert!(age("p50") <= 10_001.0 && age("p99") <= 20_001.0, "{s}");
 }
 
 /// The hand reaches on keyframes to where the tool was at 1 s and holds there (it does not

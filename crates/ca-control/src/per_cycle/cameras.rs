@@ -3,6 +3,11 @@
 //! the clearing flags of the package's frame (the ages the per-frame result used). A point
 //! the set does not cover (moved beyond a camera's margin, a sphere behind a camera's
 //! plane, a failed extraction) keeps its last exact result, as with one camera.
+//!
+//! The points take turns (`perception.multi_camera_distance_rate_hz`, default 100 Hz): each
+//! update evaluates the next ⌈n·rate/update rate⌉ of them, the others keep their last
+//! result (and their pose ages). All of them every cycle can cost more than the 1 ms cycle
+//! where obstacles crowd in front of the arm (README, "Several cameras").
 
 use ca_depth::{Coverage, MultiPointDistance, WorldSphere};
 use nalgebra::{Point3, Vector3};
@@ -12,7 +17,8 @@ use crate::perception::{PerceptionResult, MAX_POINTS};
 
 impl PerCycle {
     /// [`PerCycle::update`]'s evaluation with several cameras (the package is due and
-    /// `latest`'s); true if every point was evaluated at this pose.
+    /// `latest`'s): this update's turn of points; true if every one of them was evaluated
+    /// at this pose.
     pub(super) fn update_cameras(
         &mut self,
         now_ns: u64,
@@ -39,8 +45,15 @@ impl PerCycle {
             return false;
         }
         let count = latest.count.min(n);
+        let turn = self.points_per_update(count);
+        if turn == 0 {
+            return false;
+        }
+        let first = self.next_point % count;
+        self.next_point = (first + turn) % count;
         let mut all = true;
-        for (i, sphere) in spheres.iter().enumerate().take(count) {
+        for i in (first..first + turn).map(|j| j % count) {
+            let sphere = &spheres[i];
             if let Some((_, result)) = self.evaluated_world[i].filter(|e| same_world(&e.0, sphere))
             {
                 latest.points[i] = result;
@@ -69,6 +82,17 @@ impl PerCycle {
         self.updates += u64::from(all);
         all
     }
+
+    /// How many of `count` points one update evaluates: each at `multi_rate_hz`, the
+    /// updates coming every `every` cycles (0: none, or with no point).
+    fn points_per_update(&self, count: usize) -> usize {
+        if count == 0 || !(self.multi_rate_hz > 0.0) {
+            return 0;
+        }
+        let share = self.multi_rate_hz * self.every as f64 / self.control_rate_hz;
+        let turn = (share.min(1.0) * count as f64).ceil() as usize;
+        turn.clamp(1, count)
+    }
 }
 
 /// Whether two world spheres are the same bit for bit (so their results are, the other
@@ -79,4 +103,36 @@ fn same_world(a: &WorldSphere, b: &WorldSphere) -> bool {
             .iter()
             .zip(&b.center_in_world_m)
             .all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::settings::Settings;
+
+    /// Hand-computed turns: 10 points at 1 kHz updates, 100 Hz each → 1 per update; 250 Hz
+    /// → 3 (⌈2.5⌉); at the update rate or above → all; updates every 4th cycle (250 Hz) at
+    /// 100 Hz each → 4 (⌈10·0.4⌉); 0 Hz → none.
+    #[test]
+    fn points_take_turns_at_the_several_camera_rate() {
+        let turn = |distance_hz: f64, multi_hz: f64, count: usize| {
+            let mut s = Settings::new([0.0; 7], 1_000_000, 33_000_000);
+            s.perception.distance_rate_hz = distance_hz;
+            s.perception.multi_camera_distance_rate_hz = multi_hz;
+            let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
+            let chain = ca_kin::Chain::from_urdf_path(urdf.as_ref()).unwrap_or_else(|e| {
+                panic!("{e}");
+            });
+            let points = crate::perception::control_points(&s.perception, &chain)
+                .unwrap_or_else(|e| panic!("{e}"));
+            PerCycle::new(&s, &chain, &points).points_per_update(count)
+        };
+        assert_eq!(turn(1000.0, 100.0, 10), 1);
+        assert_eq!(turn(1000.0, 250.0, 10), 3);
+        assert_eq!(turn(1000.0, 1000.0, 10), 10);
+        assert_eq!(turn(1000.0, 5000.0, 10), 10);
+        assert_eq!(turn(250.0, 100.0, 10), 4);
+        assert_eq!(turn(1000.0, 0.0, 10), 0);
+        assert_eq!(turn(1000.0, 100.0, 0), 0);
+    }
 }
