@@ -43,7 +43,10 @@
 //!   on those frames, the control thread's per-cycle evaluation of every control point at
 //!   centres moved 5.2 cm from capture: one camera's `CandidateSet::evaluate_distance`, and
 //!   for two cameras `MultiCandidateSet::evaluate` (both cameras' candidates, clearing rule,
-//!   both frames fresh), from the packages perception made of the frames.
+//!   both frames fresh), from the packages perception made of the frames;
+//!   `per_cycle_two_cameras_turn` one control cycle's share at the default
+//!   `perception.multi_camera_distance_rate_hz` (⌈n·rate/1000⌉ points in rotation; the
+//!   slowest turn is printed).
 //!   `one_camera_side`: camera 1's frame through a one-camera stage (no clearing), so
 //!   one_camera + one_camera_side is the floor of two_cameras (two self-filters and kernels)
 //!   and the rest is the clearing rule's front pass. `frame_set_1thread/*`: the same on a
@@ -507,6 +510,39 @@ fn bench_per_cycle_cameras(
                 let c = multi.evaluate(black_box(&now), i, o);
                 assert_eq!(c, Coverage::Exact);
             }
+            black_box(&out);
+        })
+    });
+    // One control cycle's turn at the default `perception.multi_camera_distance_rate_hz`
+    // (at 1 kHz, ⌈n·rate/1000⌉ points in rotation), and the slowest turn of the rotation.
+    let rate_hz = ca_control::PerceptionConfig::default().multi_camera_distance_rate_hz;
+    let turn = ((now.len() as f64 * rate_hz / 1000.0).ceil() as usize).clamp(1, now.len());
+    let turn_at = |first: usize, out: &mut [ca_depth::MultiPointDistance]| {
+        for i in (first..first + turn).map(|j| j % now.len()) {
+            let c = multi.evaluate(black_box(&now), i, &mut out[i]);
+            assert_eq!(c, Coverage::Exact);
+        }
+    };
+    let slowest_us = (0..now.len())
+        .step_by(turn)
+        .map(|first| {
+            let mut t: Vec<f64> = (0..21)
+                .map(|_| {
+                    let start = std::time::Instant::now();
+                    turn_at(first, &mut out);
+                    start.elapsed().as_secs_f64() * 1e6
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            t[10]
+        })
+        .fold(0.0, f64::max);
+    eprintln!("per-cycle two cameras: turn of {turn} points, slowest turn (median of 21) {slowest_us:.0} µs");
+    let mut next = 0;
+    g.bench_function("per_cycle_two_cameras_turn", |b| {
+        b.iter(|| {
+            turn_at(next, &mut out);
+            next = (next + turn) % now.len();
             black_box(&out);
         })
     });
