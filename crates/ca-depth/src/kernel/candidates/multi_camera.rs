@@ -43,7 +43,7 @@ use super::super::multi::{
     add_front, dist2, join_parts, sphere_in_reach, MultiPointDistance, Partial, WorldSphere,
     MAX_CAMERAS,
 };
-use super::super::{ControlSphere, RepulsionParams, SpherePlan};
+use super::super::{ControlSphere, RepulsionParams, SpherePlan, BAND_ROWS};
 use super::{scan, CandidateSet, Coverage, SKIP_SLACK_M};
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
@@ -96,6 +96,8 @@ struct CameraPart {
     front: Vec<FrontSeg>,
     /// Scratch of the extraction (the set built by `new` only; a clone gets none).
     scratch: Vec<FrontPixel>,
+    /// Scratch of the packing: one band's segments, by (row in band, segment) and as made.
+    pack: PackScratch,
     /// The camera's latest filtered frame, row-major (for the other cameras' clearing).
     depth_m: Vec<f32>,
     state: PartState,
@@ -115,6 +117,7 @@ impl Clone for CameraPart {
             front_ranges: self.front_ranges.clone(),
             front,
             scratch: Vec::new(),
+            pack: PackScratch::default(),
             depth_m: self.depth_m.clone(),
             state: self.state,
             generation: self.generation,
@@ -179,6 +182,7 @@ impl MultiCandidateSet {
                 front_ranges: vec![(0, 0); max_points],
                 front: Vec::with_capacity(2 * max_blocks),
                 scratch: Vec::with_capacity(max_blocks * LANES),
+                pack: PackScratch::new(camera.width() as usize),
                 depth_m: vec![REMOVED_M; pixels],
                 state: PartState::NoFrame,
                 generation: 0,
@@ -286,9 +290,17 @@ impl MultiCandidateSet {
             part.scratch.clear();
             part.set
                 .front_pixels(i, below, s, s.radius_m + reach_m, &mut part.scratch);
-            part.scratch.sort_unstable_by_key(|p| p.idx);
             let start = part.front.len();
-            let fits = pack_front(&part.scratch, &part.set.camera, &mut part.front);
+            let camera = &part.set.camera;
+            // The candidates come in band order; else (never seen) sorted first.
+            let fits = match part.pack.pack(&part.scratch, camera, &mut part.front) {
+                Some(fits) => fits,
+                None => {
+                    part.front.truncate(start);
+                    part.scratch.sort_unstable_by_key(|p| p.idx);
+                    pack_front(&part.scratch, camera, &mut part.front)
+                }
+            };
             part.front_ranges[i] = if fits {
                 (start, part.front.len())
             } else {
@@ -446,6 +458,115 @@ fn pack_front(pixels: &[FrontPixel], camera: &crate::Camera, front: &mut Vec<Fro
         front.push(b);
     }
     true
+}
+
+/// The packing's scratch (sized for one band of [`BAND_ROWS`] rows of a camera).
+#[derive(Debug, Default)]
+struct PackScratch {
+    /// Per (row in band, segment): index into `segs`, or `u32::MAX`.
+    grid: Vec<u32>,
+    /// Keys of `grid` in use.
+    touched: Vec<u16>,
+    segs: Vec<FrontSeg>,
+    segs_per_row: usize,
+}
+
+impl PackScratch {
+    fn new(width: usize) -> PackScratch {
+        let segs_per_row = width.div_ceil(CHUNK);
+        let n = BAND_ROWS * segs_per_row;
+        PackScratch {
+            grid: vec![u32::MAX; n],
+            touched: Vec::with_capacity(n),
+            segs: Vec::with_capacity(n),
+            segs_per_row,
+        }
+    }
+
+    /// [`pack_front`] without the sort: `pixels` in band order (bands of [`BAND_ROWS`] rows
+    /// non-decreasing, as a point's candidate blocks are), each band's pixels put straight
+    /// into their segments and the segments appended in scan order. `None` (nothing
+    /// appended that counts: the caller truncates) if the bands are not in order.
+    fn pack(
+        &mut self,
+        pixels: &[FrontPixel],
+        camera: &crate::Camera,
+        front: &mut Vec<FrontSeg>,
+    ) -> Option<bool> {
+        let width = camera.width() as usize;
+        if self.segs_per_row != width.div_ceil(CHUNK) {
+            return None; // a set without scratch (a clone)
+        }
+        let mut i = 0;
+        while let Some(first) = pixels.get(i) {
+            let band = first.idx as usize / width / BAND_ROWS;
+            let (ordered, next) = self.fill_band(&pixels[i..], width, band);
+            i += next;
+            let fits = self.flush(front);
+            if !ordered {
+                return None;
+            }
+            if !fits {
+                return Some(false);
+            }
+        }
+        Some(true)
+    }
+
+    /// Puts the leading pixels of `pixels` that lie in `band` into segments; returns whether
+    /// the pixel after them lies in a later band (or there is none) and how many it took.
+    fn fill_band(&mut self, pixels: &[FrontPixel], width: usize, band: usize) -> (bool, usize) {
+        let row0 = band * BAND_ROWS;
+        for (n, px) in pixels.iter().enumerate() {
+            let (row, u) = (px.idx as usize / width, px.idx as usize % width);
+            if row / BAND_ROWS != band {
+                return (row / BAND_ROWS > band, n);
+            }
+            let key = (row - row0) * self.segs_per_row + u / CHUNK;
+            let Some(slot) = self.grid.get_mut(key) else {
+                return (false, n);
+            };
+            if *slot == u32::MAX {
+                if self.segs.len() == self.segs.capacity() {
+                    return (false, n);
+                }
+                *slot = self.segs.len() as u32;
+                self.touched.push(key as u16);
+                self.segs.push(FrontSeg {
+                    depth: [0.0; CHUNK],
+                    row: row as u16,
+                    seg: (u / CHUNK) as u16,
+                    needs_move_m: f32::INFINITY,
+                });
+            }
+            if let Some(b) = self.segs.get_mut(*slot as usize) {
+                b.depth[u % CHUNK] = px.depth_m;
+                b.needs_move_m = b.needs_move_m.min(px.needs_move_m);
+            }
+        }
+        (true, pixels.len())
+    }
+
+    /// Appends the band's segments to `front` in scan order and empties the scratch; false
+    /// if they did not all fit its capacity.
+    fn flush(&mut self, front: &mut Vec<FrontSeg>) -> bool {
+        self.touched.sort_unstable();
+        let mut fits = true;
+        for &key in &self.touched {
+            if let Some(slot) = self.grid.get_mut(usize::from(key)) {
+                if let Some(b) = self.segs.get(*slot as usize) {
+                    fits &= front.len() < front.capacity();
+                    if fits {
+                        front.push(*b);
+                    }
+                }
+                *slot = u32::MAX;
+            }
+        }
+        self.touched.clear();
+        self.segs.clear();
+        fits
+    }
 }
 
 /// The kernel's front pass (`multi::scan_front`) over a point's front segments (scan order),
