@@ -86,7 +86,7 @@ impl PerCycle {
     /// How many of `count` points one update evaluates: each at `multi_rate_hz`, the
     /// updates coming every `every` cycles (0: none, or with no point).
     fn points_per_update(&self, count: usize) -> usize {
-        if count == 0 || !(self.multi_rate_hz > 0.0) {
+        if count == 0 || self.multi_rate_hz.is_nan() || self.multi_rate_hz <= 0.0 {
             return 0;
         }
         let share = self.multi_rate_hz * self.every as f64 / self.control_rate_hz;
@@ -106,6 +106,7 @@ fn same_world(a: &WorldSphere, b: &WorldSphere) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use crate::settings::Settings;
@@ -120,11 +121,8 @@ mod tests {
             s.perception.distance_rate_hz = distance_hz;
             s.perception.multi_camera_distance_rate_hz = multi_hz;
             let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
-            let chain = ca_kin::Chain::from_urdf_path(urdf.as_ref()).unwrap_or_else(|e| {
-                panic!("{e}");
-            });
-            let points = crate::perception::control_points(&s.perception, &chain)
-                .unwrap_or_else(|e| panic!("{e}"));
+            let chain = ca_kin::Chain::from_urdf_path(urdf.as_ref()).unwrap();
+            let points = crate::perception::control_points(&s.perception, &chain).unwrap();
             PerCycle::new(&s, &chain, &points).points_per_update(count)
         };
         assert_eq!(turn(1000.0, 100.0, 10), 1);
