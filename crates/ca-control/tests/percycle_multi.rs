@@ -47,6 +47,19 @@ fn frame(wall_m: f32, hand_m: f32) -> DepthFrame {
 
 #[test]
 fn two_camera_per_cycle_results_equal_the_multi_camera_kernel_at_the_measured_pose() {
+    // Every point every update (the default takes the points in turn at 100 Hz each).
+    check_at_rate(1000.0);
+}
+
+/// At the default `perception.multi_camera_distance_rate_hz` (100 Hz at 1 kHz: one point
+/// per update, in rotation) each update evaluates exactly the point whose turn it is (equal
+/// to the kernel at the measured pose) and leaves the others as they were.
+#[test]
+fn two_camera_points_take_turns_each_exact_at_its_own_pose() {
+    check_at_rate(100.0);
+}
+
+fn check_at_rate(multi_rate_hz: f64) {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/lwr4.urdf");
     let chain = Chain::from_urdf_path(urdf.as_ref()).unwrap();
     let q1 = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0];
@@ -66,8 +79,7 @@ fn two_camera_per_cycle_results_equal_the_multi_camera_kernel_at_the_measured_po
     let frames = [frame(1.2, 0.88), frame(1.5, 1.4)];
     let mut settings = Settings::new(q1, 1_000_000, 33_333_333);
     settings.perception.velocity_rotation = false;
-    // Every point every update (the default takes the points in turn at 100 Hz each).
-    settings.perception.multi_camera_distance_rate_hz = 1000.0;
+    settings.perception.multi_camera_distance_rate_hz = multi_rate_hz;
     let cameras = [
         (cams[0].clone(), poses_wc[0]),
         (cams[1].clone(), poses_wc[1]),
@@ -102,7 +114,9 @@ fn two_camera_per_cycle_results_equal_the_multi_camera_kernel_at_the_measured_po
     let uncleared = inputs.map(|i| CameraInput { clears: false, ..i });
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let (mut exact, mut refused, mut in_range, mut cleared) = (0, 0, 0, 0);
-    for _ in 0..30 {
+    let all = multi_rate_hz >= 1000.0;
+    for call in 0..30 {
+        let turn = call % points.len();
         let mut q2 = q1;
         for q in &mut q2 {
             *q += rng.gen_range(-0.08..0.08);
@@ -131,6 +145,10 @@ fn two_camera_per_cycle_results_equal_the_multi_camera_kernel_at_the_measured_po
         cleared += want.iter().zip(&without).filter(|(a, b)| a != b).count();
         for (i, want) in want.iter().enumerate() {
             let got = &latest.points[i];
+            if !all && i != turn {
+                assert_eq!(*got, result.points[i], "point {i} is not in turn {turn}");
+                continue;
+            }
             assert_eq!(
                 got.min_distance_m,
                 want.min_distance_m.map(f64::from),
@@ -155,7 +173,8 @@ fn two_camera_per_cycle_results_equal_the_multi_camera_kernel_at_the_measured_po
         exact >= 10 && refused >= 1,
         "{exact} exact, {refused} refused"
     );
-    assert!(in_range >= exact, "{in_range} points saw something");
+    let seen = if all { exact } else { exact / 3 };
+    assert!(in_range >= seen, "{in_range} points saw something");
     assert!(
         cleared >= exact,
         "the clearing changed only {cleared} answers"
