@@ -7,6 +7,7 @@
 
 use super::clearing::ClearingContext;
 use super::lanes::{exp2_approx, fmax, Consts, CULL_PX};
+use super::multi::dist2;
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{ControlSphere, RepulsionParams, SPAN_PAD_M};
 use crate::camera::Camera;
@@ -226,10 +227,4 @@ pub(super) fn add_segment(
         first_idx,
     };
     acc.add(&block, c);
-}
-
-#[inline(always)]
-fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
-    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
