@@ -39,6 +39,18 @@
 //!   hand reaching for the tool), the arm at its start pose; camera 0 is the lab's, camera 1
 //!   the one of `config/scenarios/touch-two-cameras.toml`. Two cameras run the clearing rule.
 //!   Target: two_cameras/one_camera ≤ 2.5.
+//! - `frame_set/per_cycle_one_camera`, `frame_set/per_cycle_two_cameras` (issues 19 + 17):
+//!   on those frames, the control thread's per-cycle evaluation of every control point at
+//!   centres moved 5.2 cm from capture: one camera's `CandidateSet::evaluate_distance`, and
+//!   for two cameras `MultiCandidateSet::evaluate` (both cameras' candidates, clearing rule,
+//!   both frames fresh), from the packages perception made of the frames;
+//!   `per_cycle_two_cameras_turn` one control cycle's share at the default
+//!   `perception.multi_camera_distance_rate_hz` (⌈n·rate/1000⌉ points in rotation; the
+//!   slowest turn is printed).
+//!   `one_camera_side`: camera 1's frame through a one-camera stage (no clearing), so
+//!   one_camera + one_camera_side is the floor of two_cameras (two self-filters and kernels)
+//!   and the rest is the clearing rule's front pass. `frame_set_1thread/*`: the same on a
+//!   one-worker pool (see `bench_frame_set`); the per-cycle entries are in `frame_set` only.
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -373,33 +385,171 @@ fn bench_frame_set(c: &mut Criterion) {
     let side = lab_frame([1.2, -1.6, 1.8], [-0.4, -0.2, 0.4], &chain, &q);
     let config = ca_control::settings::PerceptionConfig::default();
     let mut one = ca_control::Perception::new(&config, chain.clone(), &lab.0, lab.1).unwrap();
+    let mut one_side =
+        ca_control::Perception::new(&config, chain.clone(), &side.0, side.1).unwrap();
     let cameras = [(lab.0.clone(), lab.1), (side.0.clone(), side.1)];
     let mut two = ca_control::Perception::with_cameras(&config, chain.clone(), &cameras).unwrap();
     let mut result = ca_control::PerceptionResult::default();
-    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
     let mut t_ns = 1_000_000_000u64;
-    let mut g = c.benchmark_group("frame_set");
-    g.bench_function("one_camera", |b| {
-        pool.install(|| {
-            b.iter(|| {
-                t_ns += 33_000_000;
-                one.process(black_box(&lab.2), t_ns, &q, &mut result);
-                black_box(&result);
+    // `frame_set`: a pool of one worker per core, as the daemon runs it. `frame_set_1thread`:
+    // one worker, the work alone without its parallel phases' hand-overs (on a busy machine
+    // each hand-over can wait for a preempted worker, and two cameras have twice as many).
+    for (group, threads) in [("frame_set", 0), ("frame_set_1thread", 1)] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut g = c.benchmark_group(group);
+        g.bench_function("one_camera", |b| {
+            pool.install(|| {
+                b.iter(|| {
+                    t_ns += 33_000_000;
+                    one.process(black_box(&lab.2), t_ns, &q, &mut result);
+                    black_box(&result);
+                })
             })
-        })
-    });
-    g.bench_function("two_cameras", |b| {
-        pool.install(|| {
-            b.iter(|| {
-                t_ns += 33_000_000;
-                two.process_camera(0, black_box(&lab.2), t_ns, &q, &mut result);
-                two.process_camera(1, black_box(&side.2), t_ns + 16_000_000, &q, &mut result);
-                black_box(&result);
+        });
+        g.bench_function("one_camera_side", |b| {
+            pool.install(|| {
+                b.iter(|| {
+                    t_ns += 33_000_000;
+                    one_side.process(black_box(&side.2), t_ns, &q, &mut result);
+                    black_box(&result);
+                })
             })
-        })
-    });
-    g.finish();
+        });
+        g.bench_function("two_cameras", |b| {
+            pool.install(|| {
+                b.iter(|| {
+                    t_ns += 33_000_000;
+                    two.process_camera(0, black_box(&lab.2), t_ns, &q, &mut result);
+                    let t1 = t_ns + 16_000_000;
+                    two.process_camera(1, black_box(&side.2), t1, &q, &mut result);
+                    black_box(&result);
+                })
+            })
+        });
+        if threads == 0 {
+            bench_per_cycle_cameras(&mut g, &mut one, &mut two, (&lab, &side), &q);
+        }
+        g.finish();
+    }
 }
+
+/// The per-cycle entries of `frame_set` (see the crate doc): both stages process their
+/// frames with per-cycle distances on, then every control point is evaluated from the
+/// packages at centres moved by (3, −3, −3) cm in the world.
+fn bench_per_cycle_cameras(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    one: &mut ca_control::Perception,
+    two: &mut ca_control::Perception,
+    (lab, side): (&CameraFrame, &CameraFrame),
+    q: &[f64; 7],
+) {
+    let mut result = ca_control::PerceptionResult::default();
+    one.enable_per_cycle(PER_CYCLE_MARGIN_M).unwrap();
+    two.enable_per_cycle(PER_CYCLE_MARGIN_M).unwrap();
+    let t_ns = 100_000_000_000u64;
+    one.process(&lab.2, t_ns, q, &mut result);
+    let mut one_package = one.candidate_buffer().unwrap();
+    one.swap_candidates(&mut one_package);
+    two.process_camera(0, &lab.2, t_ns, q, &mut result);
+    two.process_camera(1, &side.2, t_ns + 16_000_000, q, &mut result);
+    let mut two_package = two.candidate_buffer().unwrap();
+    two.swap_candidates(&mut two_package);
+    let now: Vec<ca_depth::WorldSphere> = two
+        .spheres_in_world()
+        .map(|(c, r)| ca_depth::WorldSphere {
+            center_in_world_m: [c.x + 0.03, c.y - 0.03, c.z - 0.03],
+            radius_m: r,
+        })
+        .collect();
+    let camera_from_world = lab.1.inverse();
+    let now_in_camera: Vec<ControlSphere> = now
+        .iter()
+        .map(|w| {
+            let p = camera_from_world * Point3::from(w.center_in_world_m);
+            ControlSphere {
+                center_in_camera_m: [p.x as f32, p.y as f32, p.z as f32],
+                radius_m: w.radius_m as f32,
+            }
+        })
+        .collect();
+    let set = &one_package.cameras[0].set;
+    let mut out = vec![PointDistance::default(); now.len()];
+    g.bench_function("per_cycle_one_camera", |b| {
+        b.iter(|| {
+            for (i, s) in now_in_camera.iter().enumerate() {
+                let c = set.evaluate_distance(i, black_box(s), &mut out[i]);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&out);
+        })
+    });
+    let multi = two_package.multi.as_deref().unwrap();
+    let mut out = vec![ca_depth::MultiPointDistance::default(); now.len()];
+    for (i, o) in out.iter_mut().enumerate() {
+        multi.evaluate(&now, i, o);
+    }
+    eprintln!(
+        "per-cycle two cameras: {} contributions in range at the moved centres (one camera: {})",
+        out.iter().map(|o| o.pixels_in_range).sum::<u32>(),
+        {
+            let mut d = PointDistance::default();
+            (0..now.len())
+                .map(|i| {
+                    set.evaluate_distance(i, &now_in_camera[i], &mut d);
+                    d.pixels_in_range
+                })
+                .sum::<u32>()
+        }
+    );
+    g.bench_function("per_cycle_two_cameras", |b| {
+        b.iter(|| {
+            for (i, o) in out.iter_mut().enumerate() {
+                let c = multi.evaluate(black_box(&now), i, o);
+                assert_eq!(c, Coverage::Exact);
+            }
+            black_box(&out);
+        })
+    });
+    // One control cycle's turn at the default `perception.multi_camera_distance_rate_hz`
+    // (at 1 kHz, ⌈n·rate/1000⌉ points in rotation), and the slowest turn of the rotation.
+    let rate_hz = ca_control::PerceptionConfig::default().multi_camera_distance_rate_hz;
+    let turn = ((now.len() as f64 * rate_hz / 1000.0).ceil() as usize).clamp(1, now.len());
+    let turn_at = |first: usize, out: &mut [ca_depth::MultiPointDistance]| {
+        for i in (first..first + turn).map(|j| j % now.len()) {
+            let c = multi.evaluate(black_box(&now), i, &mut out[i]);
+            assert_eq!(c, Coverage::Exact);
+        }
+    };
+    let slowest_us = (0..now.len())
+        .step_by(turn)
+        .map(|first| {
+            let mut t: Vec<f64> = (0..21)
+                .map(|_| {
+                    let start = std::time::Instant::now();
+                    turn_at(first, &mut out);
+                    start.elapsed().as_secs_f64() * 1e6
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            t[10]
+        })
+        .fold(0.0, f64::max);
+    eprintln!("per-cycle two cameras: turn of {turn} points, slowest turn (median of 21) {slowest_us:.0} µs");
+    let mut next = 0;
+    g.bench_function("per_cycle_two_cameras_turn", |b| {
+        b.iter(|| {
+            turn_at(next, &mut out);
+            next = (next + turn) % now.len();
+            black_box(&out);
+        })
+    });
+}
+
+/// A camera, its pose and its frame (see `lab_frame`).
+type CameraFrame = (Camera, nalgebra::Isometry3<f64>, DepthFrame);
 
 criterion_group!(benches, bench, bench_frame_set);
 criterion_main!(benches);

@@ -121,13 +121,16 @@ impl Setup {
             }
         }
         if self.config.perception.distance_rate_hz > 0.0 {
-            if self.extra_cameras.is_empty() {
-                perception.enable_per_cycle(ca_control::per_cycle::margin_m(&self.settings))?;
-            } else {
-                // Per-cycle evaluation knows one camera's pixels, not the clearing rule.
-                tracing::warn!(
-                    "per-cycle distances cover one camera: with {} cameras distances are per frame",
-                    self.extra_cameras.len() + 1
+            perception.enable_per_cycle(ca_control::per_cycle::margin_m(&self.settings))?;
+            if !self.extra_cameras.is_empty() {
+                let rate_hz = self
+                    .config
+                    .perception
+                    .multi_camera_distance_rate_hz
+                    .min(self.config.perception.distance_rate_hz);
+                tracing::info!(
+                    "several cameras: each control point's per-cycle distance at {rate_hz} Hz, \
+                     the points in turn (perception.multi_camera_distance_rate_hz)"
                 );
             }
         }

@@ -132,6 +132,20 @@ fn touch_with_two_cameras_sees_past_the_person() {
     // (`perception.noise_margin_sigmas=0`).
     let error = s["final_tool_position_error_m"].as_f64().unwrap();
     assert!(error < 0.01, "final tool error {error}: {s}");
+    per_cycle_ran(&s);
+}
+
+/// Per-cycle distances (issues 19 + 17, on by default) ran with both cameras: every cycle
+/// after the first frames evaluated its turn of points at its own pose
+/// (`perception.multi_camera_distance_rate_hz` = 100 Hz: each point every 10 ms), so the
+/// oldest point's pose is at most 10 cycles behind, plus the 10 ms latency of a frame's
+/// own result just after it arrives (per frame only it is 10–26 ms).
+fn per_cycle_ran(s: &Value) {
+    let cycles = s["cycles"].as_u64().unwrap();
+    let updates = s["distance_updates"].as_u64().unwrap();
+    assert!(updates + 100 >= cycles, "{updates} of {cycles} cycles: {s}");
+    let age = |q: &str| s["distance_pose_age_us"][q].as_f64().unwrap();
+    assert!(age("p50") <= 10_001.0 && age("p99") <= 20_001.0, "{s}");
 }
 
 /// The hand reaches on keyframes to where the tool was at 1 s and holds there (it does not
@@ -169,6 +183,7 @@ fn touch_reach_with_two_cameras_evades_less() {
 fn walk_in_with_two_cameras_no_collision() {
     let s = summary("config/scenarios/walk-in-two-cameras.toml", &[]);
     assert_eq!(s["collisions"], 0, "{s}");
+    per_cycle_ran(&s);
 }
 
 /// `distance` with two `--depth` frames and the several-camera query of issue 17, on frames

@@ -3,16 +3,24 @@
 //!
 //! Per camera k: when no other camera's frame can clear anything (one camera, or all the
 //! others stale) the single-camera [`DistanceKernel`] runs unchanged (its result is exactly
-//! the rule's); otherwise a scalar scan of the same window applies
-//! [`ClearingContext::contribution`] to every valid pixel, one task per control sphere (each
-//! summed in pixel order, so the result does not depend on the thread count). The cameras'
+//! the rule's). Otherwise the vectorised kernel runs over the pixels behind each control
+//! point (their contribution is O whatever the others see), then the front pass over the
+//! valid pixels in front of it: rows and segments with nothing in front are skipped by the
+//! behind pass's culling keys, the clearing tests of a segment's candidates run lane-wise
+//! ([`ClearingContext::clear_lanes`]) and their contributions are summed lane-wise
+//! ([`super::front`]), one task per band of rows, merged in band order (the result does not
+//! depend on the thread count). When some sphere is at or behind camera k's plane a scalar
+//! scan of the whole window applies the rule instead, one task per sphere. The cameras'
 //! partial results are then joined in world frame: minimum distance over all (ties to the
 //! lower camera), direction from the sum of all, magnitude v(min).
 
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
+use std::ops::Range;
+
 use super::clearing::{CameraRig, ClearingContext, ClearingFrame};
+use super::front::{add_segment, FrontLanes, FrontPart, FrontPlan, CHUNK, FRONT_BAND_ROWS};
 use super::lanes::{depth_key, CULL_PX, FAR_M};
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{
@@ -21,10 +29,6 @@ use super::{
 };
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
-
-/// Pixels per candidate mask of the front pass: one aligned culling segment of the behind
-/// pass's keys.
-const CHUNK: usize = CULL_PX;
 
 /// Largest number of cameras of a [`MultiCameraKernel`].
 pub const MAX_CAMERAS: usize = 8;
@@ -70,9 +74,9 @@ pub struct MultiPointDistance {
 
 /// One camera's result for one sphere and its unnormalised direction sum (camera frame).
 #[derive(Debug, Clone, Copy, Default)]
-struct Partial {
-    d: PointDistance,
-    sum: [f32; 3],
+pub(super) struct Partial {
+    pub(super) d: PointDistance,
+    pub(super) sum: [f32; 3],
 }
 
 /// The multi-camera kernel: a rig, the parameters, one single-camera kernel per camera and
@@ -90,6 +94,10 @@ pub struct MultiCameraKernel {
     partial: Vec<Partial>,
     fast_out: Vec<PointDistance>,
     fast_sums: Vec<[f32; 3]>,
+    /// The front pass's sphere plans and its results per band of rows and sphere
+    /// (`max_points` apart), for the tallest camera.
+    front_plans: Vec<FrontPlan>,
+    front_parts: Vec<FrontPart>,
 }
 
 impl MultiCameraKernel {
@@ -125,6 +133,10 @@ impl MultiCameraKernel {
         let kernels = (0..n)
             .map(|k| DistanceKernel::new(rig.camera(k), params, max_points))
             .collect::<Result<Vec<_>, _>>()?;
+        let bands = (0..n)
+            .map(|k| (rig.camera(k).height() as usize).div_ceil(FRONT_BAND_ROWS))
+            .max()
+            .unwrap_or(0);
         Ok(MultiCameraKernel {
             rig,
             params,
@@ -136,6 +148,8 @@ impl MultiCameraKernel {
             partial: vec![Partial::default(); n * max_points],
             fast_out: vec![PointDistance::default(); max_points],
             fast_sums: vec![[0.0; 3]; max_points],
+            front_plans: vec![FrontPlan::EMPTY; max_points],
+            front_parts: vec![FrontPart::default(); bands * max_points],
         })
     }
 
@@ -251,13 +265,40 @@ impl MultiCameraKernel {
             for ((p, d), sum) in partial.iter_mut().zip(&self.fast_out).zip(&self.fast_sums) {
                 *p = Partial { d: *d, sum: *sum };
             }
-            let params = self.params;
             let keys = self.kernels[k].culling_keys();
-            partial
-                .par_iter_mut()
-                .zip(spheres_k)
+            let camera = self.rig.camera(k);
+            for (plan, s) in self.front_plans.iter_mut().zip(spheres_k) {
+                *plan = FrontPlan::new(camera, &self.params, s);
+            }
+            let plans = &self.front_plans[..m];
+            // One task per band of rows, every sphere over it (as the behind pass), so the
+            // work spreads over the pool however it is shared among the spheres.
+            let bands = (camera.height() as usize).div_ceil(FRONT_BAND_ROWS);
+            self.front_parts[..bands * mp]
+                .par_chunks_mut(mp)
+                .enumerate()
                 .with_max_len(1)
-                .for_each(|(p, s)| scan_front(&ctx, k, s, &params, keys, p));
+                .for_each(|(band, parts)| {
+                    let here = band * FRONT_BAND_ROWS..(band + 1) * FRONT_BAND_ROWS;
+                    for (part, plan) in parts.iter_mut().zip(plans) {
+                        let rows = plan
+                            .rows
+                            .map_or(0..0, |(v0, v1)| v0.max(here.start)..(v1 + 1).min(here.end));
+                        *part = if rows.is_empty() {
+                            FrontPart::default()
+                        } else {
+                            scan_front(&ctx, k, plan, rows, keys)
+                        };
+                    }
+                });
+            // Bands merged in band order: the result does not depend on the thread count.
+            for (i, (p, s)) in partial.iter_mut().zip(spheres_k).enumerate() {
+                let mut front = FrontPart::default();
+                for band in 0..bands {
+                    front.merge(&self.front_parts[band * mp + i]);
+                }
+                add_front(p, &front, s);
+            }
         } else {
             let params = self.params;
             partial
@@ -318,49 +359,61 @@ impl MultiCameraKernel {
     /// Sphere i's result over all cameras.
     fn join(&self, i: usize, s: &WorldSphere) -> MultiPointDistance {
         let mp = self.max_points;
-        let mut out = MultiPointDistance::default();
-        let mut best: Option<(f32, usize)> = None;
-        let mut sum = Vector3::zeros();
-        for k in 0..self.rig.len() {
-            let p = &self.partial[k * mp + i];
-            out.pixels_in_range += p.d.pixels_in_range;
-            out.window_pixels += p.d.window_pixels;
-            out.blind_pixels += p.d.blind_pixels;
-            let r = self.rig.world_from_camera(k).rotation;
-            sum += r * Vector3::from(p.sum.map(f64::from));
-            if let Some(d) = p.d.min_distance_m {
-                if best.is_none_or(|(b, _)| d < b) {
-                    best = Some((d, k));
-                }
-            }
-        }
-        let Some((dist, k)) = best else {
-            return out;
-        };
-        let closest = self.partial[k * mp + i].d.closest_point_in_camera_m;
-        let closest = self.rig.world_from_camera(k) * Point3::from(closest.map(f64::from));
-        let centre = Point3::from(s.center_in_world_m);
-        let norm = sum.norm();
-        let dir = if norm > 1e-6 {
-            sum / norm
-        } else if (closest - centre).norm() > 0.0 {
-            (centre - closest).normalize()
-        } else {
-            // The obstacle point is the centre itself: push towards the closest camera.
-            let eye = Point3::from(self.rig.world_from_camera(k).translation.vector);
-            (eye - centre).try_normalize(0.0).unwrap_or_else(Vector3::z)
-        };
-        let mag = f64::from(repulsive_magnitude(dist, &self.params));
-        out.min_distance_m = Some(dist);
-        out.closest_point_in_world_m = closest.coords.into();
-        out.closest_camera = k;
-        out.repulsive_in_world_m_s = (dir * mag).into();
-        out
+        join_parts(&self.rig, &self.params, |k| self.partial[k * mp + i], s)
     }
 }
 
+/// The result over all cameras of a sphere `s` whose camera k's partial result is
+/// `part(k)`: minimum distance (ties to the lower camera), direction from the sum of all,
+/// magnitude v(min). Shared with the per-cycle evaluation of several cameras.
+pub(super) fn join_parts(
+    rig: &CameraRig,
+    params: &RepulsionParams,
+    part: impl Fn(usize) -> Partial,
+    s: &WorldSphere,
+) -> MultiPointDistance {
+    let mut out = MultiPointDistance::default();
+    let mut best: Option<(f32, usize)> = None;
+    let mut sum = Vector3::zeros();
+    for k in 0..rig.len() {
+        let p = part(k);
+        out.pixels_in_range += p.d.pixels_in_range;
+        out.window_pixels += p.d.window_pixels;
+        out.blind_pixels += p.d.blind_pixels;
+        let r = rig.world_from_camera(k).rotation;
+        sum += r * Vector3::from(p.sum.map(f64::from));
+        if let Some(d) = p.d.min_distance_m {
+            if best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, k));
+            }
+        }
+    }
+    let Some((dist, k)) = best else {
+        return out;
+    };
+    let closest = part(k).d.closest_point_in_camera_m;
+    let closest = rig.world_from_camera(k) * Point3::from(closest.map(f64::from));
+    let centre = Point3::from(s.center_in_world_m);
+    let norm = sum.norm();
+    let dir = if norm > 1e-6 {
+        sum / norm
+    } else if (closest - centre).norm() > 0.0 {
+        (centre - closest).normalize()
+    } else {
+        // The obstacle point is the centre itself: push towards the closest camera.
+        let eye = Point3::from(rig.world_from_camera(k).translation.vector);
+        (eye - centre).try_normalize(0.0).unwrap_or_else(Vector3::z)
+    };
+    let mag = f64::from(repulsive_magnitude(dist, params));
+    out.min_distance_m = Some(dist);
+    out.closest_point_in_world_m = closest.coords.into();
+    out.closest_camera = k;
+    out.repulsive_in_world_m_s = (dir * mag).into();
+    out
+}
+
 /// Whether the single-camera kernel accepts `s` (in front of the camera, not absurdly far).
-fn sphere_in_reach(s: &ControlSphere, rho_m: f32) -> bool {
+pub(super) fn sphere_in_reach(s: &ControlSphere, rho_m: f32) -> bool {
     let z = s.center_in_camera_m[2];
     z > 0.0 && z + s.radius_m + rho_m < 0.5 * FAR_M
 }
@@ -456,50 +509,42 @@ fn scan_clearing(
 }
 
 /// A pixel's weight in the direction sum, per metre of D: v(dist)/v_max / ‖D‖ with
-/// dist = ‖D‖ − r clamped at 0 (the single-camera kernel's weight, exact exponential).
+/// dist = ‖D‖ − r clamped at 0, with the exact exponential (the fallback scan only; the
+/// kernel and the front pass use `lanes::exp2_approx`, relative error < 5·10⁻⁶, which no
+/// result needs to match bit for bit: the float64 reference test allows 5·10⁻³ m/s).
 fn weight(norm_d: f32, r: f32, params: &RepulsionParams) -> f32 {
     let d = (norm_d - r).max(0.0);
     1.0 / ((1.0 + ((d * 2.0 / params.rho_m - 1.0) * params.alpha).exp()) * norm_d)
 }
 
 #[inline(always)]
-fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
+pub(super) fn dist2(a: [f32; 3], b: [f32; 3]) -> f32 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
 
-/// Adds to `part` (camera k's result over the pixels behind sphere `s`) the valid pixels in
-/// front of it (d_O < d_P) under the clearing rule: their O′, or O where another camera
-/// clears O′. Window and blind counts stay `part`'s. `keys`: the culling keys of camera k's
-/// behind pass on the same frame and spheres, which skip the rows and segments with no
-/// pixel in front of P.
+/// Sphere `plan`'s contributions of the valid pixels in front of it (d_O < d_P) on image
+/// rows `rows` of camera k under the clearing rule: their O′, or O where another camera
+/// clears O′. `keys`: the culling keys of camera k's behind pass on the same frame and
+/// spheres, which skip the rows and segments with no pixel in front of P.
 fn scan_front(
     ctx: &ClearingContext<'_>,
     k: usize,
-    s: &ControlSphere,
-    params: &RepulsionParams,
+    plan: &FrontPlan,
+    rows: Range<usize>,
     keys: &[u32],
-    part: &mut Partial,
-) {
+) -> FrontPart {
     let camera = ctx.rig.camera(k);
     let depth = ctx.frames[k].depth_m;
     let width = camera.width() as usize;
-    let p = s.center_in_camera_m;
-    let p64 = p.map(f64::from);
-    let reach_pad = f64::from(s.radius_m) + f64::from(params.rho_m) + SPAN_PAD_M;
-    let Some(rows) = ball_extent(camera, p64, reach_pad).and_then(|e| extent_rows(camera, &e))
-    else {
-        return;
-    };
-    let spans = RowSpans::new(camera, p64, reach_pad);
-    let reach = s.radius_m + params.rho_m;
-    let reach2 = reach * reach;
+    let c = &plan.k;
+    let p = [c.px, c.py, c.pz];
     let (rx, ry) = camera.ray_factors();
-    let mut best = (f32::INFINITY, [0.0f32; 3]);
+    let mut acc = FrontLanes::new();
     let per_row = width.div_ceil(CULL_PX) + 1;
     let front_key = depth_key(p[2]);
-    for v in rows.0..=rows.1 {
-        let (u0, u1) = spans.bounds(v as f64);
+    for v in rows {
+        let (u0, u1) = plan.spans.bounds(v as f64);
         if u0 > u1 {
             continue;
         }
@@ -519,53 +564,35 @@ fn scan_front(
             let (c0, c1) = ((seg * CHUNK).max(u0), ((seg + 1) * CHUNK).min(u1 + 1));
             let off = c0 - seg * CHUNK;
             let (mut ds, mut xs) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
-            ds[off..off + (c1 - c0)].copy_from_slice(&row[c0..c1]);
-            xs[off..off + (c1 - c0)].copy_from_slice(&rx[c0..c1]);
-            // Branch-free candidates (valid, in front of P, O or O′ within reach) over a
-            // fixed-size chunk, so it vectorises and the pixels that cannot count cost one
-            // vector pass (lanes outside the span read 0: invalid).
-            let mut keep = [false; CHUNK];
-            for l in 0..CHUNK {
-                let (d, x) = (ds[l], xs[l]);
-                let front = (d > 0.0) & (d < p[2]);
-                let n_o = dist2([x * d, y * d, d], p);
-                let n_a = dist2([x * p[2], y * p[2], p[2]], p);
-                keep[l] = front & ((n_o < reach2) | (n_a < reach2));
+            let whole = (
+                <[f32; CHUNK]>::try_from(&row[c0..c1]),
+                rx[c0..c1].try_into(),
+            );
+            if let (Ok(d), Ok(x)) = whole {
+                (ds, xs) = (d, x); // a segment wholly in the span: a fixed-size copy
+            } else {
+                ds[off..off + (c1 - c0)].copy_from_slice(&row[c0..c1]);
+                xs[off..off + (c1 - c0)].copy_from_slice(&rx[c0..c1]);
             }
-            if !keep.iter().fold(false, |a, &b| a | b) {
-                continue;
-            }
-            let mut cleared = [false; CHUNK];
-            ctx.clear_lanes(k, (&xs, y, p[2]), s, &keep, &mut cleared);
-            for l in (0..CHUNK).filter(|&l| keep[l]) {
-                let (d, x) = (ds[l], xs[l]);
-                let o = [x * d, y * d, d];
-                let o_assumed = [x * p[2], y * p[2], p[2]];
-                let (c, d2) = if cleared[l] {
-                    (o, dist2(o, p))
-                } else {
-                    (o_assumed, dist2(o_assumed, p))
-                };
-                if !(d2 < reach2) {
-                    continue;
-                }
-                part.d.pixels_in_range += 1;
-                if d2 < best.0 {
-                    best = (d2, c);
-                }
-                let n = d2.sqrt().max(1e-20);
-                let w = weight(n, s.radius_m, params);
-                for a in 0..3 {
-                    part.sum[a] -= w * (c[a] - p[a]);
-                }
-            }
+            let first_idx = (v * width + seg * CHUNK) as u32;
+            add_segment(&mut acc, ctx, k, plan, (&ds, &xs, y), first_idx);
         }
     }
-    if best.0 < f32::INFINITY {
-        let dist = best.0.sqrt() - s.radius_m;
+    acc.reduce()
+}
+
+/// Adds sphere `s`'s front-pass result to camera k's result over the pixels behind it (the
+/// behind pass's minimum kept on a tie).
+pub(super) fn add_front(part: &mut Partial, front: &FrontPart, s: &ControlSphere) {
+    part.d.pixels_in_range += front.count;
+    for a in 0..3 {
+        part.sum[a] += front.sum[a];
+    }
+    if front.best_d2 < f32::INFINITY {
+        let dist = front.best_d2.sqrt() - s.radius_m;
         if part.d.min_distance_m.is_none_or(|m| dist < m) {
             part.d.min_distance_m = Some(dist);
-            part.d.closest_point_in_camera_m = best.1;
+            part.d.closest_point_in_camera_m = front.best;
         }
     }
 }
