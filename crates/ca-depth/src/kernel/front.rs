@@ -5,7 +5,7 @@
 //! vectorises; one [`FrontPart`] per sphere and band of rows, merged in band order (the
 //! result does not depend on the thread count).
 
-use super::lanes::{exp2_approx, fmax, Consts, CULL_PX};
+use super::lanes::{exp2_approx, fmax, Consts, CULL_PX, LANES};
 use super::spans::{ball_extent, extent_rows, RowSpans};
 use super::{ControlSphere, RepulsionParams, SPAN_PAD_M};
 use crate::camera::Camera;
@@ -125,10 +125,22 @@ impl FrontLanes {
 
     /// Adds the in-range contributions of block `b` (O where cleared, else O′ at depth d_P):
     /// count, per-lane minimum (the earlier pixel on a tie) and weight v(dist)/v_max/‖D‖ as
-    /// the single-camera kernel computes it; branch-free, so it vectorises.
+    /// the single-camera kernel computes it; branch-free within each run of [`LANES`] lanes
+    /// (one vector), a run without a candidate skipped.
     #[inline(always)]
     pub(super) fn add(&mut self, b: &FrontBlock<'_>, k: &Consts) {
-        for l in 0..CHUNK {
+        for run in 0..CHUNK / LANES {
+            let lanes = run * LANES..(run + 1) * LANES;
+            if !b.keep[lanes.clone()].iter().fold(false, |a, &x| a | x) {
+                continue;
+            }
+            self.add_lanes(b, k, lanes);
+        }
+    }
+
+    #[inline(always)]
+    fn add_lanes(&mut self, b: &FrontBlock<'_>, k: &Consts, lanes: std::ops::Range<usize>) {
+        for l in lanes {
             let cleared = b.cleared[l];
             let z = if cleared { b.ds[l] } else { k.pz };
             let c = [b.xs[l] * z, b.y * z, z];
