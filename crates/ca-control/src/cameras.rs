@@ -363,7 +363,9 @@ impl Perception {
             _ => false,
         };
         self.finish_multi(multi, stamp_ns, out);
-        if let (Some(set), Some((c, _))) = (multi.per_cycle.as_deref(), self.candidates.as_mut()) {
+        if let (Some(set), Some((c, _))) =
+            (multi.per_cycle.as_deref_mut(), self.candidates.as_mut())
+        {
             if let Some(package) = c.multi.as_deref_mut() {
                 package.copy_from(set);
                 c.valid = extracted && !out.invalid;

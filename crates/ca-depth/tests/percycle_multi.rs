@@ -190,7 +190,7 @@ fn candidates(s: &Scene, clears: &[bool], margin_m: f64, cut: f64) -> MultiCandi
         MAX_BLOCKS,
     )
     .unwrap();
-    copy.copy_from(&master);
+    copy.copy_from(&mut master);
     copy
 }
 
@@ -435,7 +435,7 @@ fn per_cycle_two_camera_evaluation_does_not_allocate() {
             .extract(k, frame, k as u64, &s.capture, &margins)
             .unwrap();
         master.set_clears(&[true, true]);
-        package.copy_from(&master);
+        package.copy_from(&mut master);
         for now in &moves {
             for i in 0..n {
                 exact += usize::from(package.evaluate(now, i, &mut out) == Coverage::Exact);
@@ -445,4 +445,98 @@ fn per_cycle_two_camera_evaluation_does_not_allocate() {
     let allocations = ca_testkit::allocations_this_thread() - before;
     assert_eq!(allocations, 0);
     assert_eq!(exact, 2 * 20 * n);
+}
+
+/// Camera 1's frame of a flat wall `depth_m` in front of it.
+fn wall(depth_m: f32) -> DepthFrame {
+    let mut frame = DepthFrame::new(160, 120);
+    frame.depth_m_mut().fill(depth_m);
+    frame
+}
+
+/// Packages in flight keep the frames they were copied with while the set takes new ones
+/// (their frames are shared with the set, not copied, and a buffer a package still holds
+/// is never written), each answering as the kernel on its own frames; once the ring of
+/// packages has gone round no frame buffer is allocated.
+#[test]
+fn packages_keep_their_frames_while_the_set_takes_new_ones() {
+    let s = scene();
+    let rig = CameraRig::new(&s.cams, &s.poses);
+    let n = s.capture.len();
+    let margins = vec![0.08; n];
+    let mut master = MultiCandidateSet::new(
+        rig.clone(),
+        params(),
+        FREE_SPACE_MARGIN_M,
+        SELF_FILTER_MARGIN_M,
+        n,
+        MAX_BLOCKS,
+    )
+    .unwrap();
+    let mut kernel =
+        MultiCameraKernel::new(rig, params(), FREE_SPACE_MARGIN_M, SELF_FILTER_MARGIN_M, n)
+            .unwrap();
+    let mut want = vec![MultiPointDistance::default(); n];
+    let mut kernel_on = |frames: &[DepthFrame; 2], want: &mut Vec<MultiPointDistance>| {
+        let inputs = [
+            CameraInput {
+                frame: &frames[0],
+                clears: true,
+            },
+            CameraInput {
+                frame: &frames[1],
+                clears: true,
+            },
+        ];
+        kernel.compute(&inputs, &s.capture, want).unwrap();
+    };
+    // Camera 1 alternates between the scene and walls in front of the person (which hide
+    // it and clear none of camera 0's assumed points): different answers.
+    let variants = [
+        s.frames[1].clone(),
+        wall(1.2),
+        render(&s.cams[1], &s.poses[1], 7),
+        wall(2.0),
+    ];
+    let mut other = vec![MultiPointDistance::default(); n];
+    kernel_on(&[s.frames[0].clone(), variants[0].clone()], &mut want);
+    kernel_on(&[s.frames[0].clone(), variants[1].clone()], &mut other);
+    assert!(
+        (0..n).any(|i| !same(&want[i], &other[i])),
+        "the frames do not change the answers"
+    );
+    let mut ring: Vec<MultiCandidateSet> = (0..3).map(|_| master.clone()).collect();
+    let mut held: Vec<Option<[DepthFrame; 2]>> = vec![None; 3];
+    let mut latest = [s.frames[0].clone(), variants[0].clone()];
+    let mut allocations = 0;
+    for t in 0..16usize {
+        let k = t % 2;
+        let frame = if k == 0 {
+            s.frames[0].clone()
+        } else {
+            variants[t / 2 % variants.len()].clone()
+        };
+        let before = ca_testkit::allocations_this_thread();
+        master
+            .extract(k, &frame, t as u64, &s.capture, &margins)
+            .unwrap();
+        master.set_clears(&[true, true]);
+        ring[t % 3].copy_from(&mut master);
+        if t >= 8 {
+            allocations += ca_testkit::allocations_this_thread() - before;
+        }
+        latest[k] = frame;
+        // (From the second frame on: before, camera 1 has no frame in the package.)
+        held[t % 3] = (t >= 1).then(|| latest.clone());
+        for (p, frames) in ring.iter().zip(&held) {
+            let Some(frames) = frames else { continue };
+            kernel_on(frames, &mut want);
+            for (i, w) in want.iter().enumerate() {
+                let mut got = MultiPointDistance::default();
+                assert_eq!(p.evaluate(&s.capture, i, &mut got), Coverage::Exact);
+                assert!(same(&got, w), "frame {t}, point {i}: {got:?} vs kernel {w:?}");
+            }
+        }
+    }
+    assert_eq!(allocations, 0, "frame buffers allocated after the ring went round");
 }

@@ -34,6 +34,8 @@
 //! camera's plane or absurdly far (the kernel then runs a scalar scan of that camera for
 //! every sphere), a centre moved beyond the margin, a camera whose extraction failed.
 
+use std::sync::Arc;
+
 use nalgebra::{Isometry3, Point3};
 
 use super::super::clearing::{CameraRig, ClearingContext, ClearingFrame};
@@ -98,8 +100,11 @@ struct CameraPart {
     scratch: Vec<FrontPixel>,
     /// Scratch of the packing: one band's segments, by (row in band, segment) and as made.
     pack: PackScratch,
-    /// The camera's latest filtered frame, row-major (for the other cameras' clearing).
-    depth_m: Vec<f32>,
+    /// The camera's latest filtered frame, row-major (for the other cameras' clearing),
+    /// shared with the packages copied from this set ([`SharedFrames`]).
+    depth_m: Arc<Vec<f32>>,
+    /// Frame buffers given back by the packages (see [`SharedFrames`]).
+    spare: SharedFrames,
     state: PartState,
     /// Bumped by every extraction (a copy skips parts it already holds).
     generation: u64,
@@ -118,7 +123,9 @@ impl Clone for CameraPart {
             front,
             scratch: Vec::new(),
             pack: PackScratch::default(),
-            depth_m: self.depth_m.clone(),
+            // Its own buffer: a clone is independent of the original and its packages.
+            depth_m: Arc::new(self.depth_m.to_vec()),
+            spare: SharedFrames::default(),
             state: self.state,
             generation: self.generation,
         }
@@ -183,7 +190,8 @@ impl MultiCandidateSet {
                 front: Vec::with_capacity(2 * max_blocks),
                 scratch: Vec::with_capacity(max_blocks * LANES),
                 pack: PackScratch::new(camera.width() as usize),
-                depth_m: vec![REMOVED_M; pixels],
+                depth_m: Arc::new(vec![REMOVED_M; pixels]),
+                spare: SharedFrames::new(),
                 state: PartState::NoFrame,
                 generation: 0,
             });
@@ -282,7 +290,7 @@ impl MultiCandidateSet {
         }
         part.set
             .extract_with_cut(frame, stamp_ns, local, margins_m, cut)?;
-        part.depth_m.copy_from_slice(frame.depth_m());
+        part.spare.writable(&mut part.depth_m)[..].copy_from_slice(frame.depth_m());
         part.front.clear();
         let reach_m = self.params.rho_m;
         for (i, (s, &margin)) in local.iter().zip(margins_m).enumerate() {
@@ -313,10 +321,12 @@ impl MultiCandidateSet {
     }
 
     /// Makes this set a copy of `other` (a set of the same rig and sizes) without
-    /// allocating: only the cameras extracted since this set last copied them are copied.
-    pub fn copy_from(&mut self, other: &MultiCandidateSet) {
+    /// allocating: only the cameras extracted since this set last copied them are copied,
+    /// their frames shared rather than copied (this set's old frame buffers go to `other`
+    /// for reuse: [`SharedFrames`]).
+    pub fn copy_from(&mut self, other: &mut MultiCandidateSet) {
         self.clears = other.clears;
-        for (mine, theirs) in self.parts.iter_mut().zip(&other.parts) {
+        for (mine, theirs) in self.parts.iter_mut().zip(&mut other.parts) {
             if mine.generation == theirs.generation && mine.state == theirs.state {
                 continue;
             }
@@ -324,7 +334,10 @@ impl MultiCandidateSet {
             mine.front.clear();
             mine.front.extend_from_slice(&theirs.front);
             copy_same_len(&mut mine.front_ranges, &theirs.front_ranges);
-            copy_same_len(&mut mine.depth_m, &theirs.depth_m);
+            if mine.depth_m.len() == theirs.depth_m.len() {
+                let old = std::mem::replace(&mut mine.depth_m, Arc::clone(&theirs.depth_m));
+                theirs.spare.give_back(old);
+            }
             mine.state = theirs.state;
             mine.generation = theirs.generation;
         }
@@ -755,4 +768,51 @@ fn shadow_ray_distance(p: [f32; 3], a: [f32; 3], d: f32) -> f32 {
     let t = (p[0] * a[0] + p[1] * a[1] + p[2] * a[2]) / aa;
     let t = if t > d { t } else { d };
     dist2([a[0] * t, a[1] * t, a[2] * t], p).sqrt()
+}
+
+/// Most frame buffers a camera keeps for reuse (the packages in flight hold the others).
+const MAX_SPARE_FRAMES: usize = 16;
+
+/// A camera's frame buffers for reuse. A set's frame copy is shared (`Arc`) with every
+/// package copied from the set since the frame came, so a copy into a package moves no
+/// pixels (a frame is 1.2 MB); a package's previous buffer comes back here. A new frame is
+/// written into a buffer no package holds any more (`Arc::get_mut`): the current one, or a
+/// spare. Only while the packages in flight grow (the first frames) is a buffer allocated;
+/// a buffer is never written while shared, and a package is never dropped per frame.
+#[derive(Debug, Default)]
+struct SharedFrames {
+    spare: Vec<Arc<Vec<f32>>>,
+}
+
+impl SharedFrames {
+    fn new() -> SharedFrames {
+        SharedFrames {
+            spare: Vec::with_capacity(MAX_SPARE_FRAMES),
+        }
+    }
+
+    /// `current` made writable: itself if no package shares it, else swapped with a spare
+    /// no package holds (it goes to the spares), else a new buffer of the same size.
+    fn writable<'a>(&mut self, current: &'a mut Arc<Vec<f32>>) -> &'a mut Vec<f32> {
+        if Arc::get_mut(current).is_none() {
+            let free = self.spare.iter().position(|b| Arc::strong_count(b) == 1);
+            let fresh = match free {
+                Some(at) => self.spare.swap_remove(at),
+                None => Arc::new(vec![REMOVED_M; current.len()]),
+            };
+            let shared = std::mem::replace(current, fresh);
+            self.give_back(shared);
+        }
+        Arc::make_mut(current)
+    }
+
+    /// Keeps `buffer` for reuse, once: a buffer already kept (another holder's reference to
+    /// it) is only released here, which frees nothing since the kept one remains; dropped
+    /// if there are already [`MAX_SPARE_FRAMES`].
+    fn give_back(&mut self, buffer: Arc<Vec<f32>>) {
+        let kept = self.spare.iter().any(|b| Arc::ptr_eq(b, &buffer));
+        if !kept && self.spare.len() < self.spare.capacity() {
+            self.spare.push(buffer);
+        }
+    }
 }
