@@ -534,9 +534,15 @@ fn packages_keep_their_frames_while_the_set_takes_new_ones() {
             for (i, w) in want.iter().enumerate() {
                 let mut got = MultiPointDistance::default();
                 assert_eq!(p.evaluate(&s.capture, i, &mut got), Coverage::Exact);
-                assert!(same(&got, w), "frame {t}, point {i}: {got:?} vs kernel {w:?}");
+                assert!(
+                    same(&got, w),
+                    "frame {t}, point {i}: {got:?} vs kernel {w:?}"
+                );
             }
         }
     }
-    assert_eq!(allocations, 0, "frame buffers allocated after the ring went round");
+    assert_eq!(
+        allocations, 0,
+        "frame buffers allocated after the ring went round"
+    );
 }
