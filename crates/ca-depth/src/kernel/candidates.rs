@@ -542,6 +542,20 @@ impl CandidateSet {
 /// Blocks that need a larger move than `moved_m` are skipped: all their pixels are out
 /// of range, they would add exactly nothing.
 fn scan(slots: &[Slots], meta: &[Block], plan: &SpherePlan, moved_m: f32) -> LaneAcc {
+    if plan.k.depth_floor > 0.0 {
+        scan_bands::<true>(slots, meta, plan, moved_m)
+    } else {
+        scan_bands::<false>(slots, meta, plan, moved_m)
+    }
+}
+
+/// [`scan`], with (`FLOORED`) or without the depth floor's select ([`scan_slots`]).
+fn scan_bands<const FLOORED: bool>(
+    slots: &[Slots],
+    meta: &[Block],
+    plan: &SpherePlan,
+    moved_m: f32,
+) -> LaneAcc {
     let k = &plan.k;
     let mut total = LaneAcc::new();
     let mut band_acc = LaneAcc::new();
@@ -557,7 +571,7 @@ fn scan(slots: &[Slots], meta: &[Block], plan: &SpherePlan, moved_m: f32) -> Lan
             band_acc = LaneAcc::new();
             band = b.band;
         }
-        scan_slots(&mut band_acc, &mut held, s, j as u32, k);
+        scan_slots::<FLOORED>(&mut band_acc, &mut held, s, j as u32, k);
     }
     held.flush(&mut band_acc, k);
     total.merge(&band_acc);
@@ -623,7 +637,7 @@ fn emit_band(
     let band_last = ((band + 1) * BAND_ROWS * width - 1) as u32;
     for j in 0..n {
         let mut slots = Slots {
-            depth: [0.0; LANES],
+            depth: [FAR_M; LANES],
             x: [0.0; LANES],
             y: [0.0; LANES],
         };

@@ -397,7 +397,8 @@ pub(super) fn scan_block(
 /// [`LANES`]), so it meets the same lane accumulator as in the kernel's scan.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Slots {
-    /// Depths (0 in an empty slot: invalid, out of range for every sphere).
+    /// Depths: a candidate's, valid (0 < d < [`FAR_M`]), or `FAR_M` in an empty slot (out
+    /// of range for every sphere), so the pass without a depth floor needs no validity select.
     pub(super) depth: [f32; LANES],
     /// x and y ray factors of each slot's pixel.
     pub(super) x: [f32; LANES],
@@ -413,16 +414,27 @@ pub(super) struct Slots {
 /// clearing rule) would go. (Kept in one body: returning the per-lane values from a
 /// helper instead made the per-cycle bench 2× slower.)
 #[inline(always)]
-pub(super) fn scan_slots(acc: &mut LaneAcc, held: &mut Held, s: &Slots, ordinal: u32, k: &Consts) {
+pub(super) fn scan_slots<const FLOORED: bool>(
+    acc: &mut LaneAcc,
+    held: &mut Held,
+    s: &Slots,
+    ordinal: u32,
+    k: &Consts,
+) {
     let mut dx = [0.0f32; LANES];
     let mut dy = [0.0f32; LANES];
     let mut dz = [0.0f32; LANES];
     let mut d2m = [f32::INFINITY; LANES];
     let mut inside = [false; LANES];
     for l in 0..LANES {
-        // At or below the floor counts as invalid (0, or d_P for the behind pass).
-        let seen = s.depth[l] > k.depth_floor;
-        let d = fmin(if seen { s.depth[l] } else { FAR_M }, FAR_M);
+        // At or below the floor counts as invalid (d_P for the behind pass). Without a
+        // floor no select is needed: slots hold valid depths or FAR_M (empty).
+        let d = if FLOORED {
+            let seen = s.depth[l] > k.depth_floor;
+            fmin(if seen { s.depth[l] } else { FAR_M }, FAR_M)
+        } else {
+            s.depth[l]
+        };
         let de = fmax(d, k.pz);
         dx[l] = s.x[l] * de - k.px;
         dy[l] = s.y[l] * de - k.py;

@@ -38,7 +38,7 @@ use nalgebra::{Isometry3, Point3};
 
 use super::super::clearing::{CameraRig, ClearingContext, ClearingFrame};
 use super::super::front::{add_segment, FrontLanes, FrontPart, FrontPlan, CHUNK, FRONT_BAND_ROWS};
-use super::super::lanes::LANES;
+use super::super::lanes::{FAR_M, LANES};
 use super::super::multi::{
     add_front, dist2, join_parts, sphere_in_reach, MultiPointDistance, Partial, WorldSphere,
     MAX_CAMERAS,
@@ -667,8 +667,8 @@ impl CandidateSet {
             #[allow(clippy::needless_range_loop)] // lane l of the slots and the indices
             for l in 0..LANES {
                 let d = slots.depth[l];
-                // Empty slots hold depth 0. (Room for every slot in a set built by `new`.)
-                if d > 0.0 && f64::from(d) < below_m {
+                // Empty slots hold depth FAR_M. (Room for every slot in a set built by `new`.)
+                if d > 0.0 && d < FAR_M && f64::from(d) < below_m {
                     let ray = [slots.x[l], slots.y[l], 1.0];
                     let needs = shadow_ray_distance(at_capture.center_in_camera_m, ray, d);
                     front.push(FrontPixel {
