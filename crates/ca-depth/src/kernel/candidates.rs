@@ -542,7 +542,8 @@ impl CandidateSet {
 /// Blocks that need a larger move than `moved_m` are skipped: all their pixels are out
 /// of range, they would add exactly nothing.
 fn scan(slots: &[Slots], meta: &[Block], plan: &SpherePlan, moved_m: f32) -> LaneAcc {
-    if plan.k.depth_floor > 0.0 {
+    // Slots hold depths in (0, FAR_M], so a floor ≤ 0 selects nothing (NaN keeps the select).
+    if !(plan.k.depth_floor <= 0.0) {
         scan_bands::<true>(slots, meta, plan, moved_m)
     } else {
         scan_bands::<false>(slots, meta, plan, moved_m)
