@@ -142,8 +142,10 @@ pub struct Summary {
     /// Cycles where the true distance was below the protective separation distance computed
     /// with the true speeds while the arm approached and was not braking (`ssm_truth.rs`).
     pub ground_truth_ssm_violations: u64,
-    /// Control cycles whose control-point distances were all evaluated at that cycle's
-    /// measured pose (per-cycle distances, `perception.distance_rate_hz`; 0 when off).
+    /// Control cycles that evaluated distances at that cycle's measured pose (per-cycle
+    /// distances, `perception.distance_rate_hz`; 0 when off): with one camera every control
+    /// point, with several the points whose turn it was
+    /// (`perception.multi_camera_distance_rate_hz`).
     pub distance_updates: u64,
     /// Per cycle: how old the arm pose behind the distances used is, µs (the frame's
     /// capture time without per-cycle distances).
