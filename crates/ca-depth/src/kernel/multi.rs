@@ -112,24 +112,7 @@ impl MultiCameraKernel {
         max_points: usize,
     ) -> Result<MultiCameraKernel, DepthError> {
         let n = rig.len();
-        if n == 0 || n > MAX_CAMERAS {
-            return Err(DepthError::InvalidParameter {
-                name: "cameras",
-                value: n as f64,
-            });
-        }
-        if !(free_space_margin_m.is_finite() && free_space_margin_m >= 0.0) {
-            return Err(DepthError::InvalidParameter {
-                name: "free_space_margin_m",
-                value: free_space_margin_m,
-            });
-        }
-        if !(self_filter_margin_m.is_finite() && self_filter_margin_m >= 0.0) {
-            return Err(DepthError::InvalidParameter {
-                name: "self_filter_margin_m",
-                value: self_filter_margin_m,
-            });
-        }
+        check_rig(n, free_space_margin_m, self_filter_margin_m)?;
         let kernels = (0..n)
             .map(|k| DistanceKernel::new(rig.camera(k), params, max_points))
             .collect::<Result<Vec<_>, _>>()?;
@@ -410,6 +393,30 @@ pub(super) fn join_parts(
     out.closest_camera = k;
     out.repulsive_in_world_m_s = (dir * mag).into();
     out
+}
+
+/// The checks [`MultiCameraKernel::new`] and the per-cycle several-camera set share: 1 to
+/// [`MAX_CAMERAS`] cameras, both margins finite and ≥ 0.
+pub(super) fn check_rig(
+    cameras: usize,
+    free_space_margin_m: f64,
+    self_filter_margin_m: f64,
+) -> Result<(), DepthError> {
+    if cameras == 0 || cameras > MAX_CAMERAS {
+        return Err(DepthError::InvalidParameter {
+            name: "cameras",
+            value: cameras as f64,
+        });
+    }
+    for (name, value) in [
+        ("free_space_margin_m", free_space_margin_m),
+        ("self_filter_margin_m", self_filter_margin_m),
+    ] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(DepthError::InvalidParameter { name, value });
+        }
+    }
+    Ok(())
 }
 
 /// Whether the single-camera kernel accepts `s` (in front of the camera, not absurdly far).

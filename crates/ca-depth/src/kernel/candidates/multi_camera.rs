@@ -42,8 +42,8 @@ use super::super::clearing::{CameraRig, ClearingContext, ClearingFrame};
 use super::super::front::{add_segment, FrontLanes, FrontPart, FrontPlan, CHUNK, FRONT_BAND_ROWS};
 use super::super::lanes::{FAR_M, LANES};
 use super::super::multi::{
-    add_front, dist2, join_parts, sphere_in_reach, MultiPointDistance, Partial, WorldSphere,
-    MAX_CAMERAS,
+    add_front, check_rig, dist2, join_parts, sphere_in_reach, MultiPointDistance, Partial,
+    WorldSphere, MAX_CAMERAS,
 };
 use super::super::{ControlSphere, RepulsionParams, SpherePlan, BAND_ROWS};
 use super::{scan, CandidateSet, Coverage, SKIP_SLACK_M};
@@ -161,24 +161,7 @@ impl MultiCandidateSet {
         max_blocks: usize,
     ) -> Result<MultiCandidateSet, DepthError> {
         let n = rig.len();
-        if n == 0 || n > MAX_CAMERAS {
-            return Err(DepthError::InvalidParameter {
-                name: "cameras",
-                value: n as f64,
-            });
-        }
-        if !(free_space_margin_m.is_finite() && free_space_margin_m >= 0.0) {
-            return Err(DepthError::InvalidParameter {
-                name: "free_space_margin_m",
-                value: free_space_margin_m,
-            });
-        }
-        if !(self_filter_margin_m.is_finite() && self_filter_margin_m >= 0.0) {
-            return Err(DepthError::InvalidParameter {
-                name: "self_filter_margin_m",
-                value: self_filter_margin_m,
-            });
-        }
+        check_rig(n, free_space_margin_m, self_filter_margin_m)?;
         let mut parts = Vec::with_capacity(n);
         for k in 0..n {
             let camera = rig.camera(k);
