@@ -94,7 +94,7 @@ struct LaneLists {
 
 /// One control point's extraction.
 #[derive(Debug, Clone, Copy, Default)]
-struct Extracted {
+pub(super) struct Extracted {
     at_capture: ControlSphere,
     margin_m: f64,
     blocks: (usize, usize),
@@ -441,28 +441,13 @@ impl CandidateSet {
         out: &mut PointDistance,
         counts: bool,
     ) -> Coverage {
-        let Some(e) = self.points[..self.count].get(index) else {
+        if counts && !self.window_counts {
             return Coverage::Incomplete;
+        }
+        let (e, moved2) = match self.covered(index, current) {
+            Ok(covered) => covered,
+            Err(coverage) => return coverage,
         };
-        if !e.complete || (counts && !self.window_counts) {
-            return Coverage::Incomplete;
-        }
-        let c = current.center_in_camera_m;
-        let valid = c.iter().all(|x| x.is_finite())
-            && current.radius_m.is_finite()
-            && current.radius_m >= 0.0
-            && c[2] > 0.0
-            && c[2] + current.radius_m + self.params.rho_m < 0.5 * FAR_M;
-        if !valid {
-            return Coverage::Invalid;
-        }
-        let p0 = e.at_capture.center_in_camera_m;
-        let moved2: f64 = (0..3)
-            .map(|k| (f64::from(c[k]) - f64::from(p0[k])).powi(2))
-            .sum();
-        if current.radius_m != e.at_capture.radius_m || moved2 > e.margin_m * e.margin_m {
-            return Coverage::OutsideMargin;
-        }
         let plan = SpherePlan::new(&self.camera, &self.params, current);
         let counted = if counts {
             self.window_counts(&plan)
@@ -472,21 +457,75 @@ impl CandidateSet {
         let Some((window, blind)) = counted else {
             return Coverage::OutsideMargin;
         };
+        let mut acc = self.scan_point(e, &plan, moved2);
+        acc.window = window;
+        acc.blind = blind;
+        *out = self.finish_point(e, current, &acc);
+        Coverage::Exact
+    }
+
+    /// Point `index`'s extraction if `current` is one it covers, with the squared move of
+    /// its centre from capture, m²; else how [`CandidateSet::evaluate`] answers.
+    pub(super) fn covered(
+        &self,
+        index: usize,
+        current: &ControlSphere,
+    ) -> Result<(&Extracted, f64), Coverage> {
+        let Some(e) = self.points[..self.count].get(index) else {
+            return Err(Coverage::Incomplete);
+        };
+        if !e.complete {
+            return Err(Coverage::Incomplete);
+        }
+        let c = current.center_in_camera_m;
+        let valid = c.iter().all(|x| x.is_finite())
+            && current.radius_m.is_finite()
+            && current.radius_m >= 0.0
+            && c[2] > 0.0
+            && c[2] + current.radius_m + self.params.rho_m < 0.5 * FAR_M;
+        if !valid {
+            return Err(Coverage::Invalid);
+        }
+        let p0 = e.at_capture.center_in_camera_m;
+        let moved2: f64 = (0..3)
+            .map(|k| (f64::from(c[k]) - f64::from(p0[k])).powi(2))
+            .sum();
+        if current.radius_m != e.at_capture.radius_m || moved2 > e.margin_m * e.margin_m {
+            return Err(Coverage::OutsideMargin);
+        }
+        Ok((e, moved2))
+    }
+
+    /// The kernel's per-pixel passes over `e`'s blocks for `plan` (its centre moved
+    /// `moved2.sqrt()` from capture), the lanes' minima mapped back to pixel indices.
+    pub(super) fn scan_point(&self, e: &Extracted, plan: &SpherePlan, moved2: f64) -> LaneAcc {
         let range = e.blocks.0..e.blocks.1;
         let (slots, meta) = (
             &self.blocks.slots[range.clone()],
             &self.blocks.meta[range.clone()],
         );
         let pixel_idx = &self.blocks.pixel_idx[range];
-        let mut acc = scan(slots, meta, &plan, (moved2.sqrt() + SKIP_SLACK_M) as f32);
+        let mut acc = scan(slots, meta, plan, (moved2.sqrt() + SKIP_SLACK_M) as f32);
         // Block ordinals back to pixel indices (before the reduction's tie-break by index).
         for l in 0..LANES {
             if let Some(ix) = pixel_idx.get(acc.min_idx[l] as usize) {
                 acc.min_idx[l] = ix[l];
             }
         }
-        acc.window = window;
-        acc.blind = blind;
+        acc
+    }
+
+    /// The kernel's final reduction of `acc` (from [`CandidateSet::scan_point`] over `e`)
+    /// for `current`.
+    pub(super) fn finish_point(
+        &self,
+        e: &Extracted,
+        current: &ControlSphere,
+        acc: &LaneAcc,
+    ) -> PointDistance {
+        let range = e.blocks.0..e.blocks.1;
+        let slots = &self.blocks.slots[range.clone()];
+        let pixel_idx = &self.blocks.pixel_idx[range];
         let width = self.camera.width() as usize;
         let depth_at = |idx: usize| {
             // Lane l's indices never decrease over the point's blocks (see `emit_band`).
@@ -498,8 +537,7 @@ impl CandidateSet {
                 .and(slots.get(at))
                 .map_or(0.0, |b| b.depth[l])
         };
-        *out = self.kernel.finish(depth_at, current, &acc);
-        Coverage::Exact
+        self.kernel.finish(depth_at, current, acc)
     }
 
     /// The kernel's window and blind counts for `plan`; `None` if a row of its window has

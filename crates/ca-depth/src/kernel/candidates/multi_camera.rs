@@ -46,7 +46,7 @@ use super::super::multi::{
     WorldSphere, MAX_CAMERAS,
 };
 use super::super::{ControlSphere, RepulsionParams, SpherePlan, BAND_ROWS};
-use super::{scan, CandidateSet, Coverage, SKIP_SLACK_M};
+use super::{CandidateSet, Coverage, SKIP_SLACK_M};
 use crate::error::DepthError;
 use crate::frame::DepthFrame;
 use crate::REMOVED_M;
@@ -688,56 +688,19 @@ impl CandidateSet {
         behind_only: bool,
         part: &mut Partial,
     ) -> Coverage {
-        let Some(e) = self.points[..self.count].get(index) else {
-            return Coverage::Incomplete;
+        let (e, moved2) = match self.covered(index, current) {
+            Ok(covered) => covered,
+            Err(coverage) => return coverage,
         };
-        if !e.complete {
-            return Coverage::Incomplete;
-        }
-        let c = current.center_in_camera_m;
-        let valid = c.iter().all(|x| x.is_finite())
-            && current.radius_m.is_finite()
-            && current.radius_m >= 0.0
-            && sphere_in_reach(current, self.params.rho_m);
-        if !valid {
-            return Coverage::Invalid;
-        }
-        let p0 = e.at_capture.center_in_camera_m;
-        let moved2: f64 = (0..3)
-            .map(|k| (f64::from(c[k]) - f64::from(p0[k])).powi(2))
-            .sum();
-        if current.radius_m != e.at_capture.radius_m || moved2 > e.margin_m * e.margin_m {
-            return Coverage::OutsideMargin;
-        }
         let mut plan = SpherePlan::new(&self.camera, &self.params, current);
         if behind_only {
             // As the kernel's behind pass: the largest f32 below d_P > 0.
-            plan.k.depth_floor = f32::from_bits(c[2].to_bits() - 1);
+            let z = current.center_in_camera_m[2];
+            plan.k.depth_floor = f32::from_bits(z.to_bits() - 1);
         }
-        let range = e.blocks.0..e.blocks.1;
-        let (slots, meta) = (
-            &self.blocks.slots[range.clone()],
-            &self.blocks.meta[range.clone()],
-        );
-        let pixel_idx = &self.blocks.pixel_idx[range];
-        let mut acc = scan(slots, meta, &plan, (moved2.sqrt() + SKIP_SLACK_M) as f32);
-        for l in 0..LANES {
-            if let Some(ix) = pixel_idx.get(acc.min_idx[l] as usize) {
-                acc.min_idx[l] = ix[l];
-            }
-        }
-        let width = self.camera.width() as usize;
-        let depth_at = |idx: usize| {
-            let l = idx % width % LANES;
-            let at = pixel_idx.partition_point(|ix| (ix[l] as usize) < idx);
-            pixel_idx
-                .get(at)
-                .filter(|ix| ix[l] as usize == idx)
-                .and(slots.get(at))
-                .map_or(0.0, |b| b.depth[l])
-        };
+        let acc = self.scan_point(e, &plan, moved2);
         *part = Partial {
-            d: self.kernel.finish(depth_at, current, &acc),
+            d: self.finish_point(e, current, &acc),
             sum: acc.direction_sum(),
         };
         Coverage::Exact
