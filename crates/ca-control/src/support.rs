@@ -133,9 +133,8 @@ mod tests {
     use ca_depth::CameraIntrinsics;
     use nalgebra::{Point3, Translation3, UnitQuaternion};
 
-    /// Oracle: back-project each pixel explicitly into the world and compare heights.
-    #[test]
-    fn removes_exactly_the_pixels_below_the_plane() {
+    /// A 64×48 camera 1.2 m up, pitched down about its x axis (optical +z forward).
+    fn tilted_camera() -> (Camera, Isometry3<f64>) {
         let camera = Camera::new(CameraIntrinsics {
             width: 64,
             height: 48,
@@ -145,9 +144,15 @@ mod tests {
             cy: 23.5,
         })
         .unwrap();
-        // Camera 1.2 m up, pitched 30° down about its x axis (optical +z forward).
         let pitch = UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2 - 0.5, 0.0, 0.0);
         let world_from_camera = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.2), pitch);
+        (camera, world_from_camera)
+    }
+
+    /// Oracle: back-project each pixel explicitly into the world and compare heights.
+    #[test]
+    fn removes_exactly_the_pixels_below_the_plane() {
+        let (camera, world_from_camera) = tilted_camera();
         let filter = SupportFilter::new(&camera, &world_from_camera, 0.0, true);
         let mut frame = DepthFrame::new(64, 48);
         for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
@@ -187,17 +192,7 @@ mod tests {
     /// A bound within the margin leaves the thresholds bit for bit.
     #[test]
     fn widened_for_noise_removes_readings_within_the_bound_of_the_table_top() {
-        let camera = Camera::new(CameraIntrinsics {
-            width: 64,
-            height: 48,
-            fx: 57.5,
-            fy: 57.5,
-            cx: 31.5,
-            cy: 23.5,
-        })
-        .unwrap();
-        let pitch = UnitQuaternion::from_euler_angles(-std::f64::consts::FRAC_PI_2 - 0.5, 0.0, 0.0);
-        let world_from_camera = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.2), pitch);
+        let (camera, world_from_camera) = tilted_camera();
         let h = 0.01;
         // σ_z = 0.01 m, no quantisation: at 3σ the bound is 0.03 m of depth at any range.
         let noise = DepthNoise {

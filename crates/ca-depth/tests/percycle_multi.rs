@@ -5,13 +5,16 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ca_depth::{
-    Camera, CameraInput, CameraIntrinsics, CameraRig, Capsule, ClearingContext, ClearingFrame,
-    ControlSphere, Coverage, DepthFrame, MultiCameraKernel, MultiCandidateSet, MultiPointDistance,
-    Primitive, RepulsionParams, Sphere, WorldSphere, REMOVED_M,
+    Camera, CameraInput, CameraRig, ClearingContext, ClearingFrame, ControlSphere, Coverage,
+    DepthFrame, MultiCameraKernel, MultiCandidateSet, MultiPointDistance, RepulsionParams,
+    WorldSphere,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+mod common;
+use common::{camera, person, poses, render_scene};
 
 // Counts per thread: the other tests of this file may run alongside.
 #[global_allocator]
@@ -21,87 +24,9 @@ const FREE_SPACE_MARGIN_M: f64 = 0.05;
 const SELF_FILTER_MARGIN_M: f64 = 0.04;
 const MAX_BLOCKS: usize = 20_000;
 
-fn camera() -> Camera {
-    Camera::new(CameraIntrinsics {
-        width: 160,
-        height: 120,
-        fx: 140.0,
-        fy: 140.0,
-        cx: 79.5,
-        cy: 59.5,
-    })
-    .unwrap()
-}
-
-/// Camera 0 looks along +x from (0, 0, 1); camera 1 along +y from (1.5, −2.5, 1), at the
-/// person's side (the scene of `tests/multicam.rs`).
-fn poses() -> [Isometry3<f64>; 2] {
-    let eye0 = Point3::new(0.0, 0.0, 1.0);
-    let eye1 = Point3::new(1.5, -2.5, 1.0);
-    [
-        Isometry3::face_towards(&eye0, &(eye0 + Vector3::x()), &-Vector3::z()),
-        Isometry3::face_towards(&eye1, &(eye1 + Vector3::y()), &-Vector3::z()),
-    ]
-}
-
-/// Ray-cast depth of a person at x = 1.5 m (torso, head, an arm reaching towards camera
-/// 0), a back wall, a side wall and the floor (beyond 6 m invalid), with a sprinkle of
-/// dropped (0, NaN) and removed (+∞) pixels.
+/// The person of `tests/multicam.rs` ray-cast (see `common::render_scene`).
 fn render(cam: &Camera, world_from_camera: &Isometry3<f64>, seed: u64) -> DepthFrame {
-    let person = [
-        Primitive::Capsule(Capsule {
-            a: Point3::new(1.5, 0.0, 0.2),
-            b: Point3::new(1.5, 0.0, 1.4),
-            radius_m: 0.18,
-        }),
-        Primitive::Sphere(Sphere {
-            center: Point3::new(1.5, 0.0, 1.65),
-            radius_m: 0.11,
-        }),
-        Primitive::Capsule(Capsule {
-            a: Point3::new(1.45, 0.2, 1.2),
-            b: Point3::new(1.1, 0.25, 1.1),
-            radius_m: 0.05,
-        }),
-    ];
-    let k = *cam.intrinsics();
-    let prims: Vec<Primitive> = person
-        .iter()
-        .map(|p| p.transformed(&world_from_camera.inverse()))
-        .collect();
-    let eye = world_from_camera.translation.vector;
-    let planes = [
-        (Vector3::x(), 3.2),
-        (Vector3::y(), 1.6),
-        (Vector3::z(), 0.0),
-    ];
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut frame = DepthFrame::new(k.width, k.height);
-    for (i, d) in frame.depth_m_mut().iter_mut().enumerate() {
-        let (u, v) = ((i as u32 % k.width) as f64, (i as u32 / k.width) as f64);
-        let (xf, yf) = ((u - k.cx) / k.fx, (v - k.cy) / k.fy);
-        let ray = world_from_camera.rotation * Vector3::new(xf, yf, 1.0);
-        let mut best = f64::INFINITY;
-        for (n, c) in planes {
-            let t = (c - n.dot(&eye)) / n.dot(&ray);
-            if t > 0.0 {
-                best = best.min(t);
-            }
-        }
-        for p in &prims {
-            if let Some(t) = p.ray_hit_depth(xf, yf) {
-                best = best.min(t);
-            }
-        }
-        *d = if best < 6.0 { best as f32 } else { 0.0 };
-        match rng.gen_range(0..100) {
-            0 => *d = 0.0,
-            1 => *d = f32::NAN,
-            2 => *d = REMOVED_M,
-            _ => {}
-        }
-    }
-    frame
+    render_scene(cam, world_from_camera, seed, &person())
 }
 
 /// Points near, behind (as camera 0 sees it) and inside the person, and random ones around
