@@ -7,7 +7,10 @@
 //! of the `--depth` frames), `"points": [{"name" (optional), "center_in_world_m": [x, y, z],
 //! "radius_m"}]`, `"rho_m"`, `"alpha"`, `"v_max_m_s"`, `"free_space_margin_m"`}, and optionally
 //! `"robot_q_rad"` (7 joint positions, rad; default none), `"urdf"` (default
-//! `models/lwr4.urdf`) and `"self_filter_margin_m"` (default 0.04, the lab's). Output:
+//! `models/lwr4.urdf`) and `"self_filter_margin_m"` (default 0.04, the lab's); per camera
+//! optionally `"depth_noise"`: `{"sigma_const_m", "sigma_quad_per_m", "sigma_offset_m",
+//! "disparity_scale_m"}` (as in render's --info-json; default none), with the query's
+//! `"noise_margin_sigmas"` (default 6, the lab's). Output:
 //! `{"points": [{"name", "min_distance_m" (null if nothing within ρ), "closest_point_in_world_m",
 //! "repulsive_in_world_m_s", "pixels_in_range"}], "kernel_time_us"}` (world frame).
 //!
@@ -17,7 +20,11 @@
 //! camera's self-filter removed the pixel, is cleared) never fires. With `robot_q_rad` each
 //! frame is first self-filtered with the arm of `urdf` at that pose, inflated by
 //! `self_filter_margin_m`, as a session's perception does (the support filter is not run):
-//! then the result is the session's rule. `kernel_time_us` excludes the self-filter.
+//! then the result is the session's rule. A camera with a `depth_noise` model has its
+//! self-filter's margin widened to that sensor's noise bound at `noise_margin_sigmas`
+//! standard deviations where the bound is larger (`ca_depth::DepthNoise`), as a session does
+//! for each camera: without it a far camera's own arm pixels, read up to Δz/2 + kσ_z in
+//! front of the arm, count as obstacles. `kernel_time_us` excludes the self-filter.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -25,7 +32,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use ca_depth::{
-    Camera, CameraInput, CameraIntrinsics, CameraRig, DepthFrame, MultiCameraKernel,
+    Camera, CameraInput, CameraIntrinsics, CameraRig, DepthFrame, DepthNoise, MultiCameraKernel,
     MultiPointDistance, RepulsionParams, SelfFilter, WorldSphere,
 };
 use ca_kin::{Chain, LinkPoses};
@@ -50,6 +57,13 @@ struct Query {
     /// The arm's URDF for `robot_q_rad`.
     #[serde(default = "default_urdf")]
     urdf: PathBuf,
+    /// Standard deviations of the cameras' `depth_noise` the self-filter tolerates.
+    #[serde(default = "default_noise_margin_sigmas")]
+    noise_margin_sigmas: f64,
+}
+
+fn default_noise_margin_sigmas() -> f64 {
+    ca_control::PerceptionConfig::default().noise_margin_sigmas
 }
 
 fn default_urdf() -> PathBuf {
@@ -70,6 +84,30 @@ struct QueryCamera {
     width: u32,
     height: u32,
     world_from_camera: [[f64; 4]; 4],
+    /// The sensor's noise model (render's --info-json), for the self-filter's tolerance.
+    #[serde(default)]
+    depth_noise: Option<QueryNoise>,
+}
+
+/// `ca_depth::DepthNoise` as the query spells it.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct QueryNoise {
+    sigma_const_m: f64,
+    sigma_quad_per_m: f64,
+    sigma_offset_m: f64,
+    disparity_scale_m: f64,
+}
+
+impl From<QueryNoise> for DepthNoise {
+    fn from(n: QueryNoise) -> DepthNoise {
+        DepthNoise {
+            sigma_const_m: n.sigma_const_m,
+            sigma_quad_per_m: n.sigma_quad_per_m,
+            sigma_offset_m: n.sigma_offset_m,
+            disparity_scale_m: n.disparity_scale_m,
+        }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -114,7 +152,8 @@ fn rigid(rows: &[[f64; 4]; 4], index: usize) -> Result<Isometry3<f64>> {
 }
 
 /// Replaces every frame by its self-filtered frame, the arm of `query.urdf` at `q` inflated
-/// by `query.self_filter_margin_m`, in each camera's frame.
+/// by `query.self_filter_margin_m` (widened to the camera's `depth_noise`, if given), in each
+/// camera's frame.
 fn self_filter(
     query: &Query,
     q: &[f64; 7],
@@ -130,10 +169,18 @@ fn self_filter(
     let mut links = LinkPoses::new(&chain);
     chain.forward(q, &mut links);
     let mut prims = chain.primitive_buffer();
-    for ((camera, pose), frame) in cameras.iter().zip(poses).zip(frames.iter_mut()) {
+    let views = cameras.iter().zip(poses).zip(frames.iter_mut());
+    for (i, ((camera, pose), frame)) in views.enumerate() {
         let n = chain.collision_primitives(&links, &pose.inverse(), &mut prims);
         let mut filter = SelfFilter::new(camera, query.self_filter_margin_m)
             .context("query self_filter_margin_m")?;
+        if let Some(noise) = query.cameras.get(i).and_then(|c| c.depth_noise) {
+            filter
+                .set_noise_tolerance(&noise.into(), query.noise_margin_sigmas)
+                .with_context(|| {
+                    format!("query cameras[{i}].depth_noise or noise_margin_sigmas")
+                })?;
+        }
         let mut filtered = DepthFrame::new(camera.width(), camera.height());
         let mut mask = vec![0u8; camera.width() as usize * camera.height() as usize];
         filter.apply(frame, &prims[..n], &mut filtered, &mut mask)?;

@@ -1,8 +1,9 @@
 //! `ca-daemon render CONFIG --time-s T --out FRAME.png [--camera N] [--no-noise] [--info-json INFO.json]`:
 //! the simulated Kinect frame of a session config at scene time T, with the robot held at its
 //! configured start pose (the human's pursuit aims at that pose's tool point). Writes a 16-bit
-//! PNG in millimetres (0 = invalid) and optionally the camera's intrinsics and
-//! `world_from_camera` (4×4, row-major, metres) as JSON; prints one JSON line on stdout.
+//! PNG in millimetres (0 = invalid) and optionally the camera's intrinsics,
+//! `world_from_camera` (4×4, row-major, metres) and noise model (`depth_noise`, as
+//! `distance`'s several-camera query takes it) as JSON; prints one JSON line on stdout.
 //!
 //! `--camera N` renders camera N of the config (0 = `[camera]`, default; N ≥ 1 the Nth
 //! `[[extra_cameras]]` entry), with that camera's intrinsics, pose, rate and seed.
@@ -118,5 +119,12 @@ fn info_json(
         "time_s": time_s,
         "frame_index": frame_index,
         "noise": camera.noise,
+        // The noise model as `distance`'s query takes it (null with the noise off).
+        "depth_noise": crate::session::depth_noise(camera).map(|n| serde_json::json!({
+            "sigma_const_m": n.sigma_const_m,
+            "sigma_quad_per_m": n.sigma_quad_per_m,
+            "sigma_offset_m": n.sigma_offset_m,
+            "disparity_scale_m": n.disparity_scale_m,
+        })),
     })
 }

@@ -543,7 +543,7 @@ pub fn summarise(
 
 /// The noise model of a simulated Kinect as perception's filters read it (issue 17); `None`
 /// with its noise off (exact frames need no tolerance).
-fn depth_noise(kinect: &ca_sim::KinectConfig) -> Option<ca_depth::DepthNoise> {
+pub(crate) fn depth_noise(kinect: &ca_sim::KinectConfig) -> Option<ca_depth::DepthNoise> {
     kinect.noise.then_some(ca_depth::DepthNoise {
         sigma_const_m: kinect.axial_sigma_const_m,
         sigma_quad_per_m: kinect.axial_sigma_quad_per_m,

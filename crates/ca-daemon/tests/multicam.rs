@@ -473,81 +473,150 @@ fn realtime_runs_two_cameras() {
     assert_eq!(s["collisions"], 0, "{s}");
 }
 
-/// `distance` with `robot_q_rad` self-filters every frame with the arm at that pose before the
-/// kernel, as a session does. Frames `render` makes of the touch-two-cameras scene at 1 s (no
-/// noise; the arm at its start pose, the hand at rest): the tool point (−0.599, 0, 0.403) m,
-/// r = 0.08 m, reads its own image without the filter (≈ −r) and with it the distance to the
-/// person's torso (axis at (−0.7, −0.45) m, radius 0.15 m: hand-computed
-/// √(0.101² + 0.45²) − 0.15 − 0.08 = 0.231 m; the hand at rest and the upper arm are farther,
-/// 0.40 m and 0.42 m). A `robot_q_rad` of the wrong length is a clear error.
-#[test]
-fn distance_self_filters_the_frames_with_robot_q() {
-    let dir = tempfile::tempdir().unwrap();
-    let daemon = || {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_ca-daemon"));
-        c.current_dir(workspace());
-        c
-    };
+/// Renders both cameras of the touch-two-cameras scene at 1 s (the arm at its start pose,
+/// the hand at rest) into `dir` (c0.png, c1.png), with or without the Kinect noise; the
+/// query's camera entries from their info JSON (with its `depth_noise` if `noise_model`).
+fn render_touch_cameras(dir: &Path, noise: bool, noise_model: bool) -> Vec<Value> {
     let mut cameras = Vec::new();
     for cam in ["0", "1"] {
-        let out = daemon()
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ca-daemon"));
+        c.current_dir(workspace())
             .args(["render", "config/scenarios/touch-two-cameras.toml"])
-            .args(["--no-noise", "--time-s", "1", "--camera", cam, "--out"])
-            .arg(dir.path().join(format!("c{cam}.png")))
+            .args(["--time-s", "1", "--camera", cam, "--out"])
+            .arg(dir.join(format!("c{cam}.png")))
             .arg("--info-json")
-            .arg(dir.path().join(format!("c{cam}.json")))
-            .output()
-            .unwrap();
+            .arg(dir.join(format!("c{cam}.json")));
+        if !noise {
+            c.arg("--no-noise");
+        }
+        let out = c.output().unwrap();
         assert!(
             out.status.success(),
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let text = std::fs::read_to_string(dir.path().join(format!("c{cam}.json"))).unwrap();
+        let text = std::fs::read_to_string(dir.join(format!("c{cam}.json"))).unwrap();
         let i: Value = serde_json::from_str(&text).unwrap();
-        cameras.push(
-            serde_json::json!({"fx": i["fx"], "fy": i["fy"], "cx": i["cx"],
+        let mut camera = serde_json::json!({"fx": i["fx"], "fy": i["fy"], "cx": i["cx"],
             "cy": i["cy"], "width": i["width"], "height": i["height"],
-            "world_from_camera": i["world_from_camera"]}),
-        );
+            "world_from_camera": i["world_from_camera"]});
+        if noise_model {
+            assert!(i["depth_noise"].is_object(), "{i}");
+            camera["depth_noise"] = i["depth_noise"].clone();
+        }
+        cameras.push(camera);
     }
-    let run = |extra: Value| -> std::process::Output {
-        let mut query = serde_json::json!({
-            "cameras": cameras, "rho_m": 0.4, "alpha": 6.0, "v_max_m_s": 1.0,
-            "free_space_margin_m": 0.05,
-            "points": [{"name": "tool", "center_in_world_m": [-0.5991, 0.0, 0.4026], "radius_m": 0.08}],
-        });
-        query
-            .as_object_mut()
-            .unwrap()
-            .extend(extra.as_object().unwrap().clone());
-        std::fs::write(dir.path().join("q.json"), query.to_string()).unwrap();
-        daemon()
-            .args(["distance", "--depth"])
-            .arg(dir.path().join("c0.png"))
-            .arg("--depth")
-            .arg(dir.path().join("c1.png"))
-            .arg("--query")
-            .arg(dir.path().join("q.json"))
-            .output()
-            .unwrap()
-    };
-    let distance = |extra: Value| -> f64 {
-        let out = run(extra);
+    cameras
+}
+
+/// `distance` on dir's c0.png and c1.png for the tool point (−0.599, 0, 0.403) m, r = 0.08 m
+/// (unless `extra` has its own `points`), with `extra`'s keys added to the query.
+fn distance_touch_query(dir: &Path, cameras: &[Value], extra: Value) -> std::process::Output {
+    let mut query = serde_json::json!({
+        "cameras": cameras, "rho_m": 0.4, "alpha": 6.0, "v_max_m_s": 1.0,
+        "free_space_margin_m": 0.05,
+        "points": [{"name": "tool", "center_in_world_m": [-0.5991, 0.0, 0.4026], "radius_m": 0.08}],
+    });
+    query
+        .as_object_mut()
+        .unwrap()
+        .extend(extra.as_object().unwrap().clone());
+    std::fs::write(dir.join("q.json"), query.to_string()).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_ca-daemon"))
+        .current_dir(workspace())
+        .args(["distance", "--depth"])
+        .arg(dir.join("c0.png"))
+        .arg("--depth")
+        .arg(dir.join("c1.png"))
+        .arg("--query")
+        .arg(dir.join("q.json"))
+        .output()
+        .unwrap()
+}
+
+/// The tool's `min_distance_m` of a successful `distance_touch_query` run.
+fn tool_distance(out: &std::process::Output) -> f64 {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["points"][0]["min_distance_m"].as_f64().unwrap()
+}
+
+/// The arm's start pose in the touch scenes.
+const TOUCH_START_Q: [f64; 7] = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0];
+
+/// `distance` with `robot_q_rad` self-filters every frame with the arm at that pose before the
+/// kernel, as a session does. Frames `render` makes of the touch-two-cameras scene at 1 s (no
+/// noise): the tool point reads its own image without the filter (≈ −r) and with it the
+/// distance to the person's torso (axis at (−0.7, −0.45) m, radius 0.15 m: hand-computed
+/// √(0.101² + 0.45²) − 0.15 − 0.08 = 0.231 m; the hand at rest and the upper arm are farther,
+/// 0.40 m and 0.42 m). A `robot_q_rad` of the wrong length is a clear error.
+#[test]
+fn distance_self_filters_the_frames_with_robot_q() {
+    let dir = tempfile::tempdir().unwrap();
+    let cameras = render_touch_cameras(dir.path(), false, false);
+    let distance = |extra: Value| tool_distance(&distance_touch_query(dir.path(), &cameras, extra));
+    let raw = distance(serde_json::json!({}));
+    assert!((raw + 0.08).abs() < 0.01, "unfiltered: {raw}");
+    let filtered =
+        distance(serde_json::json!({"robot_q_rad": TOUCH_START_Q, "self_filter_margin_m": 0.04}));
+    assert!((filtered - 0.231).abs() < 0.02, "self-filtered: {filtered}");
+    let bad = distance_touch_query(
+        dir.path(),
+        &cameras,
+        serde_json::json!({"robot_q_rad": [0.0, 0.6]}),
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("query"));
+}
+
+/// With the Kinect noise on, the far camera (2.5–2.8 m from the arm) reads its own arm up to
+/// Δz/2 + kσ_z in front of it, past the 0.04 m margin. With render's noise models in the
+/// query the self-filter widens as a session's does: the point at the arm's shoulder
+/// (link 2, r = 0.08 m) sees fewer pixels in range than without them (those arm pixels are
+/// removed), while a point by the person, whose pixels are no robot, sees the same number.
+/// An invalid model is a clear error.
+#[test]
+fn distance_widens_the_self_filter_to_the_cameras_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let points = serde_json::json!({
+        "robot_q_rad": TOUCH_START_Q,
+        "points": [
+            {"name": "shoulder", "center_in_world_m": [0.0, 0.0, 0.31], "radius_m": 0.08},
+            {"name": "person", "center_in_world_m": [-0.7, -0.2, 0.9], "radius_m": 0.05},
+        ],
+    });
+    let in_range = |cameras: &[Value]| -> Vec<u64> {
+        let out = distance_touch_query(dir.path(), cameras, points.clone());
         assert!(
             out.status.success(),
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
         let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-        v["points"][0]["min_distance_m"].as_f64().unwrap()
+        let points = v["points"].as_array().unwrap();
+        points
+            .iter()
+            .map(|p| p["pixels_in_range"].as_u64().unwrap())
+            .collect()
     };
-    let raw = distance(serde_json::json!({}));
-    assert!((raw + 0.08).abs() < 0.01, "unfiltered: {raw}");
-    let q = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0];
-    let filtered = distance(serde_json::json!({"robot_q_rad": q, "self_filter_margin_m": 0.04}));
-    assert!((filtered - 0.231).abs() < 0.02, "self-filtered: {filtered}");
-    let bad = run(serde_json::json!({"robot_q_rad": [0.0, 0.6]}));
-    assert_eq!(bad.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("query"));
+    let narrow = in_range(&render_touch_cameras(dir.path(), true, false));
+    let cameras = render_touch_cameras(dir.path(), true, true);
+    let widened = in_range(&cameras);
+    assert!(
+        widened[0] < narrow[0],
+        "shoulder: {widened:?} vs {narrow:?}"
+    );
+    assert!(
+        widened[1] > 0 && widened[1] == narrow[1],
+        "person: {widened:?} vs {narrow:?}"
+    );
+    let mut bad = cameras.clone();
+    bad[1]["depth_noise"]["disparity_scale_m"] = serde_json::json!(-1.0);
+    let out = distance_touch_query(dir.path(), &bad, points.clone());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("depth_noise"));
 }
