@@ -31,9 +31,17 @@ async def session(url, mode, seconds):
     ) as ws:
         channels = {}
         # serverInfo, then one or more advertise messages.
+        # At least the 12 channels every session has; then whatever else comes within a
+        # moment (a second camera's channels, advertised with the others).
         deadline = asyncio.get_running_loop().time() + 5.0
-        while len(channels) < 12 and asyncio.get_running_loop().time() < deadline:
-            raw = await asyncio.wait_for(ws.recv(), timeout=5.0)
+        while asyncio.get_running_loop().time() < deadline:
+            try:
+                wait = 5.0 if len(channels) < 12 else 0.05
+                raw = await asyncio.wait_for(ws.recv(), timeout=wait)
+            except asyncio.TimeoutError:
+                if len(channels) >= 12:
+                    break
+                raise
             if isinstance(raw, str):
                 op = json.loads(raw)
                 if op.get("op") == "advertise":
@@ -73,11 +81,13 @@ async def session(url, mode, seconds):
             t["count"] += 1
             t["stamps"].append(stamp_ns(msg))
             t["log_times"].append(log_time)
-            if topic in ("/camera/depth/image_raw", "/ca/self_filter/mask"):
+            if topic.endswith("/depth/image_raw") or topic.endswith("/self_filter/mask"):
                 t["width"], t["height"], t["encoding"] = msg.width, msg.height, msg.encoding
                 t["data_len"], t["step"] = len(msg.data), msg.step
             if topic in ("/tf", "/tf_static"):
-                t["children"] = sorted({tr.child_frame_id for tr in msg.transforms})
+                # Over all messages (a second camera's mount comes in a record of its own).
+                children = set(t.get("children", [])) | {tr.child_frame_id for tr in msg.transforms}
+                t["children"] = sorted(children)
             if topic == "/ca/markers":
                 t["namespaces"] = sorted({m.ns for m in msg.markers})
                 t["markers"] = len(msg.markers)

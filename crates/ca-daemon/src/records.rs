@@ -273,8 +273,20 @@ pub fn send_extra_static(
     extra: &[(Isometry3<f64>, CameraIntrinsics)],
     camera_frame: &'static str,
 ) {
+    for r in extra_static_records(extra, camera_frame) {
+        rec.send(r);
+    }
+}
+
+/// The static records of the cameras 1, 2, … of `extra` ([`send_extra_static`]): one
+/// `/tf_static` record with every camera's mount, then each camera's info (none without
+/// extra cameras).
+pub fn extra_static_records(
+    extra: &[(Isometry3<f64>, CameraIntrinsics)],
+    camera_frame: &'static str,
+) -> Vec<Record> {
     if extra.is_empty() {
-        return;
+        return Vec::new();
     }
     let transforms = extra
         .iter()
@@ -289,17 +301,16 @@ pub fn send_extra_static(
             }
         })
         .collect();
-    rec.send(Record::Tf(TfRecord {
+    let tf = Record::Tf(TfRecord {
         stamp_ns: 0,
         is_static: true,
         transforms,
-    }));
-    for (i, (_, k)) in extra.iter().enumerate() {
-        rec.send(camera_record(
-            i + 1,
-            CameraRecord::Info(camera_info_of(0, k)),
-        ));
-    }
+    });
+    let infos = extra
+        .iter()
+        .enumerate()
+        .map(|(i, (_, k))| camera_record(i + 1, CameraRecord::Info(camera_info_of(0, k))));
+    std::iter::once(tf).chain(infos).collect()
 }
 
 fn camera_record(k: usize, r: CameraRecord) -> Record {

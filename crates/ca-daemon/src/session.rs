@@ -191,11 +191,22 @@ impl Setup {
             CAMERA_FRAME,
             self.camera.intrinsics(),
         );
+        // The camera mounts (camera 0's, then one record with the others'): what a new
+        // `/tf_static` subscriber is sent.
+        let extra = self.extra_camera_models();
+        let extra_mounts = crate::records::extra_static_records(&extra, CAMERA_FRAME);
+        let mounts = statics
+            .into_iter()
+            .take(1)
+            .chain(extra_mounts.into_iter().take(1));
+        let cameras: Vec<_> = std::iter::once(*self.camera.intrinsics())
+            .chain(extra.iter().map(|(_, k)| *k))
+            .collect();
         let view = crate::live::LiveView::start(
             &self.config.live,
             ca_record::Encoder::new(&rc),
-            statics.into_iter().take(1).collect(),
-            *self.camera.intrinsics(),
+            mounts.collect(),
+            &cameras,
         )?;
         Ok(Some(view))
     }

@@ -18,6 +18,16 @@ fn workspace() -> PathBuf {
 /// Runs a realtime lab session of `duration_s` with one client (`read` or `stall` for
 /// `client_s`); returns (the client's result, the session summary).
 fn live_session(client: &str, client_s: f64, duration_s: f64) -> (Value, Value) {
+    live_session_of("config/lab.toml", client, client_s, duration_s)
+}
+
+/// One realtime session at a time: two at once on the 2-core test machine miss the camera
+/// rate the tests check.
+static ONE_SESSION: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// [`live_session`] of the session config `config`.
+fn live_session_of(config: &str, client: &str, client_s: f64, duration_s: f64) -> (Value, Value) {
+    let _turn = ONE_SESSION.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let summary = dir.path().join("summary.json");
     let python = ca_testkit::python();
@@ -40,13 +50,7 @@ fn live_session(client: &str, client_s: f64, duration_s: f64) -> (Value, Value) 
         .arg(&summary)
         .arg("--")
         .arg(env!("CARGO_BIN_EXE_ca-daemon"))
-        .args([
-            "config/lab.toml",
-            "--clock",
-            "realtime",
-            "--no-record",
-            "-q",
-        ])
+        .args([config, "--clock", "realtime", "--no-record", "-q"])
         .args(["--duration-s", &duration_s.to_string()])
         // No real-time priority: the test machine may not grant it, and its absence
         // changes nothing the assertions look at.
@@ -140,6 +144,51 @@ fn a_reading_client_gets_the_recordings_channels_at_the_camera_rate() {
     assert!((40.0..=51.0).contains(&joint_hz), "{joint_hz} Hz");
     assert!(summary["live_dropped"].is_u64(), "{summary}");
     // Serving a subscribed client allocated nothing on the control thread.
+    assert_eq!(summary["control_thread_allocations"], 0, "{summary}");
+}
+
+/// With two cameras (issue 17) the view also serves camera 1's depth image, camera info and
+/// mask on `/camera_1/...`, as the recording holds them: its own frames (stamped half a
+/// period after camera 0's), its mount on `/tf_static`.
+#[test]
+fn a_second_camera_has_its_own_live_channels() {
+    let read_s = 2.5;
+    let config = "config/scenarios/touch-two-cameras.toml";
+    let (client, summary) = live_session_of(config, "read", read_s, 4.0);
+    let mut expected: Vec<String> = ca_record::CHANNELS
+        .iter()
+        .map(|c| c.topic.to_string())
+        .chain(ca_record::camera_channels(1).map(|c| c.0))
+        .collect();
+    expected.sort_unstable();
+    assert_eq!(client["channels"], serde_json::json!(expected));
+    let topics = &client["topics"];
+    let (depth0, depth1) = (
+        &topics["/camera/depth/image_raw"],
+        &topics["/camera_1/depth/image_raw"],
+    );
+    assert_eq!(
+        (&depth1["width"], &depth1["height"], &depth1["encoding"]),
+        (&640.into(), &480.into(), &"16UC1".into())
+    );
+    let (stamps0, stamps1) = (stamps(depth0), stamps(depth1));
+    // Not the measured rate (two cameras on a loaded test machine): frames keep coming.
+    assert!(
+        stamps1.len() as f64 >= 0.5 * 30.0 * read_s,
+        "{} frames",
+        stamps1.len()
+    );
+    assert!(stamps1.iter().all(|t| !stamps0.contains(t)), "{stamps1:?}");
+    // Each mask is one of camera 1's frames (a client that does not keep up with two
+    // cameras' images loses some: the SDK drops a full queue's oldest).
+    let masks1 = stamps(&topics["/camera_1/self_filter/mask"]);
+    assert!(!masks1.is_empty() && masks1.iter().all(|t| stamps1.contains(t)));
+    assert_eq!(topics["/camera_1/self_filter/mask"]["encoding"], "mono8");
+    assert_eq!(
+        topics["/tf_static"]["children"],
+        serde_json::json!(["camera_depth_optical_frame", "camera_depth_optical_frame_1"])
+    );
+    assert_eq!(summary["cameras"], 2, "{summary}");
     assert_eq!(summary["control_thread_allocations"], 0, "{summary}");
 }
 

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context as _, Result};
 use ca_depth::CameraIntrinsics;
-use ca_record::{channel_index, schema_text, Encoder, Record, CHANNELS};
+use ca_record::{camera_channels, channel_index, schema_text, Encoder, Record, CHANNELS};
 use crossbeam_channel::{unbounded, Receiver, Sender};
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, SinkId};
@@ -40,26 +40,59 @@ impl std::fmt::Debug for LiveView {
     }
 }
 
+/// One live channel: topic, schema name, and whether a new subscriber is sent the statics.
+struct LiveChannel {
+    topic: String,
+    schema_name: &'static str,
+    transient_local: bool,
+}
+
+/// The live channels of a session with `cameras` cameras, in [`channel_index`] order: the
+/// recording's [`CHANNELS`], then each further camera's [`camera_channels`].
+fn live_channels(cameras: usize) -> Vec<LiveChannel> {
+    let base = CHANNELS.iter().map(|c| LiveChannel {
+        topic: c.topic.to_string(),
+        schema_name: c.schema_name,
+        transient_local: c.transient_local,
+    });
+    let extra = (1..cameras)
+        .flat_map(camera_channels)
+        .map(|(topic, schema_name)| LiveChannel {
+            topic,
+            schema_name,
+            transient_local: false,
+        });
+    base.chain(extra).collect()
+}
+
 /// Subscriptions counted per channel; each new `/tf_static` subscriber is sent the statics.
 struct Listener {
     shared: Arc<Shared>,
     static_subscribers: Sender<SinkId>,
+    /// Topic and transient-local flag of each live channel.
+    channels: Vec<(String, bool)>,
+}
+
+impl Listener {
+    fn position(&self, channel: &ChannelView) -> Option<usize> {
+        self.channels.iter().position(|c| c.0 == channel.topic())
+    }
 }
 
 impl ServerListener for Listener {
     fn on_subscribe(&self, client: Client, channel: ChannelView) {
-        let Some(i) = CHANNELS.iter().position(|c| c.topic == channel.topic()) else {
+        let Some(i) = self.position(&channel) else {
             return;
         };
         self.shared.subscriptions[i].fetch_add(1, Ordering::Relaxed);
         self.shared.total.fetch_add(1, Ordering::Relaxed);
-        if let (true, Some(id)) = (CHANNELS[i].transient_local, client.sink_id()) {
+        if let (true, Some(id)) = (self.channels[i].1, client.sink_id()) {
             let _ = self.static_subscribers.send(id);
         }
     }
 
     fn on_unsubscribe(&self, _client: Client, channel: ChannelView) {
-        let Some(i) = CHANNELS.iter().position(|c| c.topic == channel.topic()) else {
+        let Some(i) = self.position(&channel) else {
             return;
         };
         let dec = |n: u32| Some(n.saturating_sub(1));
@@ -74,17 +107,20 @@ impl ServerListener for Listener {
 
 impl LiveView {
     /// Binds the server at `config.address`, advertises every channel of the recording
-    /// with its `ros2msg` schema, starts the thread `ca-live`. `statics` (the `/tf_static`
-    /// records) go to each new subscriber of their channel.
+    /// (with several cameras, each further camera's `/camera_N/...` channels too) with its
+    /// `ros2msg` schema, starts the thread `ca-live`. `statics` (the `/tf_static` records)
+    /// go to each new subscriber of their channel. `cameras`: every camera's intrinsics,
+    /// camera 0 first.
     pub fn start(
         config: &LiveConfig,
         encoder: Encoder,
         statics: Vec<Record>,
-        intrinsics: CameraIntrinsics,
+        cameras: &[CameraIntrinsics],
     ) -> Result<Self> {
         let (host, port) = split_address(&config.address)?;
         let ctx = Context::new();
-        let channels = CHANNELS
+        let live = live_channels(cameras.len());
+        let channels = live
             .iter()
             .map(|c| {
                 let schema = Schema::new(
@@ -92,7 +128,7 @@ impl LiveView {
                     "ros2msg",
                     schema_text(c.schema_name).into_bytes(),
                 );
-                ChannelBuilder::new(c.topic)
+                ChannelBuilder::new(c.topic.as_str())
                     .context(&ctx)
                     .message_encoding("cdr")
                     .schema(schema)
@@ -100,11 +136,15 @@ impl LiveView {
                     .with_context(|| format!("cannot create the live channel {}", c.topic))
             })
             .collect::<Result<Vec<_>>>()?;
-        let shared = Arc::new(Shared::default());
+        let shared = Arc::new(Shared::new(live.len()));
         let (static_tx, static_rx) = unbounded();
         let listener = Listener {
             shared: Arc::clone(&shared),
             static_subscribers: static_tx,
+            channels: live
+                .into_iter()
+                .map(|c| (c.topic, c.transient_local))
+                .collect(),
         };
         let server = foxglove::WebSocketServer::new()
             .name("ca")
@@ -140,7 +180,7 @@ impl LiveView {
             capacity: config.queue_capacity,
             state_period_ns: period_ns(config.state_rate_hz),
             image_period_ns: period_ns(config.image_rate_hz),
-            intrinsics,
+            cameras: cameras.into(),
         };
         Ok(Self {
             server: Some(server),
@@ -249,7 +289,7 @@ impl Worker {
     /// Encodes and logs `record` if its channel has a subscriber (to `sink` only if given).
     fn publish(&mut self, record: &Record, sink: Option<SinkId>) {
         let i = channel_index(record);
-        // Cameras beyond the first have no live channels (yet): their records are skipped.
+        // A camera the view was not started with has no channel: its records are skipped.
         let subscribed = self.shared.subscriptions.get(i);
         if subscribed.is_none_or(|s| s.load(Ordering::Relaxed) == 0) {
             return;

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use ca_control::RecordSink;
 use ca_control::{CapturedFrame, CycleRecord, FaultEvent, Perception, PerceptionResult};
 use ca_depth::CameraIntrinsics;
-use ca_record::{Record, CHANNELS};
+use ca_record::Record;
 use crossbeam_channel::Sender;
 
 /// What a producer hands to the live thread.
@@ -25,10 +25,12 @@ pub(super) enum Item {
 }
 
 /// State shared by the producers, the live thread and the server's callbacks (atomics only).
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(super) struct Shared {
-    /// Subscriptions per channel of [`CHANNELS`].
-    pub subscriptions: [AtomicU32; CHANNELS.len()],
+    /// Subscriptions per live channel, in [`ca_record::channel_index`] order (the
+    /// recording's [`ca_record::CHANNELS`], then each further camera's
+    /// [`ca_record::camera_channels`]).
+    pub subscriptions: Box<[AtomicU32]>,
     /// Subscriptions on all channels.
     pub total: AtomicU32,
     /// Items the producers could not queue (ring full) or the live thread could not send.
@@ -36,6 +38,15 @@ pub(super) struct Shared {
 }
 
 impl Shared {
+    /// No subscription yet on any of `channels` channels.
+    pub fn new(channels: usize) -> Self {
+        Self {
+            subscriptions: (0..channels).map(|_| AtomicU32::new(0)).collect(),
+            total: AtomicU32::new(0),
+            dropped: AtomicU64::new(0),
+        }
+    }
+
     fn anyone(&self) -> bool {
         self.total.load(Ordering::Relaxed) > 0
     }
@@ -51,16 +62,18 @@ pub struct LiveSink {
     settings: SinkSettings,
     next_state_ns: u64,
     next_tf_ns: u64,
-    next_image_ns: u64,
+    /// Per camera: when its next depth image, mask and camera info are due.
+    next_image_ns: Vec<u64>,
 }
 
 /// The rate caps and sizes of every producer.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(super) struct SinkSettings {
     pub capacity: usize,
     pub state_period_ns: u64,
     pub image_period_ns: u64,
-    pub intrinsics: CameraIntrinsics,
+    /// Every camera's intrinsics, camera 0 first.
+    pub cameras: Arc<[CameraIntrinsics]>,
 }
 
 impl LiveSink {
@@ -77,10 +90,10 @@ impl LiveSink {
             ring,
             rings,
             shared,
-            settings,
             next_state_ns: 0,
             next_tf_ns: 0,
-            next_image_ns: 0,
+            next_image_ns: vec![0; settings.cameras.len()],
+            settings,
         }
     }
 
@@ -93,7 +106,11 @@ impl LiveSink {
 
 impl Clone for LiveSink {
     fn clone(&self) -> Self {
-        Self::new(self.rings.clone(), Arc::clone(&self.shared), self.settings)
+        Self::new(
+            self.rings.clone(),
+            Arc::clone(&self.shared),
+            self.settings.clone(),
+        )
     }
 }
 
@@ -122,26 +139,53 @@ impl RecordSink for LiveSink {
         }
     }
 
-    /// Frame rate, on the perception thread: builds the frame's records (depth, mask and
-    /// camera info at most at the image rate, `/tf` at most at the state rate).
+    /// Frame rate, on the perception thread: camera 0's frame (see [`Self::camera_frame`]).
     fn frame(&mut self, frame: &CapturedFrame, perception: &Perception, result: &PerceptionResult) {
+        self.camera_frame(0, frame, perception, result);
+    }
+
+    /// Frame rate, on the perception thread: builds camera `k`'s frame records as the
+    /// recording holds them (its depth image, mask and camera info at most at the image
+    /// rate, per camera; `/tf` at most at the state rate; distances and markers every frame).
+    /// A camera the view was not started with is skipped.
+    fn camera_frame(
+        &mut self,
+        k: usize,
+        frame: &CapturedFrame,
+        perception: &Perception,
+        result: &PerceptionResult,
+    ) {
         if !self.shared.anyone() {
             return;
         }
-        let s = self.settings;
+        let (Some(intrinsics), Some(next_image)) = (
+            self.settings.cameras.get(k).copied(),
+            self.next_image_ns.get_mut(k),
+        ) else {
+            return;
+        };
         let stamp = result.stamp_ns;
-        let image = due(&mut self.next_image_ns, stamp, s.image_period_ns);
-        let tf = due(&mut self.next_tf_ns, stamp, s.state_period_ns);
-        crate::records::frame_records(&s.intrinsics, &frame.mm, perception, result, |r| {
+        let image = due(next_image, stamp, self.settings.image_period_ns);
+        let tf = due(&mut self.next_tf_ns, stamp, self.settings.state_period_ns);
+        let mut push = |r: Record| {
             let wanted = match &r {
-                Record::DepthImage(_) | Record::Mask(_) | Record::CameraInfo(_) => image,
+                Record::DepthImage(_)
+                | Record::Mask(_)
+                | Record::CameraInfo(_)
+                | Record::Camera(..) => image,
                 Record::Tf(_) => tf,
                 _ => true,
             };
             if wanted {
                 self.push(Item::Record(Box::new(r)));
             }
-        });
+        };
+        let mm = &frame.mm;
+        if k == 0 {
+            crate::records::frame_records(&intrinsics, mm, perception, result, &mut push);
+        } else {
+            crate::records::camera_frame_records(k, &intrinsics, mm, perception, result, push);
+        }
     }
 }
 
@@ -149,6 +193,7 @@ impl RecordSink for LiveSink {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::panic)]
     use super::*;
+    use ca_record::CHANNELS;
 
     fn sink(capacity: usize) -> (LiveSink, crossbeam_channel::Receiver<rtrb::Consumer<Item>>) {
         let (tx, rx) = crossbeam_channel::unbounded();
@@ -164,9 +209,10 @@ mod tests {
             capacity,
             state_period_ns: 20_000_000,
             image_period_ns: 0,
-            intrinsics,
+            cameras: Arc::new([intrinsics]),
         };
-        (LiveSink::new(tx, Arc::default(), settings), rx)
+        let shared = Arc::new(Shared::new(CHANNELS.len()));
+        (LiveSink::new(tx, shared, settings), rx)
     }
 
     fn cycle(stamp_ns: u64) -> CycleRecord {
