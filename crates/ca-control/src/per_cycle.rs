@@ -319,6 +319,14 @@ impl CandidateQueue {
         }
     }
 
+    /// Moves `other`'s packages behind this queue's, in their order, and gives `other` this
+    /// queue's spare buffers to fill next (a driver that perceives on another thread stages
+    /// packages there). Allocates only while the spare lists grow.
+    pub fn take_pending_from(&mut self, other: &mut CandidateQueue) {
+        self.pending.extend(other.pending.drain(..));
+        other.free.append(&mut self.free);
+    }
+
     /// Hands the oldest package to `core` (call right after applying its result).
     pub fn apply_next<R: crate::RecordSink>(&mut self, core: &mut crate::ControlCore<R>) {
         if let Some(mut c) = self.pending.pop_front() {
