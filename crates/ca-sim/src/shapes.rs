@@ -296,6 +296,42 @@ pub fn distance_primitive_shape(robot: &Primitive, shape: &SceneShape) -> f64 {
     }
 }
 
+/// How far the lower bounds of [`BoundingBall`] stay below the exact distances, m: far above
+/// their rounding (≈ 1e-15 m at the scene's metre scale), far below any distance that
+/// matters. A pair whose bound exceeds the best distance so far cannot improve it, so the
+/// ground truth skips it and still finds the same minimum bit for bit.
+const BOUND_SLACK_M: f64 = 1e-9;
+
+/// A ball holding a sphere or capsule: its core segment's midpoint, half length plus radius.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct BoundingBall {
+    center: Point3<f64>,
+    radius_m: f64,
+}
+
+impl BoundingBall {
+    /// The ball of `p` (world frame, as `p`).
+    pub(crate) fn of(p: &Primitive) -> Self {
+        let (a, b, r) = segment_of(p);
+        Self {
+            center: nalgebra::center(&a, &b),
+            radius_m: 0.5 * (b - a).norm() + r,
+        }
+    }
+
+    /// A lower bound of [`distance_primitive_primitive`] between primitives inside `self`
+    /// and `other` (triangle inequality), less [`BOUND_SLACK_M`], m.
+    pub(crate) fn distance_lower_bound(&self, other: &Self) -> f64 {
+        (self.center - other.center).norm() - self.radius_m - other.radius_m - BOUND_SLACK_M
+    }
+
+    /// A lower bound of [`distance_primitive_shape`] to the box `bx` of a primitive inside
+    /// `self`, less [`BOUND_SLACK_M`], m: the box's signed distance is 1-Lipschitz.
+    pub(crate) fn box_distance_lower_bound(&self, bx: &OrientedBox) -> f64 {
+        bx.signed_distance(&self.center) - self.radius_m - BOUND_SLACK_M
+    }
+}
+
 /// Signed surface distance between two spheres/capsules, metres (negative = overlap).
 pub fn distance_primitive_primitive(p: &Primitive, q: &Primitive) -> f64 {
     let (p0, p1, rp) = segment_of(p);

@@ -11,7 +11,8 @@
 use ca_depth::Primitive;
 use nalgebra::{Point3, Vector3};
 
-use crate::shapes::{segment_of, segment_segment_closest};
+use crate::shapes::{segment_of, segment_segment_closest, BoundingBall};
+use crate::truth::HumanBalls;
 use crate::world::World;
 
 /// The closest pair between the arm and the person at one instant, world frame.
@@ -54,9 +55,16 @@ fn point_at(p: &Primitive, s: f64) -> Point3<f64> {
 /// The closest pair between `robot_in_world` and the world's person (`None` without one).
 pub fn closest_pair_human(robot_in_world: &[Primitive], world: &World) -> Option<ClosestPair> {
     let mut best: Option<ClosestPair> = None;
+    let balls = HumanBalls::of(world);
     for (i, robot) in robot_in_world.iter().enumerate() {
         let (p0, p1, rp) = segment_of(robot);
+        let robot_ball = BoundingBall::of(robot);
         for (k, human) in world.human_primitives().iter().enumerate() {
+            // A pair that cannot be nearer than the best so far is skipped below anyway.
+            let bound = robot_ball.distance_lower_bound(&balls.get(k, human));
+            if best.is_some_and(|b| bound >= b.distance_m) {
+                continue;
+            }
             let (q0, q1, rq) = segment_of(human);
             let (s, t, d_sq) = segment_segment_closest(&p0, &p1, &q0, &q1);
             let d = d_sq.sqrt() - rp - rq;

@@ -303,3 +303,71 @@ fn lab_start_pose_is_collision_free_until_the_hand_arrives() {
     let reach = ground_truth(&robot, mounted, &world);
     assert!(reach.collision && reach.human_m.unwrap() < 0.0, "{reach:?}");
 }
+
+/// Robot primitives within ±0.5 m of the tool's rest point, where the default person's
+/// hand reaches (so the person, the table and the floor are all near some of them).
+fn arm_near_tool() -> impl Strategy<Value = Vec<Primitive>> {
+    prop::collection::vec(primitive(), 1..9).prop_map(|ps| {
+        let tool = Vector3::new(-0.6, 0.0, 0.4);
+        ps.into_iter()
+            .map(|p| match p {
+                Primitive::Sphere(s) => Primitive::Sphere(Sphere {
+                    center: s.center + tool,
+                    ..s
+                }),
+                Primitive::Capsule(c) => Primitive::Capsule(Capsule {
+                    a: c.a + tool,
+                    b: c.b + tool,
+                    ..c
+                }),
+            })
+            .collect()
+    })
+}
+
+fn min_of(ds: impl Iterator<Item = f64>) -> Option<f64> {
+    ds.reduce(f64::min)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// The monitor skips pairs by bounding balls; every minimum must still be exactly the
+    /// one of all pairs (person, table, floor, wall), and the SSM closest pair the nearest.
+    #[test]
+    fn ground_truth_skipping_pairs_gives_the_minimum_of_all_pairs(
+        robot in arm_near_tool(),
+        t_ms in 0u64..12_000,
+        mounted in 0usize..2,
+    ) {
+        let mut world = World::new(
+            &SceneConfig::default(),
+            &HumanConfig::default(),
+            &BallConfig::default(),
+        )
+        .unwrap();
+        world.step(t_ms * 1_000_000, &Point3::new(-0.6, 0.0, 0.4));
+        let truth = ground_truth(&robot, mounted, &world);
+        let human = min_of(robot.iter().flat_map(|r| {
+            world.human_primitives().iter().map(move |h| distance_primitive_primitive(r, h))
+        }));
+        prop_assert_eq!(truth.human_m.map(f64::to_bits), human.map(f64::to_bits));
+        for (role, got) in [
+            (ca_sim::ShapeRole::Table, truth.table_m),
+            (ca_sim::ShapeRole::Floor, truth.floor_m),
+            (ca_sim::ShapeRole::Other, truth.other_static_m),
+        ] {
+            let all = min_of(robot.iter().skip(mounted).flat_map(|r| {
+                world
+                    .static_shapes()
+                    .iter()
+                    .filter(move |s| s.role == role)
+                    .map(move |s| distance_primitive_shape(r, &s.shape))
+            }));
+            prop_assert_eq!(got.map(f64::to_bits), all.map(f64::to_bits), "{:?}", role);
+        }
+        if let (Some(pair), Some(human)) = (ca_sim::closest_pair_human(&robot, &world), human) {
+            prop_assert!((pair.distance_m - human).abs() < 1e-12, "{} vs {}", pair.distance_m, human);
+        }
+    }
+}
