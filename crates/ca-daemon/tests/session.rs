@@ -155,6 +155,56 @@ fn two_lockstep_runs_record_identical_bytes() {
     assert_eq!(sa["records_dropped"], 0);
 }
 
+/// Without a recording the lockstep driver perceives each frame on a second thread while
+/// the cycles before its result is due run (`lockstep.rs`); with one it perceives at the
+/// capture cycle. Both must give the same session: every summary value but the timings.
+#[test]
+fn pipelined_lockstep_gives_the_results_of_the_recording_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let two_cameras = "extra_cameras=[{position_m=[1.2, -1.6, 1.8], \
+                       look_at_m=[-0.4, -0.2, 0.4], phase_ms=16.7, seed=2}]";
+    let cases: [&[&str]; 3] = [
+        &["human.enter_time_s=0.0"],
+        &["human.enter_time_s=0.0", two_cameras],
+        // A stall (no frame from some captures) and per-frame distances only.
+        &[
+            "human.enter_time_s=0.0",
+            "faults.inject_stall_start_s=0.8",
+            "faults.inject_stall_duration_s=0.3",
+            "perception.distance_rate_hz=0",
+        ],
+    ];
+    for (i, sets) in cases.iter().enumerate() {
+        let mut extra = vec!["--duration-s", "2.0"];
+        for set in *sets {
+            extra.extend(["--set", set]);
+        }
+        let (_, recorded) = lockstep(dir.path(), &format!("rec{i}"), &extra);
+        let sum = dir.path().join(format!("pipe{i}.json"));
+        let mut args = vec![
+            "config/lab.toml",
+            "--clock",
+            "lockstep",
+            "-q",
+            "--no-record",
+        ];
+        args.extend(["--summary-json", sum.to_str().unwrap()]);
+        args.extend_from_slice(&extra);
+        let out = daemon(&args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let pipelined = summary(&sum);
+        let timing = ["speed_factor", "perception_time_us", "recording"];
+        let keys = recorded.as_object().unwrap().keys();
+        for key in keys.filter(|k| !timing.contains(&k.as_str())) {
+            assert_eq!(recorded[key], pipelined[key], "case {i}: `{key}`");
+        }
+        assert!(
+            recorded["frames"].as_u64().unwrap() > 40,
+            "case {i}: {recorded}"
+        );
+    }
+}
+
 #[test]
 fn summary_json_has_every_key() {
     let dir = tempfile::tempdir().unwrap();
