@@ -50,7 +50,9 @@
 //!   `one_camera_side`: camera 1's frame through a one-camera stage (no clearing), so
 //!   one_camera + one_camera_side is the floor of two_cameras (two self-filters and kernels)
 //!   and the rest is the clearing rule's front pass. `frame_set_1thread/*`: the same on a
-//!   one-worker pool (see `bench_frame_set`); the per-cycle entries are in `frame_set` only.
+//!   one-worker pool (see `bench_frame_set`); the per-cycle entries are in `frame_set` only,
+//!   on stages of their own, so neither group's frame sets include the per-cycle candidate
+//!   extraction (that is `distance/per_cycle_extract`).
 //!
 //! Run: `cargo bench --bench distance`; targets: cartesian/depth_space ≥ 20,
 //! depth_space/memory_floor ≤ 5 (medians from `target/criterion/distance/*/new/estimates.json`).
@@ -430,7 +432,13 @@ fn bench_frame_set(c: &mut Criterion) {
             })
         });
         if threads == 0 {
-            bench_per_cycle_cameras(&mut g, &mut one, &mut two, (&lab, &side), &q);
+            // Stages of their own: per-cycle distances add the candidate extraction to every
+            // frame, which the frame-set entries of both groups leave out.
+            let mut one_pc =
+                ca_control::Perception::new(&config, chain.clone(), &lab.0, lab.1).unwrap();
+            let mut two_pc =
+                ca_control::Perception::with_cameras(&config, chain.clone(), &cameras).unwrap();
+            bench_per_cycle_cameras(&mut g, &mut one_pc, &mut two_pc, (&lab, &side), &q);
         }
         g.finish();
     }
